@@ -1,0 +1,301 @@
+//! The PPO agent as ECS state: [`AgentPlugin`] adds its systems to the Act, Record and Learn
+//! stages; [`Agent`] holds the networks, optimiser, normalisers, random generators and the
+//! rollout.
+//!
+//! Acting uses a `.valid()` snapshot of the model (no autodiff graph), refreshed after every
+//! update. Transitions of an episode stay in a per-instance pending buffer until its verdict:
+//! accepted prefixes are flushed to the rollout, rejected ones are dropped. Observation and
+//! reward statistics are updated only from transitions that reach the rollout, so a rejected
+//! prefix leaves no trace in the learner.
+
+use bevy::platform::cell::SyncCell;
+use bevy::prelude::*;
+use burn::tensor::Device;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+
+use crate::config::{Config, PpoConfig};
+use crate::env::{EnvSpec, splitmix64};
+use crate::error::{Error, Result};
+use crate::normalize::{RewardScaler, RunningMeanStd};
+use crate::plugin::{RecordSet, Stage};
+use crate::policy::{ActorCritic, PolicyShape};
+use crate::ppo::{PpoLearner, UpdateStats};
+use crate::rollout::{Rollout, Transition};
+use crate::systems::{act, learn, record};
+
+/// Whether the agent explores and learns, or acts deterministically with frozen statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentMode {
+    /// Sample actions, record transitions, update with PPO.
+    Train,
+    /// Act with the mean action; normalisers frozen; nothing recorded.
+    Evaluate,
+}
+
+/// A transition waiting for its episode's verdict, with the raw values that the normalisers
+/// will see if it is accepted.
+#[derive(Debug, Clone)]
+pub struct PendingTransition {
+    /// Raw observation (before normalisation).
+    pub raw_obs: Vec<f32>,
+    /// Raw reward (before scaling).
+    pub raw_reward: f32,
+    /// Raw final observation on truncation.
+    pub raw_final_obs: Option<Vec<f32>>,
+    /// The transition, with the normalised observation the policy acted on.
+    pub transition: Transition,
+}
+
+/// Everything the agent owns.
+pub struct AgentState {
+    /// Network shape.
+    pub shape: PolicyShape,
+    /// Initial log std, kept for checkpoints.
+    pub init_log_std: f32,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+    /// Train or evaluate.
+    pub mode: AgentMode,
+    /// The trainable model and optimiser; `None` in evaluation.
+    pub learner: Option<PpoLearner>,
+    /// Snapshot used for acting (plain device, no autodiff).
+    pub acting: ActorCritic,
+    /// The device of `acting`.
+    pub acting_device: Device,
+    /// Observation statistics (frozen in evaluation).
+    pub obs_stats: RunningMeanStd,
+    /// Reward scaling statistics.
+    pub reward_scaler: RewardScaler,
+    /// Action noise.
+    pub action_rng: Xoshiro256PlusPlus,
+    /// Minibatch shuffling.
+    pub update_rng: Xoshiro256PlusPlus,
+    /// Accepted transitions since the last update.
+    pub rollout: Rollout,
+    /// Per-instance transitions of episodes not yet judged.
+    pub pending: Vec<Vec<PendingTransition>>,
+    /// PPO updates done.
+    pub updates: u64,
+    /// The step budget, for learning-rate annealing.
+    pub total_steps: u64,
+}
+
+impl AgentState {
+    /// A freshly initialised agent for `spec`, seeded from `config.seed`.
+    pub fn new(config: &Config, spec: &EnvSpec, mode: AgentMode) -> Result<Self> {
+        let shape = PolicyShape {
+            observation_dim: spec.observation_dim,
+            action_dim: spec.action_dim,
+            hidden: config.policy.hidden.clone(),
+            activation: config.policy.activation.clone(),
+        };
+        let train_device = Device::flex().autodiff();
+        let mut init_rng = Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0x1417));
+        let model = ActorCritic::new(
+            &shape,
+            config.policy.init_log_std,
+            &mut init_rng,
+            &train_device,
+        );
+        let learner = PpoLearner::new(
+            model,
+            &config.ppo,
+            train_device,
+            spec.observation_dim,
+            spec.action_dim,
+        );
+        let obs_stats = RunningMeanStd::new(spec.observation_dim);
+        Self::assemble(config, spec, mode, shape, learner, obs_stats, None)
+    }
+
+    /// Builds the state around an existing learner (from a checkpoint or fresh).
+    pub(crate) fn assemble(
+        config: &Config,
+        spec: &EnvSpec,
+        mode: AgentMode,
+        shape: PolicyShape,
+        learner: PpoLearner,
+        obs_stats: RunningMeanStd,
+        reward_scaler: Option<RewardScaler>,
+    ) -> Result<Self> {
+        if obs_stats.dim() != spec.observation_dim {
+            return Err(Error::Dimension {
+                what: "observation normaliser".into(),
+                expected: spec.observation_dim,
+                got: obs_stats.dim(),
+            });
+        }
+        let acting = learner.acting_model();
+        let mut reward_scaler =
+            reward_scaler.unwrap_or_else(|| RewardScaler::new(config.n_envs, config.ppo.gamma));
+        // The per-instance running returns depend on the instance count of this App.
+        reward_scaler.returns = vec![0.0; config.n_envs];
+        Ok(AgentState {
+            shape,
+            init_log_std: config.policy.init_log_std,
+            ppo: config.ppo.clone(),
+            mode,
+            learner: (mode == AgentMode::Train).then_some(learner),
+            acting,
+            acting_device: Device::flex(),
+            obs_stats,
+            reward_scaler,
+            action_rng: Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0xac7)),
+            update_rng: Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0x0dd)),
+            rollout: Rollout::new(config.n_envs),
+            pending: vec![Vec::new(); config.n_envs],
+            updates: 0,
+            total_steps: config.total_steps,
+        })
+    }
+
+    /// Normalises an observation with the current (not updated) statistics.
+    pub fn normalized(&self, raw: &[f32]) -> Vec<f32> {
+        let mut x = raw.to_vec();
+        if self.ppo.normalize_observations {
+            self.obs_stats.normalize(&mut x, self.ppo.observation_clip);
+        }
+        x
+    }
+
+    /// Moves a judged-and-accepted transition into the rollout, updating the normalisers with
+    /// it first (observation statistics, then the reward scale).
+    pub fn commit(&mut self, instance: usize, pending: PendingTransition) {
+        let PendingTransition {
+            raw_obs,
+            raw_reward,
+            raw_final_obs,
+            mut transition,
+        } = pending;
+        if self.ppo.normalize_observations {
+            self.obs_stats.update(&raw_obs, 1);
+        }
+        transition.reward = if self.ppo.normalize_rewards {
+            self.reward_scaler
+                .observe(&[(instance, raw_reward, transition.episode_end())]);
+            self.reward_scaler.scale(raw_reward, self.ppo.reward_clip)
+        } else {
+            raw_reward
+        };
+        transition.final_obs = raw_final_obs.map(|raw| self.normalized(&raw));
+        self.rollout.extend(instance, [transition]);
+    }
+
+    /// Ends the last recorded transition of `instance` as a truncation whose final observation
+    /// is `raw_final_obs`. Used when the next step's physics turned non-finite: that step is
+    /// dropped, and the episode is treated as cut short at the last finite state.
+    pub fn truncate_last(&mut self, instance: usize, raw_final_obs: &[f32]) {
+        if let Some(last) = self.pending[instance].last_mut() {
+            last.transition.truncated = true;
+            last.raw_final_obs = Some(raw_final_obs.to_vec());
+        } else {
+            let final_obs = self.normalized(raw_final_obs);
+            if let Some(last) = self.rollout.segments[instance].last_mut()
+                && !last.episode_end()
+            {
+                last.truncated = true;
+                last.final_obs = Some(final_obs);
+            }
+        }
+    }
+
+    /// Replaces the acting snapshot after the learner changed.
+    pub fn refresh_acting_model(&mut self) {
+        if let Some(learner) = &self.learner {
+            self.acting = learner.acting_model();
+        }
+    }
+}
+
+/// The agent as a resource. Burn modules are `Send` but not `Sync`; the cell gives exclusive
+/// access through `ResMut`, which is all the systems need.
+#[derive(Resource)]
+pub struct Agent(pub SyncCell<AgentState>);
+
+impl Agent {
+    /// Wraps an agent state.
+    pub fn new(state: AgentState) -> Self {
+        Agent(SyncCell::new(state))
+    }
+
+    /// Exclusive access to the state.
+    pub fn state(&mut self) -> &mut AgentState {
+        self.0.get()
+    }
+}
+
+/// Per-instance output of the Act stage, read by Record.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct PolicyStep {
+    /// Raw observation the action was chosen on.
+    pub raw_obs: Vec<f32>,
+    /// The same, normalised: the policy's input.
+    pub obs: Vec<f32>,
+    /// The sampled action before clipping to [-1, 1].
+    pub action: Vec<f32>,
+    /// Its log-probability.
+    pub log_prob: f32,
+    /// V(obs).
+    pub value: f32,
+}
+
+/// One PPO update, as the driver writes it to `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UpdateRecord {
+    /// Update number, from 1.
+    pub update: u64,
+    /// Transitions in the batch.
+    pub batch_size: usize,
+    /// Losses and diagnostics.
+    pub stats: UpdateStats,
+    /// Seconds spent in the update (wall clock).
+    pub seconds: f64,
+}
+
+/// Updates since the driver last drained them.
+#[derive(Resource, Debug, Default)]
+pub struct UpdateLog {
+    /// In order.
+    pub records: Vec<UpdateRecord>,
+}
+
+/// Adds the agent's systems: acting in Act, transition recording in Record and PPO in Learn
+/// (the last two only in [`AgentMode::Train`]).
+pub struct AgentPlugin {
+    /// The agent, moved into the App on build.
+    pub state: std::sync::Mutex<Option<AgentState>>,
+}
+
+impl AgentPlugin {
+    /// A plugin that installs `state`.
+    pub fn new(state: AgentState) -> Self {
+        AgentPlugin {
+            state: std::sync::Mutex::new(Some(state)),
+        }
+    }
+}
+
+impl Plugin for AgentPlugin {
+    fn build(&self, app: &mut App) {
+        let state = self
+            .state
+            .lock()
+            .expect("agent plugin lock")
+            .take()
+            .expect("AgentPlugin is built once");
+        let mode = state.mode;
+        app.insert_resource(Agent::new(state))
+            .init_resource::<UpdateLog>()
+            .init_resource::<learn::LearnerFault>()
+            .add_systems(Startup, act::attach_policy_steps)
+            .add_systems(Update, act::act.in_set(Stage::Act));
+        if mode == AgentMode::Train {
+            app.add_systems(
+                Update,
+                record::record_transitions.in_set(RecordSet::Transitions),
+            )
+            .add_systems(Update, learn::learn.in_set(Stage::Learn));
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! Building headless Apps: the environment, the pipeline and (optionally) an agent.
+
+use bevy::app::TaskPoolPlugin;
+use bevy::prelude::*;
+use bevy::time::TimePlugin;
+
+use crate::agent::{AgentPlugin, AgentState};
+use crate::env::{EnvFactory, EnvSpec};
+use crate::error::Result;
+use crate::plugin::CoachNetPlugin;
+
+/// A headless App: task pools, time, the environment, the pipeline, and the agent that `agent`
+/// builds from the environment's spec (none for physics-only Apps). Finished and cleaned up, so
+/// each `app.update()` is one control step.
+pub fn build_app(
+    env: &EnvFactory,
+    pipeline: CoachNetPlugin,
+    agent: impl FnOnce(&EnvSpec) -> Result<Option<AgentState>>,
+) -> Result<App> {
+    let mut app = App::new();
+    app.add_plugins((TaskPoolPlugin::default(), TimePlugin));
+    env.install(&mut app);
+    let spec = app
+        .world()
+        .get_resource::<EnvSpec>()
+        .cloned()
+        .unwrap_or_else(|| panic!("environment `{}` did not insert an EnvSpec", env.name()));
+    app.add_plugins(pipeline);
+    if let Some(state) = agent(&spec)? {
+        app.add_plugins(AgentPlugin::new(state));
+    }
+    app.finish();
+    app.cleanup();
+    Ok(app)
+}

@@ -1,0 +1,160 @@
+//! Reading and writing the reduced coordinates of rapier multibodies.
+//!
+//! Environments built from multibody joints read their state (joint positions and velocities)
+//! straight from rapier's reduced coordinates, and reset it the way rapier needs it: write the
+//! joint coordinates, set the generalised velocities, run forward kinematics, write the link
+//! poses back to the rigid bodies and move their colliders (moving only the bodies leaves
+//! phantom contacts behind).
+
+use bevy_rapier3d::plugin::context::{
+    RapierContextColliders, RapierContextJoints, RapierRigidBodySet,
+};
+use bevy_rapier3d::rapier::prelude::{MultibodyJoint, MultibodyJointHandle};
+
+use crate::error::{Error, Result};
+
+/// Position and velocity of each free degree of freedom of one multibody joint, in rapier's
+/// order: the free linear axes (x, y, z of the joint frame), then the free angular axes.
+/// Only the first `dofs` entries are meaningful (at most 3 for the joints used here).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JointState {
+    /// Number of free degrees of freedom.
+    pub dofs: usize,
+    /// Joint coordinates: metres for linear axes, radians for angular axes.
+    pub position: [f32; 3],
+    /// Joint velocities: m/s and rad/s.
+    pub velocity: [f32; 3],
+}
+
+impl JointState {
+    /// A one-degree-of-freedom state (a hinge or a slider).
+    pub fn single(position: f32, velocity: f32) -> Self {
+        JointState {
+            dofs: 1,
+            position: [position, 0.0, 0.0],
+            velocity: [velocity, 0.0, 0.0],
+        }
+    }
+}
+
+/// The free coordinates of a joint, in rapier's free-axis order.
+fn free_coordinates(joint: &MultibodyJoint) -> ([f32; 3], usize) {
+    let locked = joint.data.locked_axes.bits();
+    let coords = joint.coords();
+    let mut out = [0.0; 3];
+    let mut n = 0;
+    for (axis, &coord) in coords.iter().enumerate() {
+        if locked & (1 << axis) == 0 && n < 3 {
+            out[n] = coord;
+            n += 1;
+        }
+    }
+    (out, n)
+}
+
+/// Reads the state of the multibody joint `handle`. `None` if rapier does not know the handle
+/// (for instance before the physics stage has created the joint).
+pub fn read_joint(
+    joints: &RapierContextJoints,
+    handle: MultibodyJointHandle,
+) -> Option<JointState> {
+    let (multibody, link_id) = joints.multibody_joints.get(handle)?;
+    let link = multibody.link(link_id)?;
+    let (position, dofs) = free_coordinates(&link.joint);
+    let velocities = multibody.joint_velocity(link);
+    let mut velocity = [0.0; 3];
+    for (k, v) in velocity.iter_mut().enumerate().take(dofs) {
+        *v = velocities[k];
+    }
+    Some(JointState {
+        dofs,
+        position,
+        velocity,
+    })
+}
+
+/// The three rapier sets of one physics context, borrowed mutably together.
+pub struct ContextSetsMut<'a> {
+    /// Rigid bodies.
+    pub bodies: &'a mut RapierRigidBodySet,
+    /// Impulse and multibody joints.
+    pub joints: &'a mut RapierContextJoints,
+    /// Colliders.
+    pub colliders: &'a mut RapierContextColliders,
+}
+
+/// Sets the state of the joints of one multibody and makes rapier consistent with it.
+///
+/// All `targets` must belong to the same multibody (one articulated robot). Joints of that
+/// multibody that are not listed keep their coordinates and get zero velocity.
+/// `joint_damping` replaces rapier's default per-DoF damping (0.1 on angular DoFs) for every
+/// DoF of the multibody, in N·m·s/rad (or N·s/m for sliders).
+pub fn write_articulation(
+    sets: ContextSetsMut<'_>,
+    targets: &[(MultibodyJointHandle, JointState)],
+    joint_damping: f32,
+) -> Result<()> {
+    let Some((first, _)) = targets.first() else {
+        return Ok(());
+    };
+    let multibody_index = sets
+        .joints
+        .multibody_joints
+        .get(*first)
+        .map(|(mb, _)| mb.root().rigid_body_handle())
+        .ok_or_else(|| Error::NonFinite("articulation reset: unknown joint handle".into()))?;
+    let mut displacement = Vec::new();
+    let mut velocity = Vec::new();
+    {
+        let (multibody, _) = sets
+            .joints
+            .multibody_joints
+            .get(*first)
+            .expect("checked above");
+        displacement.resize(multibody.ndofs(), 0.0);
+        velocity.resize(multibody.ndofs(), 0.0);
+    }
+    for (handle, target) in targets {
+        let (multibody, link_id) =
+            sets.joints.multibody_joints.get(*handle).ok_or_else(|| {
+                Error::NonFinite("articulation reset: unknown joint handle".into())
+            })?;
+        if multibody.root().rigid_body_handle() != multibody_index {
+            return Err(Error::InvalidConfig(
+                "write_articulation: all joints must belong to one multibody".into(),
+            ));
+        }
+        let link = multibody.link(link_id).expect("link of a live joint");
+        let (current, dofs) = free_coordinates(&link.joint);
+        if dofs != target.dofs {
+            return Err(Error::Dimension {
+                what: "joint degrees of freedom".into(),
+                expected: dofs,
+                got: target.dofs,
+            });
+        }
+        let offset = link.assembly_id();
+        for k in 0..dofs {
+            if !target.position[k].is_finite() || !target.velocity[k].is_finite() {
+                return Err(Error::NonFinite("articulation reset target".into()));
+            }
+            displacement[offset + k] = target.position[k] - current[k];
+            velocity[offset + k] = target.velocity[k];
+        }
+    }
+    let (multibody, _) = sets
+        .joints
+        .multibody_joints
+        .get_mut(*first)
+        .expect("checked above");
+    multibody.apply_displacements(&displacement);
+    multibody
+        .generalized_velocity_mut()
+        .copy_from_slice(&velocity);
+    multibody.damping_mut().fill(joint_damping);
+    multibody.forward_kinematics(&sets.bodies.bodies, false);
+    multibody.update_rigid_bodies(&mut sets.bodies.bodies, true);
+    sets.bodies
+        .propagate_modified_body_positions_to_colliders(sets.colliders);
+    Ok(())
+}

@@ -1,0 +1,120 @@
+//! The library's error type.
+//!
+//! Every error names what to fix: the config key and its allowed range, the file that is missing
+//! or corrupt, the dimension that does not match, or the quantity that stopped being finite.
+
+use std::path::PathBuf;
+
+/// Errors raised by the library. The binary wraps them with `anyhow` context.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A config file or `--set` override names a key that does not exist.
+    #[error("unknown config key `{key}`{hint}")]
+    UnknownKey {
+        /// Dotted path of the offending key, e.g. `ppo.learning_rte`.
+        key: String,
+        /// A hint listing the keys that do exist at that level.
+        hint: String,
+    },
+    /// A config value is outside the range it may take.
+    #[error("config key `{key}` = {value} is out of range: {allowed}")]
+    OutOfRange {
+        /// Dotted path of the key.
+        key: String,
+        /// The value given, as text.
+        value: String,
+        /// The allowed range or set, in words.
+        allowed: String,
+    },
+    /// A config value has the wrong type or the config text does not parse.
+    #[error("invalid config: {0}")]
+    InvalidConfig(String),
+    /// A preset name that does not exist and is not a readable file either.
+    #[error("no preset or file named `{name}`; presets are: {presets}")]
+    UnknownPreset {
+        /// The name given to `--config`.
+        name: String,
+        /// The presets compiled into the binary.
+        presets: String,
+    },
+    /// An environment name that no registered environment answers to.
+    #[error("unknown environment `{name}`; known environments are: {known}")]
+    UnknownEnv {
+        /// The name given.
+        name: String,
+        /// The names that exist.
+        known: String,
+    },
+    /// A run directory that already holds files.
+    #[error(
+        "run directory {} already exists and is not empty; pass another --out or remove it",
+        .0.display()
+    )]
+    RunDirExists(PathBuf),
+    /// A checkpoint that is missing a file, cannot be parsed, or does not fit the environment.
+    #[error("checkpoint {}: {reason}", path.display())]
+    Checkpoint {
+        /// The checkpoint directory or file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Two sizes that must agree do not.
+    #[error("dimension mismatch for {what}: expected {expected}, got {got}")]
+    Dimension {
+        /// What was measured (e.g. "observation").
+        what: String,
+        /// The size the model or spec expects.
+        expected: usize,
+        /// The size that was provided.
+        got: usize,
+    },
+    /// A NaN or infinity appeared where it must not (physics state, loss, gradient).
+    #[error("non-finite value in {0}")]
+    NonFinite(String),
+    /// A robot description that fails validation.
+    #[error("robot description {file}: {reason}")]
+    Robot {
+        /// The asset file.
+        file: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An I/O failure on a named path.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A serialisation failure (JSON, TOML) on a named path.
+    #[error("{}: {reason}", path.display())]
+    Serde {
+        /// The file.
+        path: PathBuf,
+        /// The message from the serialiser.
+        reason: String,
+    },
+}
+
+/// Result alias for the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An I/O error tagged with the path it happened on.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// A checkpoint error tagged with its path.
+    pub fn checkpoint(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        Error::Checkpoint {
+            path: path.into(),
+            reason: reason.into(),
+        }
+    }
+}

@@ -1,0 +1,128 @@
+//! Held-out evaluation: deterministic actions, frozen normalisers, explicit scenario seeds.
+//!
+//! Each seed is one episode. The result depends only on the seeds and the agent, not on how many
+//! instances run in parallel, because instances never interact and every initial state is a
+//! function of its seed alone.
+
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+use crate::agent::{AgentMode, AgentState};
+use crate::app::build_app;
+use crate::checkpoint::Checkpoint;
+use crate::env::{EnvFactory, EnvSpec};
+use crate::error::{Error, Result};
+use crate::pipeline::{EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource};
+use crate::plugin::CoachNetPlugin;
+use crate::sampler::AcceptanceRule;
+
+/// The `eval` object of `summary.json` and of `coachnet eval`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Episodes that terminated before the step limit.
+    pub failures: usize,
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+    /// Standard deviation of the return (population).
+    pub std_return: f64,
+    /// Mean episode length, steps.
+    pub mean_length: f64,
+    /// Mean forward distance (m), for locomotion environments.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub mean_forward_distance: Option<f64>,
+}
+
+impl EvalReport {
+    /// Aggregates finished episodes.
+    pub fn from_episodes(episodes: &[FinishedEpisode]) -> Self {
+        let n = episodes.len().max(1) as f64;
+        let mean_return = episodes.iter().map(|e| e.episode_return).sum::<f64>() / n;
+        let var = episodes
+            .iter()
+            .map(|e| (e.episode_return - mean_return).powi(2))
+            .sum::<f64>()
+            / n;
+        let distances: Vec<f64> = episodes
+            .iter()
+            .filter_map(|e| e.forward_distance.map(f64::from))
+            .collect();
+        EvalReport {
+            episodes: episodes.len(),
+            failures: episodes.iter().filter(|e| e.failed()).count(),
+            mean_return,
+            std_return: var.sqrt(),
+            mean_length: episodes.iter().map(|e| e.length as f64).sum::<f64>() / n,
+            mean_forward_distance: (!distances.is_empty())
+                .then(|| distances.iter().sum::<f64>() / distances.len() as f64),
+        }
+    }
+}
+
+/// Runs one episode per seed with `agent` (switched to evaluation mode) on `n_envs` parallel
+/// instances. Returns the episodes sorted by seed.
+pub fn evaluate(
+    env: &EnvFactory,
+    make_agent: impl FnOnce(&EnvSpec, usize) -> Result<AgentState>,
+    seeds: &[u64],
+    n_envs: usize,
+) -> Result<Vec<FinishedEpisode>> {
+    let n_envs = n_envs.clamp(1, seeds.len().max(1));
+    let pipeline = CoachNetPlugin {
+        settings: PipelineSettings {
+            n_envs,
+            prefix_len: 1,
+            judge_seed: 0,
+        },
+        scenarios: ScenarioSource::Seeds(seeds.iter().copied().collect::<VecDeque<_>>()),
+        rule: AcceptanceRule::AlwaysAccept,
+    };
+    let mut max_steps = 0u64;
+    let mut app = build_app(env, pipeline, |spec| {
+        max_steps = spec.max_episode_steps as u64;
+        let mut agent = make_agent(spec, n_envs)?;
+        agent.mode = AgentMode::Evaluate;
+        agent.learner = None;
+        Ok(Some(agent))
+    })?;
+    let mut finished = Vec::with_capacity(seeds.len());
+    // Every instance runs at most ceil(seeds / n_envs) episodes of at most max_steps steps,
+    // plus one reset update each.
+    let per_instance = seeds.len().div_ceil(n_envs) as u64;
+    let limit = per_instance * (max_steps + 1) + 2;
+    for _ in 0..limit {
+        app.update();
+        finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
+        if finished.len() >= seeds.len() {
+            break;
+        }
+    }
+    if finished.len() != seeds.len() {
+        return Err(Error::InvalidConfig(format!(
+            "evaluation finished {} of {} episodes",
+            finished.len(),
+            seeds.len()
+        )));
+    }
+    finished.sort_by_key(|e| e.seed);
+    Ok(finished)
+}
+
+/// Evaluates a checkpoint on `episodes` seeds starting at `seed_start`.
+pub fn evaluate_checkpoint(
+    env: &EnvFactory,
+    checkpoint: &Checkpoint,
+    episodes: usize,
+    seed_start: u64,
+    n_envs: usize,
+) -> Result<EvalReport> {
+    let seeds: Vec<u64> = (seed_start..seed_start + episodes as u64).collect();
+    let finished = evaluate(
+        env,
+        |spec, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate),
+        &seeds,
+        n_envs,
+    )?;
+    Ok(EvalReport::from_episodes(&finished))
+}

@@ -1,0 +1,353 @@
+//! The training driver: runs the App until the step budget is spent, writing the run directory.
+//!
+//! ```text
+//! <run>/config.toml          the resolved config, every default written out
+//! <run>/metrics.jsonl        one line per PPO update
+//! <run>/checkpoints/<step>/  periodic and final checkpoints
+//! <run>/summary.json         totals, wall time and the held-out evaluation
+//! ```
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value, json};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::agent::{Agent, AgentMode, AgentState, UpdateLog, UpdateRecord};
+use crate::app::build_app;
+use crate::checkpoint;
+use crate::config::Config;
+use crate::env::{EnvFactory, EnvSpec};
+use crate::error::{Error, Result};
+use crate::eval::{EvalReport, evaluate_checkpoint};
+use crate::pipeline::{
+    EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource, StepCounters,
+};
+use crate::plugin::CoachNetPlugin;
+use crate::sampler::AcceptanceRule;
+use crate::systems::learn::LearnerFault;
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Environment name.
+    pub env: String,
+    /// Acceptance rule (`vmc`).
+    pub sampler: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Every environment step taken, rejected prefixes included.
+    pub env_steps_total: u64,
+    /// Steps of accepted episodes (the ones the learner saw).
+    pub env_steps_accepted: u64,
+    /// Episodes finished during training.
+    pub episodes: u64,
+    /// Episodes rejected after their prefix.
+    pub episodes_rejected: u64,
+    /// PPO updates.
+    pub updates: u64,
+    /// Wall-clock seconds of the training loop.
+    pub wall_seconds: f64,
+    /// `env_steps_total / wall_seconds`, end to end (stepping, inference, updates).
+    pub env_steps_per_second: f64,
+    /// The final checkpoint, relative to the run directory.
+    pub checkpoint: String,
+    /// Held-out evaluation of the final checkpoint.
+    pub eval: EvalReport,
+}
+
+/// Keys of `metrics.jsonl` and `summary.json` that depend on the wall clock; everything else is
+/// a function of the config and seed.
+pub const WALL_CLOCK_KEYS: &[&str] = &[
+    "charts/sps",
+    "time/update_seconds",
+    "time/elapsed_seconds",
+    "wall_seconds",
+    "env_steps_per_second",
+];
+
+/// Options of a training run that are not part of its config.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Draw a progress bar on stderr (it is hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+}
+
+/// Creates `dir` for a new run, refusing one that already holds files.
+pub fn create_run_dir(dir: &Path) -> Result<()> {
+    if dir.exists() {
+        let mut entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+        if entries.next().is_some() {
+            return Err(Error::RunDirExists(dir.to_path_buf()));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// A run directory under `root` that does not exist yet: `root/<base>`, else `root/<base>-2`, ...
+pub fn fresh_run_dir(root: &Path, base: &str) -> PathBuf {
+    let mut candidate = root.join(base);
+    let mut k = 2;
+    while candidate.exists() {
+        candidate = root.join(format!("{base}-{k}"));
+        k += 1;
+    }
+    candidate
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// Episode figures accumulated between two metrics lines.
+#[derive(Debug, Default)]
+struct EpisodeWindow {
+    returns: Vec<f64>,
+    lengths: Vec<f64>,
+    failures: u64,
+    verdicts: u64,
+    rejected: u64,
+}
+
+impl EpisodeWindow {
+    fn add(&mut self, episode: &FinishedEpisode) {
+        self.verdicts += 1;
+        if episode.end == EpisodeEnd::Rejected {
+            self.rejected += 1;
+            return;
+        }
+        self.returns.push(episode.episode_return);
+        self.lengths.push(episode.length as f64);
+        if episode.failed() {
+            self.failures += 1;
+        }
+    }
+}
+
+fn mean(x: &[f64]) -> Value {
+    if x.is_empty() {
+        Value::Null
+    } else {
+        json!(x.iter().sum::<f64>() / x.len() as f64)
+    }
+}
+
+/// One line of `metrics.jsonl`.
+fn metrics_line(
+    record: &UpdateRecord,
+    counters: &StepCounters,
+    window: &EpisodeWindow,
+    sps: f64,
+    elapsed: f64,
+) -> String {
+    let s = &record.stats;
+    let mut m = Map::new();
+    m.insert("update".into(), json!(record.update));
+    m.insert("global_step".into(), json!(counters.env_steps_total));
+    m.insert(
+        "env_steps_accepted".into(),
+        json!(counters.env_steps_accepted),
+    );
+    m.insert("batch_size".into(), json!(record.batch_size));
+    m.insert("charts/episode_return".into(), mean(&window.returns));
+    m.insert("charts/episode_length".into(), mean(&window.lengths));
+    m.insert("charts/episodes".into(), json!(window.returns.len()));
+    m.insert("charts/failures".into(), json!(window.failures));
+    m.insert("charts/learning_rate".into(), json!(s.learning_rate));
+    m.insert("charts/sps".into(), json!(sps));
+    m.insert("losses/policy".into(), json!(s.policy_loss));
+    m.insert("losses/value".into(), json!(s.value_loss));
+    m.insert("losses/entropy".into(), json!(s.entropy));
+    m.insert("losses/approx_kl".into(), json!(s.approx_kl));
+    m.insert("losses/clipfrac".into(), json!(s.clip_fraction));
+    m.insert(
+        "losses/explained_variance".into(),
+        json!(s.explained_variance),
+    );
+    m.insert("losses/grad_norm".into(), json!(s.grad_norm));
+    let acceptance = if window.verdicts == 0 {
+        Value::Null
+    } else {
+        json!(1.0 - window.rejected as f64 / window.verdicts as f64)
+    };
+    m.insert("sampler/acceptance_rate".into(), acceptance);
+    m.insert("sampler/rejected".into(), json!(window.rejected));
+    m.insert("time/update_seconds".into(), json!(record.seconds));
+    m.insert("time/elapsed_seconds".into(), json!(elapsed));
+    Value::Object(m).to_string()
+}
+
+/// Trains on `config` into `run_dir` and evaluates the result. The directory must be new or
+/// empty; the config is validated before anything is written.
+pub fn train(
+    config: &Config,
+    env: &EnvFactory,
+    run_dir: &Path,
+    options: &TrainOptions,
+) -> Result<Summary> {
+    config.validate()?;
+    let rule =
+        AcceptanceRule::from_name(&config.sampler.rule).ok_or_else(|| Error::OutOfRange {
+            key: "sampler.rule".into(),
+            value: config.sampler.rule.clone(),
+            allowed: "vmc".into(),
+        })?;
+    create_run_dir(run_dir)?;
+    write_atomic(&run_dir.join("config.toml"), config.to_toml().as_bytes())?;
+
+    let pipeline = CoachNetPlugin {
+        settings: PipelineSettings {
+            n_envs: config.n_envs,
+            prefix_len: config.sampler.prefix_len as u32,
+            judge_seed: crate::env::splitmix64(config.seed ^ 0x1d9e),
+        },
+        scenarios: ScenarioSource::Training {
+            run_seed: config.seed,
+        },
+        rule,
+    };
+    let mut spec_out: Option<EnvSpec> = None;
+    let mut app = build_app(env, pipeline, |spec| {
+        spec_out = Some(spec.clone());
+        AgentState::new(config, spec, AgentMode::Train).map(Some)
+    })?;
+    let spec = spec_out.expect("build_app calls the agent builder");
+
+    let metrics_path = run_dir.join("metrics.jsonl");
+    let mut metrics = std::io::BufWriter::new(
+        std::fs::File::create(&metrics_path).map_err(|e| Error::io(&metrics_path, e))?,
+    );
+    let bar = if options.progress {
+        ProgressBar::new(config.total_steps)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+
+    let started = Instant::now();
+    let mut window = EpisodeWindow::default();
+    let mut last_return: Option<f64> = None;
+    let mut next_checkpoint = if config.checkpoint.every_steps > 0 {
+        config.checkpoint.every_steps
+    } else {
+        u64::MAX
+    };
+    let mut sps_mark = (Instant::now(), 0u64);
+    loop {
+        let counters = *app.world().resource::<StepCounters>();
+        if counters.env_steps_total >= config.total_steps {
+            break;
+        }
+        app.update();
+        let world = app.world_mut();
+        for episode in world.resource_mut::<EpisodeLog>().finished.drain(..) {
+            window.add(&episode);
+        }
+        if let Some(fault) = world.resource::<LearnerFault>().0.clone() {
+            metrics.flush().map_err(|e| Error::io(&metrics_path, e))?;
+            return Err(Error::NonFinite(format!("learner stopped: {fault}")));
+        }
+        let records: Vec<UpdateRecord> = world
+            .resource_mut::<UpdateLog>()
+            .records
+            .drain(..)
+            .collect();
+        let counters = *world.resource::<StepCounters>();
+        for record in records {
+            let (t0, s0) = sps_mark;
+            let dt = t0.elapsed().as_secs_f64().max(1e-9);
+            let sps = (counters.env_steps_total - s0) as f64 / dt;
+            sps_mark = (Instant::now(), counters.env_steps_total);
+            let line = metrics_line(
+                &record,
+                &counters,
+                &window,
+                sps,
+                started.elapsed().as_secs_f64(),
+            );
+            writeln!(metrics, "{line}").map_err(|e| Error::io(&metrics_path, e))?;
+            if let Value::Number(r) = mean(&window.returns) {
+                last_return = r.as_f64();
+            }
+            bar.set_message(format!(
+                "| return {} | {:.0} steps/s",
+                last_return.map_or("-".to_string(), |r| format!("{r:.1}")),
+                sps
+            ));
+            window = EpisodeWindow::default();
+        }
+        bar.set_position(counters.env_steps_total.min(config.total_steps));
+        if counters.env_steps_total >= next_checkpoint {
+            save_checkpoint(&mut app, run_dir, &spec, config)?;
+            next_checkpoint += config.checkpoint.every_steps;
+        }
+    }
+    let wall_seconds = started.elapsed().as_secs_f64();
+    metrics.flush().map_err(|e| Error::io(&metrics_path, e))?;
+    bar.finish_and_clear();
+
+    let final_dir = save_checkpoint(&mut app, run_dir, &spec, config)?;
+    let counters = *app.world().resource::<StepCounters>();
+    let updates = app.world_mut().resource_mut::<Agent>().state().updates;
+    drop(app);
+
+    let checkpoint = checkpoint::load(&final_dir)?;
+    let eval = evaluate_checkpoint(
+        env,
+        &checkpoint,
+        config.eval.episodes,
+        config.eval.seed_start,
+        config.eval.n_envs,
+    )?;
+    let summary = Summary {
+        env: spec.name.clone(),
+        sampler: config.sampler.rule.clone(),
+        seed: config.seed,
+        env_steps_total: counters.env_steps_total,
+        env_steps_accepted: counters.env_steps_accepted,
+        episodes: counters.episodes_finished,
+        episodes_rejected: counters.episodes_rejected,
+        updates,
+        wall_seconds,
+        env_steps_per_second: counters.env_steps_total as f64 / wall_seconds.max(1e-9),
+        checkpoint: final_dir
+            .strip_prefix(run_dir)
+            .unwrap_or(&final_dir)
+            .display()
+            .to_string(),
+        eval,
+    };
+    let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+    write_atomic(&run_dir.join("summary.json"), text.as_bytes())?;
+    Ok(summary)
+}
+
+/// Saves `checkpoints/<env_steps_total>/` unless it already exists (a periodic checkpoint that
+/// coincides with the final one). Returns its path.
+fn save_checkpoint(
+    app: &mut bevy::app::App,
+    run_dir: &Path,
+    spec: &EnvSpec,
+    config: &Config,
+) -> Result<PathBuf> {
+    let counters = *app.world().resource::<StepCounters>();
+    let dir = run_dir
+        .join("checkpoints")
+        .join(counters.env_steps_total.to_string());
+    if dir.exists() {
+        return Ok(dir);
+    }
+    let mut agent = app.world_mut().resource_mut::<Agent>();
+    checkpoint::save(&dir, agent.state(), spec, counters, config)?;
+    Ok(dir)
+}

@@ -1,0 +1,97 @@
+//! The `coachnet` binary: config errors come before anything is written; eval prints JSON.
+
+use std::process::Command;
+
+use crate::support::temp_dir;
+
+fn coachnet(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(args)
+        .output()
+        .expect("run coachnet")
+}
+
+#[test]
+fn bad_config_keys_and_values_fail_before_writing() {
+    let out = temp_dir("cli-bad");
+    let o = out.to_str().unwrap();
+    let res = coachnet(&[
+        "train",
+        "--config",
+        "smoke",
+        "--out",
+        o,
+        "--set",
+        "ppo.lerning_rate=0.1",
+    ]);
+    assert!(!res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        stderr.contains("ppo.lerning_rate") && stderr.contains("learning_rate"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing may be written for a bad config");
+
+    let res = coachnet(&[
+        "train",
+        "--config",
+        "smoke",
+        "--out",
+        o,
+        "--set",
+        "n_envs=100000",
+    ]);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success() && stderr.contains("n_envs") && stderr.contains("1..=4096"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+
+    let res = coachnet(&["train", "--config", "no-such-preset", "--out", o]);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success() && stderr.contains("cartpole"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn train_then_eval_prints_the_eval_object() {
+    let out = temp_dir("cli-train");
+    let o = out.to_str().unwrap();
+    let res = coachnet(&[
+        "train",
+        "--config",
+        "smoke",
+        "--out",
+        o,
+        "--quiet",
+        "--set",
+        "total_steps=1024",
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let res = coachnet(&[
+        "eval",
+        "--checkpoint",
+        o,
+        "--episodes",
+        "4",
+        "--seed-start",
+        "10",
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let eval: serde_json::Value = serde_json::from_slice(&res.stdout).expect("JSON on stdout");
+    assert_eq!(eval["episodes"], 4);
+    for key in ["failures", "mean_return", "std_return", "mean_length"] {
+        assert!(eval.get(key).is_some(), "eval lacks {key}");
+    }
+}

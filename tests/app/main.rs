@@ -1,0 +1,8 @@
+//! Whole-App behaviour: stage order and ambiguities, episode flow, physics against analytic
+//! equations, training end to end, determinism, checkpoints and the command line.
+
+mod cartpole_physics;
+mod cli;
+mod pipeline;
+mod support;
+mod training;

@@ -1,0 +1,273 @@
+//! Training end to end on the smoke preset: learning, determinism, evaluation, checkpoints.
+
+use coachnet::agent::AgentMode;
+use coachnet::app::build_app;
+use coachnet::checkpoint;
+use coachnet::config::Config;
+use coachnet::env::{Action, builtin};
+use coachnet::error::Error;
+use coachnet::eval::{EvalReport, evaluate_checkpoint};
+use coachnet::pipeline::{EpisodeLog, ScenarioSource};
+use coachnet::train::{TrainOptions, WALL_CLOCK_KEYS, train};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use serde_json::Value;
+use std::path::Path;
+
+use crate::support::{cartpole, instances, pipeline, temp_dir};
+
+fn smoke() -> Config {
+    Config::resolve("smoke", &[]).unwrap()
+}
+
+fn train_smoke(tag: &str, config: &Config) -> std::path::PathBuf {
+    let dir = temp_dir(tag);
+    train(
+        config,
+        &builtin("cartpole").unwrap(),
+        &dir,
+        &TrainOptions::default(),
+    )
+    .unwrap();
+    dir
+}
+
+/// Mean return of uniformly random actions on the evaluation seeds.
+fn random_policy_return(seeds: &[u64]) -> f64 {
+    let mut app = build_app(
+        &cartpole(4),
+        pipeline(
+            seeds.len(),
+            ScenarioSource::Seeds(seeds.iter().copied().collect()),
+        ),
+        |_| Ok(None),
+    )
+    .unwrap();
+    app.update();
+    let entities = instances(&mut app);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+    let mut finished = Vec::new();
+    for _ in 0..600 {
+        for &e in &entities {
+            app.world_mut().get_mut::<Action>(e).unwrap().0[0] = rng.random_range(-1.0..=1.0);
+        }
+        app.update();
+        finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
+        if finished.len() == seeds.len() {
+            break;
+        }
+    }
+    assert_eq!(finished.len(), seeds.len());
+    EvalReport::from_episodes(&finished).mean_return
+}
+
+#[test]
+fn smoke_training_runs_end_to_end_and_beats_a_random_policy() {
+    let config = smoke();
+    let dir = train_smoke("smoke", &config);
+    for file in ["config.toml", "metrics.jsonl", "summary.json"] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "env",
+        "sampler",
+        "env_steps_total",
+        "env_steps_accepted",
+        "wall_seconds",
+        "env_steps_per_second",
+        "eval",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    for key in [
+        "episodes",
+        "failures",
+        "mean_return",
+        "std_return",
+        "mean_length",
+    ] {
+        assert!(summary["eval"].get(key).is_some(), "eval lacks {key}");
+    }
+    assert!(summary["env_steps_total"].as_u64().unwrap() >= config.total_steps);
+    let lines: Vec<Value> = std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(lines.len() >= 5, "one line per update");
+    for key in [
+        "charts/episode_return",
+        "losses/policy",
+        "losses/value",
+        "charts/sps",
+    ] {
+        assert!(lines[0].get(key).is_some(), "metrics lack {key}");
+    }
+    let seeds: Vec<u64> =
+        (config.eval.seed_start..config.eval.seed_start + config.eval.episodes as u64).collect();
+    let random = random_policy_return(&seeds);
+    let trained = summary["eval"]["mean_return"].as_f64().unwrap();
+    assert!(
+        trained > 2.0 * random,
+        "trained mean return {trained} vs random {random} on the same seeds"
+    );
+    // The resolved config in the run directory reproduces the run's config.
+    assert_eq!(Config::load(&dir.join("config.toml")).unwrap(), config);
+}
+
+fn strip_wall_clock(mut value: Value) -> Value {
+    if let Value::Object(map) = &mut value {
+        for key in WALL_CLOCK_KEYS {
+            map.remove(*key);
+        }
+    }
+    value
+}
+
+fn read_jsonl(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| strip_wall_clock(serde_json::from_str(l).unwrap()))
+        .collect()
+}
+
+#[test]
+fn same_config_and_seed_give_the_same_run() {
+    let config = smoke();
+    let a = train_smoke("det-a", &config);
+    let b = train_smoke("det-b", &config);
+    let ma = read_jsonl(&a.join("metrics.jsonl"));
+    let mb = read_jsonl(&b.join("metrics.jsonl"));
+    assert!(!ma.is_empty());
+    assert_eq!(ma, mb, "metrics.jsonl differs between two runs of one seed");
+    let sa = strip_wall_clock(
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap(),
+    );
+    let sb = strip_wall_clock(
+        serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap(),
+    );
+    assert_eq!(sa, sb);
+    // And another seed gives another run.
+    let c = train_smoke(
+        "det-c",
+        &Config::resolve("smoke", &["seed=2".into()]).unwrap(),
+    );
+    assert_ne!(ma, read_jsonl(&c.join("metrics.jsonl")));
+}
+
+#[test]
+fn evaluation_does_not_depend_on_the_number_of_parallel_instances() {
+    let dir = train_smoke("eval-par", &smoke());
+    let ckpt = checkpoint::load(&dir).unwrap();
+    let env = builtin("cartpole").unwrap();
+    let one = evaluate_checkpoint(&env, &ckpt, 6, 500, 1).unwrap();
+    let three = evaluate_checkpoint(&env, &ckpt, 6, 500, 3).unwrap();
+    assert_eq!(one, three);
+    assert_eq!(one.episodes, 6);
+}
+
+#[test]
+fn broken_checkpoints_are_reported_clearly() {
+    let dir = train_smoke("ckpt", &smoke());
+    let ckpt_dir = checkpoint::resolve(&dir).unwrap();
+    let env = builtin("cartpole").unwrap();
+    let spec = coachnet::env::cartpole::CartPolePlugin::default().spec();
+
+    // A good checkpoint loads, as a run directory or as the checkpoint itself.
+    assert!(
+        checkpoint::load(&dir)
+            .unwrap()
+            .to_agent(&spec, 2, AgentMode::Evaluate)
+            .is_ok()
+    );
+
+    let copy = |tag: &str| {
+        let target = temp_dir(tag);
+        std::fs::create_dir_all(&target).unwrap();
+        for entry in std::fs::read_dir(&ckpt_dir).unwrap() {
+            let entry = entry.unwrap();
+            std::fs::copy(entry.path(), target.join(entry.file_name())).unwrap();
+        }
+        target
+    };
+
+    let missing = copy("ckpt-missing");
+    std::fs::remove_file(missing.join("policy.bpk")).unwrap();
+    let err = checkpoint::load(&missing)
+        .err()
+        .expect("missing file")
+        .to_string();
+    assert!(err.contains("missing policy.bpk"), "{err}");
+
+    let corrupt = copy("ckpt-corrupt");
+    std::fs::write(corrupt.join("policy.bpk"), b"not a burnpack").unwrap();
+    let err = checkpoint::load(&corrupt)
+        .unwrap()
+        .to_agent(&spec, 2, AgentMode::Evaluate)
+        .err()
+        .expect("corrupt")
+        .to_string();
+    assert!(
+        err.contains("policy.bpk") && err.contains("corrupt"),
+        "{err}"
+    );
+
+    let bad_json = copy("ckpt-json");
+    std::fs::write(bad_json.join("agent.json"), b"{ \"format_version\": ").unwrap();
+    let err = checkpoint::load(&bad_json)
+        .err()
+        .expect("corrupt json")
+        .to_string();
+    assert!(
+        err.contains("agent.json") && err.contains("corrupt"),
+        "{err}"
+    );
+
+    let mismatch = copy("ckpt-dims");
+    let text = std::fs::read_to_string(mismatch.join("agent.json")).unwrap();
+    let mut manifest: Value = serde_json::from_str(&text).unwrap();
+    manifest["shape"]["observation_dim"] = Value::from(7);
+    std::fs::write(mismatch.join("agent.json"), manifest.to_string()).unwrap();
+    let err = checkpoint::load(&mismatch)
+        .unwrap()
+        .to_agent(&spec, 2, AgentMode::Evaluate)
+        .err()
+        .expect("dims");
+    assert!(
+        matches!(
+            err,
+            Error::Dimension {
+                expected: 4,
+                got: 7,
+                ..
+            }
+        ),
+        "{err}"
+    );
+
+    let nowhere = checkpoint::load(Path::new("/definitely/not/here"))
+        .err()
+        .expect("absent")
+        .to_string();
+    assert!(nowhere.contains("does not exist"), "{nowhere}");
+    let _ = env;
+}
+
+#[test]
+fn a_run_never_overwrites_an_existing_run_directory() {
+    let config = smoke();
+    let dir = train_smoke("no-overwrite", &config);
+    let before = std::fs::read(dir.join("summary.json")).unwrap();
+    let err = train(
+        &config,
+        &builtin("cartpole").unwrap(),
+        &dir,
+        &TrainOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(err, Error::RunDirExists(_)), "{err}");
+    assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), before);
+}
