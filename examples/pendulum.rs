@@ -16,6 +16,7 @@ use bevy_rapier3d::plugin::context::{
 };
 use bevy_rapier3d::prelude::*;
 use coachnet::env::articulation::{ContextSetsMut, JointState, read_joint, write_articulation};
+use coachnet::physics::InstanceWorld;
 use coachnet::prelude::*;
 use rand::RngExt;
 
@@ -51,11 +52,13 @@ impl Plugin for PendulumPlugin {
     }
 }
 
-fn spawn(mut commands: Commands, instances: Query<(Entity, &EnvInstance)>) {
-    for (entity, instance) in &instances {
+fn spawn(mut commands: Commands, instances: Query<(Entity, &EnvInstance, &InstanceWorld)>) {
+    for (entity, instance, world) in &instances {
+        // Every body goes into the instance's physics world.
+        let link = RapierContextEntityLink(world.0);
         let origin = Vec3::new(0.0, 2.0 * instance.index as f32, 0.0);
         let anchor = commands
-            .spawn((RigidBody::Fixed, Transform::from_translation(origin)))
+            .spawn((RigidBody::Fixed, Transform::from_translation(origin), link))
             .id();
         let inertia = MASS * LENGTH * LENGTH / 12.0;
         let rod = commands
@@ -69,6 +72,7 @@ fn spawn(mut commands: Commands, instances: Query<(Entity, &EnvInstance)>) {
                     principal_inertia: Vec3::new(inertia, inertia, 1e-3),
                 }),
                 Sleeping::disabled(),
+                link,
                 MultibodyJoint::new(
                     anchor,
                     RevoluteJointBuilder::new(Vec3::Y)
@@ -166,8 +170,7 @@ fn reset(
                 joints: &mut joint_set,
                 colliders: &mut colliders,
             },
-            &[(joint.0, JointState::single(angle, speed))],
-            0.0,
+            &[(joint.0, JointState::single(angle, speed), 0.0)],
         );
         if written.is_ok() {
             obs.0.copy_from_slice(&observation(angle, speed));

@@ -19,6 +19,9 @@ pub fn build_app(
 ) -> Result<App> {
     let mut app = App::new();
     app.add_plugins((TaskPoolPlugin::default(), TimePlugin));
+    // bevy_rapier runs Bevy's transform propagation inside its sync set, so TransformPlugin (a
+    // second propagation every frame) is left out; the propagation reads this resource.
+    app.init_resource::<bevy::transform::StaticTransformOptimizations>();
     env.install(&mut app);
     let spec = app
         .world()

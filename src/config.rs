@@ -17,6 +17,7 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../assets/experiments/cartpole.toml"),
     ),
     ("smoke", include_str!("../assets/experiments/smoke.toml")),
+    ("hopper", include_str!("../assets/experiments/hopper.toml")),
 ];
 
 /// The preset that `coachnet` runs when it is given no arguments.
@@ -45,6 +46,19 @@ pub struct Config {
     pub eval: EvalConfig,
     /// Checkpoint cadence.
     pub checkpoint: CheckpointConfig,
+    /// Physics world layout.
+    pub physics: PhysicsConfig,
+}
+
+/// How the physics of the instances is laid out and stepped.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// `separate` (one rapier world per instance, stepped in parallel) or `shared` (one world,
+    /// robots isolated by collision groups).
+    pub worlds: String,
+    /// Threads stepping separate worlds.
+    pub threads: usize,
 }
 
 /// Which environment to build.
@@ -186,6 +200,10 @@ impl Default for Config {
                 n_envs: 10,
             },
             checkpoint: CheckpointConfig { every_steps: 0 },
+            physics: PhysicsConfig {
+                worlds: "separate".into(),
+                threads: 2,
+            },
         }
     }
 }
@@ -229,6 +247,16 @@ impl Config {
     /// The PPO batch size: accepted transitions per update.
     pub fn batch_size(&self) -> usize {
         self.ppo.n_steps * self.n_envs
+    }
+
+    /// The physics settings of an App for this config.
+    pub fn physics_settings(&self) -> crate::physics::PhysicsSettings {
+        crate::physics::PhysicsSettings {
+            layout: crate::physics::WorldLayout::parse(&self.physics.worlds)
+                .unwrap_or(crate::physics::WorldLayout::Separate),
+            threads: self.physics.threads,
+            counters: false,
+        }
     }
 
     /// The minibatch size: the batch split into `ppo.n_minibatches` parts.
@@ -300,6 +328,12 @@ impl Config {
             crate::env::MAX_EVAL_SEED,
         )?;
         int_range("eval.n_envs", self.eval.n_envs as u64, 1, 4096)?;
+        one_of(
+            "physics.worlds",
+            &self.physics.worlds,
+            &["separate", "shared"],
+        )?;
+        int_range("physics.threads", self.physics.threads as u64, 1, 64)?;
         Ok(())
     }
 }

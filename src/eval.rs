@@ -12,6 +12,7 @@ use crate::app::build_app;
 use crate::checkpoint::Checkpoint;
 use crate::env::{EnvFactory, EnvSpec};
 use crate::error::{Error, Result};
+use crate::physics::PhysicsSettings;
 use crate::pipeline::{EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource};
 use crate::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
@@ -67,6 +68,7 @@ pub fn evaluate(
     make_agent: impl FnOnce(&EnvSpec, usize) -> Result<AgentState>,
     seeds: &[u64],
     n_envs: usize,
+    physics: PhysicsSettings,
 ) -> Result<Vec<FinishedEpisode>> {
     let n_envs = n_envs.clamp(1, seeds.len().max(1));
     let pipeline = CoachNetPlugin {
@@ -74,6 +76,7 @@ pub fn evaluate(
             n_envs,
             prefix_len: 1,
             judge_seed: 0,
+            physics,
         },
         scenarios: ScenarioSource::Seeds(seeds.iter().copied().collect::<VecDeque<_>>()),
         rule: AcceptanceRule::AlwaysAccept,
@@ -116,6 +119,7 @@ pub fn evaluate_checkpoint(
     episodes: usize,
     seed_start: u64,
     n_envs: usize,
+    physics: PhysicsSettings,
 ) -> Result<EvalReport> {
     let seeds: Vec<u64> = (seed_start..seed_start + episodes as u64).collect();
     let finished = evaluate(
@@ -123,6 +127,7 @@ pub fn evaluate_checkpoint(
         |spec, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate),
         &seeds,
         n_envs,
+        physics,
     )?;
     Ok(EvalReport::from_episodes(&finished))
 }

@@ -18,12 +18,14 @@
 
 pub mod agent;
 pub mod app;
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
 pub mod eval;
 pub mod normalize;
+pub mod physics;
 pub mod pipeline;
 pub mod plugin;
 pub mod policy;

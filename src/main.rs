@@ -4,10 +4,12 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+use coachnet::bench;
 use coachnet::checkpoint;
 use coachnet::config::{Config, DEFAULT_PRESET, PRESETS};
 use coachnet::env;
 use coachnet::eval::evaluate_checkpoint;
+use coachnet::physics::{PhysicsSettings, WorldLayout};
 use coachnet::train::{TrainOptions, fresh_run_dir, train};
 
 /// CoachNet adversarial sampling for RL: train, evaluate and inspect agents.
@@ -28,6 +30,36 @@ enum Command {
     Eval(EvalArgs),
     /// Print a resolved config (every default written out).
     Config(ConfigArgs),
+    /// Throughput of the whole pipeline with random actions.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Environment name.
+    #[arg(long)]
+    env: String,
+    /// Instances stepped in lock-step.
+    #[arg(long, default_value_t = 8)]
+    n_envs: usize,
+    /// Environment steps to time (after a warm-up of 200 control steps).
+    #[arg(long, default_value_t = 100_000)]
+    steps: u64,
+    /// `separate` (one world per instance) or `shared`.
+    #[arg(long, default_value = "separate")]
+    worlds: String,
+    /// Threads stepping separate worlds.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Also record rapier's timers (slower; for profiling, not for headline figures).
+    #[arg(long)]
+    profile: bool,
+    /// Seed of scenarios and random actions.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -87,7 +119,59 @@ fn main() -> Result<()> {
         Some(Command::Train(args)) => run_train(args),
         Some(Command::Eval(args)) => run_eval(args),
         Some(Command::Config(args)) => run_config(args),
+        Some(Command::Bench(args)) => run_bench(args),
     }
+}
+
+fn run_bench(args: BenchArgs) -> Result<()> {
+    let env = env::builtin(&args.env)?;
+    let layout = WorldLayout::parse(&args.worlds).with_context(|| {
+        format!(
+            "--worlds must be `separate` or `shared`, not `{}`",
+            args.worlds
+        )
+    })?;
+    anyhow::ensure!(args.n_envs >= 1, "--n-envs must be at least 1");
+    let physics = PhysicsSettings {
+        layout,
+        threads: args.threads.max(1),
+        counters: args.profile,
+    };
+    let report = bench::run(&env, args.n_envs, args.steps, physics, args.seed)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
+    println!(
+        "{} x{} ({} worlds, {} threads): {:.0} env steps/s, {:.1} simulated s per wall s ({} steps, {} episodes, {:.2} s)",
+        report.env,
+        report.n_envs,
+        report.worlds,
+        report.threads,
+        report.env_steps_per_second,
+        report.sim_seconds_per_second,
+        report.env_steps,
+        report.episodes,
+        report.wall_seconds
+    );
+    let shares: Vec<String> = report
+        .stage_share
+        .iter()
+        .map(|(name, share)| format!("{name} {:.1}%", 100.0 * share))
+        .collect();
+    println!("  stages: {}", shares.join(", "));
+    if args.profile {
+        let r = report.rapier_seconds_per_env_step;
+        println!(
+            "  rapier per env step: {:.1} us (collision detection {:.1}, solver {:.1}, islands {:.1}, update {:.1})",
+            r.step * 1e6,
+            r.collision_detection * 1e6,
+            r.solver * 1e6,
+            r.islands * 1e6,
+            r.update * 1e6
+        );
+    }
+    Ok(())
 }
 
 fn run_train(args: TrainArgs) -> Result<()> {
@@ -140,12 +224,14 @@ fn run_train(args: TrainArgs) -> Result<()> {
 fn run_eval(args: EvalArgs) -> Result<()> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let env = env::builtin(&checkpoint.manifest.env.name)?;
+    let physics = checkpoint.config.physics_settings();
     let report = evaluate_checkpoint(
         &env,
         &checkpoint,
         args.episodes,
         args.seed_start,
         args.n_envs,
+        physics,
     )?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -16,6 +16,8 @@ pub struct PipelineSettings {
     pub prefix_len: u32,
     /// Seed of the Judge stage's acceptance draws.
     pub judge_seed: u64,
+    /// Physics world layout and threads.
+    pub physics: crate::physics::PhysicsSettings,
 }
 
 /// Where the scenario seeds of new episodes come from.

@@ -10,14 +10,13 @@
 //! and [`Telemetry`] runs in `Last`. Physics holds bevy_rapier's own sets (sync, step, writeback)
 //! with a fixed timestep of `EnvSpec::control_dt`, split into `EnvSpec::substeps` rapier steps.
 
+use bevy::platform::collections::HashSet;
 use bevy::prelude::*;
 use bevy_rapier3d::plugin::RapierContextInitialization;
-use bevy_rapier3d::prelude::{
-    NoUserData, PhysicsSet, RapierConfiguration, RapierPhysicsPlugin, TimestepMode,
-};
-use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
+use bevy_rapier3d::prelude::{NoUserData, PhysicsSet, RapierPhysicsPlugin, TimestepMode};
 
 use crate::env::EnvSpec;
+use crate::physics::{PhysicsPool, RapierTimers, step_worlds};
 use crate::pipeline::{EpisodeLog, PipelineSettings, ScenarioSource, StepCounters};
 use crate::sampler::{AcceptanceRule, EpisodeVerdict};
 use crate::systems::judge::JudgeRng;
@@ -99,7 +98,20 @@ impl Plugin for CoachNetPlugin {
             .init_resource::<StepCounters>()
             .init_resource::<EpisodeLog>()
             .add_message::<EpisodeVerdict>()
-            .add_plugins(RapierPhysicsPlugin::<NoUserData>::default().in_schedule(Update))
+            .insert_resource(self.settings.physics)
+            .insert_resource(PhysicsPool::new(self.settings.physics.threads))
+            .init_resource::<RapierTimers>()
+            // The pipeline spawns the physics worlds itself (one per instance, or one shared).
+            .insert_resource(RapierContextInitialization::NoAutomaticRapierContext)
+            .add_plugins(
+                RapierPhysicsPlugin::<NoUserData>::default()
+                    .in_schedule(Update)
+                    .with_physics_sets_systems(HashSet::from_iter([
+                        PhysicsSet::SyncBackend,
+                        PhysicsSet::Writeback,
+                    ])),
+            )
+            .add_systems(Update, step_worlds.in_set(PhysicsSet::StepSimulation))
             .configure_sets(
                 Update,
                 (
@@ -146,23 +158,9 @@ impl Plugin for CoachNetPlugin {
             .get_resource::<EnvSpec>()
             .cloned()
             .expect("CoachNetPlugin needs an environment plugin that inserts EnvSpec");
-        let integration_parameters = IntegrationParameters {
-            num_solver_iterations: spec.solver_iterations,
-            ..IntegrationParameters::default()
-        };
-        let rapier_configuration = RapierConfiguration {
-            gravity: Vec3::from_array(spec.gravity),
-            ..RapierConfiguration::new(1.0)
-        };
         app.insert_resource(TimestepMode::Fixed {
             dt: spec.control_dt,
             substeps: spec.substeps,
-        })
-        .insert_resource(
-            RapierContextInitialization::InitializeDefaultRapierContext {
-                integration_parameters,
-                rapier_configuration,
-            },
-        );
+        });
     }
 }

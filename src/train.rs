@@ -204,6 +204,7 @@ pub fn train(
             n_envs: config.n_envs,
             prefix_len: config.sampler.prefix_len as u32,
             judge_seed: crate::env::splitmix64(config.seed ^ 0x1d9e),
+            physics: config.physics_settings(),
         },
         scenarios: ScenarioSource::Training {
             run_seed: config.seed,
@@ -308,6 +309,7 @@ pub fn train(
         config.eval.episodes,
         config.eval.seed_start,
         config.eval.n_envs,
+        config.physics_settings(),
     )?;
     let summary = Summary {
         env: spec.name.clone(),

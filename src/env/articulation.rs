@@ -85,47 +85,48 @@ pub struct ContextSetsMut<'a> {
 
 /// Sets the state of the joints of one multibody and makes rapier consistent with it.
 ///
-/// All `targets` must belong to the same multibody (one articulated robot). Joints of that
-/// multibody that are not listed keep their coordinates and get zero velocity.
-/// `joint_damping` replaces rapier's default per-DoF damping (0.1 on angular DoFs) for every
-/// DoF of the multibody, in N·m·s/rad (or N·s/m for sliders).
+/// `targets` lists `(joint, state, damping)`; all joints must belong to the same multibody (one
+/// articulated robot). Each listed joint gets the given coordinates and velocities, even if its
+/// current coordinates are not finite (the joint's coordinates are rebuilt from zero). Joints of
+/// the multibody that are not listed keep their coordinates and get zero velocity. `damping`
+/// replaces rapier's default per-DoF damping (0.1 on angular DoFs) for that joint's DoFs, in
+/// N·m·s/rad (N·s/m for sliders); unlisted joints get zero damping.
 pub fn write_articulation(
     sets: ContextSetsMut<'_>,
-    targets: &[(MultibodyJointHandle, JointState)],
-    joint_damping: f32,
+    targets: &[(MultibodyJointHandle, JointState, f32)],
 ) -> Result<()> {
-    let Some((first, _)) = targets.first() else {
+    let Some((first, _, _)) = targets.first() else {
         return Ok(());
     };
-    let multibody_index = sets
+    let unknown = || Error::NonFinite("articulation reset: unknown joint handle".into());
+    let root_body = sets
         .joints
         .multibody_joints
         .get(*first)
         .map(|(mb, _)| mb.root().rigid_body_handle())
-        .ok_or_else(|| Error::NonFinite("articulation reset: unknown joint handle".into()))?;
-    let mut displacement = Vec::new();
-    let mut velocity = Vec::new();
-    {
-        let (multibody, _) = sets
+        .ok_or_else(unknown)?;
+    let ndofs = sets
+        .joints
+        .multibody_joints
+        .get(*first)
+        .map(|(mb, _)| mb.ndofs())
+        .ok_or_else(unknown)?;
+    let mut displacement = vec![0.0; ndofs];
+    let mut velocity = vec![0.0; ndofs];
+    let mut damping = vec![0.0; ndofs];
+    for (handle, target, joint_damping) in targets {
+        let (multibody, link_id) = sets
             .joints
             .multibody_joints
-            .get(*first)
-            .expect("checked above");
-        displacement.resize(multibody.ndofs(), 0.0);
-        velocity.resize(multibody.ndofs(), 0.0);
-    }
-    for (handle, target) in targets {
-        let (multibody, link_id) =
-            sets.joints.multibody_joints.get(*handle).ok_or_else(|| {
-                Error::NonFinite("articulation reset: unknown joint handle".into())
-            })?;
-        if multibody.root().rigid_body_handle() != multibody_index {
+            .get_mut(*handle)
+            .ok_or_else(unknown)?;
+        if multibody.root().rigid_body_handle() != root_body {
             return Err(Error::InvalidConfig(
                 "write_articulation: all joints must belong to one multibody".into(),
             ));
         }
-        let link = multibody.link(link_id).expect("link of a live joint");
-        let (current, dofs) = free_coordinates(&link.joint);
+        let link = multibody.link_mut(link_id).expect("link of a live joint");
+        let dofs = link.joint.ndofs();
         if dofs != target.dofs {
             return Err(Error::Dimension {
                 what: "joint degrees of freedom".into(),
@@ -133,13 +134,17 @@ pub fn write_articulation(
                 got: target.dofs,
             });
         }
+        // Rebuild the joint at zero coordinates, so that the displacement below lands exactly on
+        // the target whatever the current (possibly non-finite) coordinates are.
+        link.joint = MultibodyJoint::new(link.joint.data, link.joint.kinematic);
         let offset = link.assembly_id();
         for k in 0..dofs {
             if !target.position[k].is_finite() || !target.velocity[k].is_finite() {
                 return Err(Error::NonFinite("articulation reset target".into()));
             }
-            displacement[offset + k] = target.position[k] - current[k];
+            displacement[offset + k] = target.position[k];
             velocity[offset + k] = target.velocity[k];
+            damping[offset + k] = *joint_damping;
         }
     }
     let (multibody, _) = sets
@@ -151,7 +156,7 @@ pub fn write_articulation(
     multibody
         .generalized_velocity_mut()
         .copy_from_slice(&velocity);
-    multibody.damping_mut().fill(joint_damping);
+    multibody.damping_mut().copy_from_slice(&damping);
     multibody.forward_kinematics(&sets.bodies.bodies, false);
     multibody.update_rigid_bodies(&mut sets.bodies.bodies, true);
     sets.bodies

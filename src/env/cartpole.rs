@@ -23,6 +23,7 @@ use crate::env::articulation::{ContextSetsMut, JointState, read_joint, write_art
 use crate::env::{
     Action, EnvInstance, EnvSpec, Observation, ResetRequest, StepOutcome, scenario_rng,
 };
+use crate::physics::InstanceWorld;
 use crate::plugin::Stage;
 
 /// Cart mass, kg.
@@ -106,14 +107,19 @@ pub fn pole_inertia() -> f32 {
     POLE_MASS * POLE_HALF_LENGTH * POLE_HALF_LENGTH / 3.0
 }
 
-fn spawn_cartpoles(mut commands: Commands, instances: Query<(Entity, &EnvInstance)>) {
-    for (entity, instance) in &instances {
+fn spawn_cartpoles(
+    mut commands: Commands,
+    instances: Query<(Entity, &EnvInstance, &InstanceWorld)>,
+) {
+    for (entity, instance, world) in &instances {
         let origin = Vec3::new(0.0, instance.index as f32 * INSTANCE_SPACING, 0.0);
+        let link = RapierContextEntityLink(world.0);
         let anchor = commands
             .spawn((
                 Name::new("cartpole anchor"),
                 RigidBody::Fixed,
                 Transform::from_translation(origin),
+                link,
             ))
             .id();
         let cart = commands
@@ -128,6 +134,7 @@ fn spawn_cartpoles(mut commands: Commands, instances: Query<(Entity, &EnvInstanc
                     principal_inertia: Vec3::splat(0.1),
                 }),
                 Sleeping::disabled(),
+                link,
                 MultibodyJoint::new(anchor, PrismaticJointBuilder::new(Vec3::X).into()),
             ))
             .id();
@@ -146,6 +153,7 @@ fn spawn_cartpoles(mut commands: Commands, instances: Query<(Entity, &EnvInstanc
                     principal_inertia: Vec3::new(i, i, 1e-4),
                 }),
                 Sleeping::disabled(),
+                link,
                 MultibodyJoint::new(
                     cart,
                     RevoluteJointBuilder::new(Vec3::Y)
@@ -267,10 +275,9 @@ pub fn set_state(
             colliders: &mut colliders,
         },
         &[
-            (cart_joint.0, JointState::single(state[0], state[1])),
-            (pole_joint.0, JointState::single(state[2], state[3])),
+            (cart_joint.0, JointState::single(state[0], state[1]), 0.0),
+            (pole_joint.0, JointState::single(state[2], state[3]), 0.0),
         ],
-        0.0,
     )
     .is_ok()
 }

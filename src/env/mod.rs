@@ -3,7 +3,10 @@
 //! An environment is a Bevy [`Plugin`](bevy::app::Plugin) that
 //! 1. inserts its [`EnvSpec`] resource in `build`;
 //! 2. spawns the bodies of every [`EnvInstance`] in `Startup` (instances are spawned by the
-//!    pipeline in `PreStartup`) and keeps whatever handles it needs on the instance entity;
+//!    pipeline in `PreStartup`) into the instance's physics world
+//!    ([`InstanceWorld`](crate::physics::InstanceWorld): give each body
+//!    `RapierContextEntityLink(world)`), and keeps whatever handles it needs on the instance
+//!    entity;
 //! 3. adds one system to each of [`Stage::Actuate`](crate::plugin::Stage::Actuate) (turn
 //!    [`Action`] into forces), [`Stage::Observe`](crate::plugin::Stage::Observe) (write
 //!    [`Observation`] and [`StepOutcome`]) and [`Stage::Reset`](crate::plugin::Stage::Reset)
@@ -15,11 +18,13 @@
 //! it until the Reset stage has set it up. The step limit (truncation) is enforced by the
 //! pipeline from [`EnvSpec::max_episode_steps`]; environments report only `terminated`.
 //!
-//! CartPole is written against exactly this contract, and `examples/pendulum.rs` shows an
-//! environment defined outside the crate.
+//! CartPole and the locomotion robots are written against exactly this contract, and
+//! `examples/pendulum.rs` shows an environment defined outside the crate.
 
 pub mod articulation;
 pub mod cartpole;
+pub mod locomotion;
+pub mod robot;
 
 use bevy::prelude::*;
 use rand::SeedableRng;
@@ -160,6 +165,10 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
             "cartpole",
             cartpole::CartPolePlugin::default(),
         )),
+        "hopper" | "walker2d" | "halfcheetah" => Ok(EnvFactory::new(
+            name,
+            locomotion::LocomotionPlugin::new(robot::builtin_robot(name)?),
+        )),
         _ => Err(Error::UnknownEnv {
             name: name.to_string(),
             known: BUILTIN_ENVS.join(", "),
@@ -168,7 +177,7 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
 }
 
 /// Names accepted by [`builtin`].
-pub const BUILTIN_ENVS: &[&str] = &["cartpole"];
+pub const BUILTIN_ENVS: &[&str] = &["cartpole", "hopper", "walker2d", "halfcheetah"];
 
 #[cfg(test)]
 mod tests {

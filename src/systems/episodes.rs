@@ -5,19 +5,22 @@ use bevy::prelude::*;
 use crate::env::{
     Action, EnvInstance, EnvSpec, ForwardDistance, Observation, ResetRequest, StepOutcome,
 };
+use crate::physics::{InstanceWorld, spawn_worlds};
 use crate::pipeline::{
     Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource,
     StepCounters,
 };
 
-/// `PreStartup`: spawns `n_envs` instance entities, each with its first scenario seed pending.
+/// `PreStartup`: spawns the physics worlds and `n_envs` instance entities, each with its world
+/// and its first scenario seed pending.
 pub fn spawn_instances(
     mut commands: Commands,
     settings: Res<PipelineSettings>,
     spec: Res<EnvSpec>,
     mut scenarios: ResMut<ScenarioSource>,
 ) {
-    for index in 0..settings.n_envs {
+    let worlds = spawn_worlds(&mut commands, &spec, &settings.physics, settings.n_envs);
+    for (index, world) in worlds.into_iter().enumerate() {
         let (episode, reset) = match scenarios.next_seed(index, 0) {
             Some(seed) => (Episode::start(seed, 0), ResetRequest(Some(seed))),
             None => (Episode::idle(0), ResetRequest(None)),
@@ -30,6 +33,7 @@ pub fn spawn_instances(
             StepOutcome::default(),
             reset,
             episode,
+            InstanceWorld(world),
         ));
     }
 }

@@ -3,6 +3,7 @@
 
 mod cartpole_physics;
 mod cli;
+mod locomotion;
 mod pipeline;
 mod support;
 mod training;

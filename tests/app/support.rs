@@ -3,6 +3,7 @@
 use bevy::prelude::*;
 use coachnet::env::EnvFactory;
 use coachnet::env::cartpole::CartPolePlugin;
+use coachnet::physics::PhysicsSettings;
 use coachnet::pipeline::{PipelineSettings, ScenarioSource};
 use coachnet::plugin::CoachNetPlugin;
 use coachnet::sampler::AcceptanceRule;
@@ -10,11 +11,21 @@ use std::path::PathBuf;
 
 /// A CoachNetPlugin with always-accept sampling.
 pub fn pipeline(n_envs: usize, scenarios: ScenarioSource) -> CoachNetPlugin {
+    pipeline_with(n_envs, scenarios, PhysicsSettings::default())
+}
+
+/// The same with given physics settings.
+pub fn pipeline_with(
+    n_envs: usize,
+    scenarios: ScenarioSource,
+    physics: PhysicsSettings,
+) -> CoachNetPlugin {
     CoachNetPlugin {
         settings: PipelineSettings {
             n_envs,
             prefix_len: 5,
             judge_seed: 9,
+            physics,
         },
         scenarios,
         rule: AcceptanceRule::AlwaysAccept,

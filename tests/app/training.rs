@@ -163,8 +163,9 @@ fn evaluation_does_not_depend_on_the_number_of_parallel_instances() {
     let dir = train_smoke("eval-par", &smoke());
     let ckpt = checkpoint::load(&dir).unwrap();
     let env = builtin("cartpole").unwrap();
-    let one = evaluate_checkpoint(&env, &ckpt, 6, 500, 1).unwrap();
-    let three = evaluate_checkpoint(&env, &ckpt, 6, 500, 3).unwrap();
+    let physics = ckpt.config.physics_settings();
+    let one = evaluate_checkpoint(&env, &ckpt, 6, 500, 1, physics).unwrap();
+    let three = evaluate_checkpoint(&env, &ckpt, 6, 500, 3, physics).unwrap();
     assert_eq!(one, three);
     assert_eq!(one.episodes, 6);
 }

@@ -1,0 +1,79 @@
+//! Learner benchmark: the cost of one PPO minibatch step (forward, backward, global gradient
+//! clipping, Adam) for the locomotion policy shape, by minibatch size, and what it implies for
+//! end-to-end throughput.
+//!
+//! Run with `cargo bench --bench learner`. Arguments: observation size, action size (default
+//! 15 3: Hopper).
+
+use burn::tensor::Device;
+use coachnet::config::Config;
+use coachnet::policy::{ActorCritic, PolicyShape};
+use coachnet::ppo::{Batch, PpoLearner};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let (obs_dim, act_dim) = (
+        args.first().copied().unwrap_or(15),
+        args.get(1).copied().unwrap_or(3),
+    );
+    let config = Config::resolve("hopper", &[]).expect("hopper preset");
+    let shape = PolicyShape {
+        observation_dim: obs_dim,
+        action_dim: act_dim,
+        hidden: config.policy.hidden.clone(),
+        activation: config.policy.activation.clone(),
+    };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+    println!(
+        "policy {obs_dim} -> {:?} -> {act_dim} (actor and critic), flex backend, one thread",
+        shape.hidden
+    );
+    println!("minibatch  ms/step  us/sample  (10 epochs: learner us per env step)");
+    for mb in [64usize, 128, 256, 512, 1024] {
+        let device = Device::flex().autodiff();
+        let model = ActorCritic::new(&shape, -0.5, &mut rng, &device);
+        let mut learner = PpoLearner::new(model, &config.ppo, device, obs_dim, act_dim);
+        let n = mb * 8;
+        let batch = Batch {
+            obs: (0..n * obs_dim)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect(),
+            actions: (0..n * act_dim)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect(),
+            log_probs: (0..n).map(|_| rng.random_range(-3.0..-1.0)).collect(),
+            values: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            advantages: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            returns: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        };
+        let mut ppo = config.ppo.clone();
+        ppo.n_epochs = 1;
+        ppo.n_minibatches = 8;
+        ppo.target_kl = 0.0;
+        // Warm up, then time three passes of 8 minibatch steps.
+        learner
+            .update(&batch, &ppo, 3e-4, &mut rng)
+            .expect("update");
+        let started = Instant::now();
+        let mut steps = 0;
+        for _ in 0..3 {
+            steps += learner
+                .update(&batch, &ppo, 3e-4, &mut rng)
+                .expect("update")
+                .minibatch_steps;
+        }
+        let per_step = started.elapsed().as_secs_f64() / steps as f64;
+        println!(
+            "{mb:>9}  {:>7.2}  {:>9.2}  {:>8.1}",
+            per_step * 1e3,
+            per_step * 1e6 / mb as f64,
+            10.0 * per_step * 1e6 / mb as f64
+        );
+    }
+}

@@ -1,0 +1,256 @@
+//! Hopper, Walker2D and HalfCheetah: falling, joint limits, finiteness, determinism, layout.
+
+use bevy::ecs::system::RunSystemOnce;
+use bevy::prelude::*;
+use bevy_rapier3d::plugin::context::RapierContextJoints;
+use bevy_rapier3d::prelude::RapierMultibodyJointHandle;
+use coachnet::app::build_app;
+use coachnet::env::locomotion::{RobotModel, RobotParts, force_pose, observation, state_of};
+use coachnet::env::{Action, Observation, StepOutcome, builtin};
+use coachnet::physics::{PhysicsSettings, WorldLayout};
+use coachnet::pipeline::{EpisodeEnd, EpisodeLog, ScenarioSource};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+
+use crate::support::{instances, pipeline_with};
+
+const ROBOTS: [&str; 3] = ["hopper", "walker2d", "halfcheetah"];
+
+fn app(robot: &str, n_envs: usize, seed: u64, layout: WorldLayout) -> App {
+    let physics = PhysicsSettings {
+        layout,
+        threads: 2,
+        counters: false,
+    };
+    let mut app = build_app(
+        &builtin(robot).unwrap(),
+        pipeline_with(n_envs, ScenarioSource::Training { run_seed: seed }, physics),
+        |_| Ok(None),
+    )
+    .unwrap();
+    app.update();
+    app
+}
+
+fn set_actions(app: &mut App, entities: &[Entity], rng: &mut Xoshiro256PlusPlus) {
+    for &e in entities {
+        for a in app.world_mut().get_mut::<Action>(e).unwrap().0.iter_mut() {
+            *a = rng.random_range(-1.0..=1.0);
+        }
+    }
+}
+
+/// With zero torque from the nominal pose, every robot collapses and its episode fails. The
+/// bound: a body released from rest falls 0.45 m (Hopper's and Walker2D's torso from 1.25 m to
+/// the 0.8 m threshold) in sqrt(2 * 0.45 / 9.8) = 0.30 s, 18 control steps, if nothing held it;
+/// the passive joints (damping only) fold within a few times that, so 150 steps (2.5 s) is a
+/// generous bound. HalfCheetah stands on folding legs until a shin or thigh reaches the ground
+/// or it pitches over, within the same bound.
+#[test]
+fn with_zero_action_every_robot_falls_and_fails() {
+    for robot in ROBOTS {
+        let mut app = app(robot, 1, 1, WorldLayout::Separate);
+        let e = instances(&mut app)[0];
+        let n = app.world().resource::<RobotModel>().actuated.len();
+        assert!(force_pose(app.world_mut(), e, vec![0.0; n]));
+        let mut failed_at = None;
+        for step in 1..=150 {
+            app.update();
+            let log = &app.world().resource::<EpisodeLog>().finished;
+            if let Some(ep) = log.first() {
+                assert_eq!(ep.end, EpisodeEnd::Terminated, "{robot}");
+                failed_at = Some(step);
+                break;
+            }
+        }
+        let step = failed_at.unwrap_or_else(|| panic!("{robot} did not fail within 150 steps"));
+        eprintln!("{robot}: zero action from the nominal pose fails at step {step}");
+        assert!(
+            step > 5,
+            "{robot} failed at once ({step}): the nominal pose must be valid"
+        );
+    }
+}
+
+/// 10,000 random-action steps per robot: every joint angle within its range (rapier's limit
+/// constraints are soft, so a little penetration is allowed: 0.05 rad), and nothing non-finite.
+#[test]
+fn random_actions_respect_joint_limits_and_stay_finite() {
+    for robot in ROBOTS {
+        let mut app = app(robot, 8, 2, WorldLayout::Separate);
+        let entities = instances(&mut app);
+        let model = app.world().resource::<RobotModel>().clone();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let mut worst = 0.0f32;
+        let mut episodes = 0;
+        for _ in 0..10_000 / 8 {
+            set_actions(&mut app, &entities, &mut rng);
+            app.update();
+            for &e in &entities {
+                let outcome = *app.world().get::<StepOutcome>(e).unwrap();
+                assert!(!outcome.non_finite, "{robot}: non-finite physics");
+                let obs = &app.world().get::<Observation>(e).unwrap().0;
+                assert!(obs.iter().all(|v| v.is_finite()), "{robot}: {obs:?}");
+                let state = state_of(app.world_mut(), e).unwrap();
+                for (q, joint) in state.joint_positions.iter().zip(&model.actuated) {
+                    let beyond = (joint.lower - q).max(q - joint.upper).max(0.0);
+                    worst = worst.max(beyond);
+                }
+            }
+            episodes += app
+                .world_mut()
+                .resource_mut::<EpisodeLog>()
+                .finished
+                .drain(..)
+                .count();
+        }
+        eprintln!(
+            "{robot}: worst limit violation {worst:.4} rad over 10,000 steps, {episodes} episodes"
+        );
+        assert!(
+            worst < 0.05,
+            "{robot}: a joint went {worst} rad past its limit"
+        );
+        assert!(episodes > 0, "{robot}: random actions end episodes");
+    }
+}
+
+/// A NaN in the physics state ends the episode, marked, and the instance starts afresh.
+#[test]
+fn a_non_finite_state_ends_the_episode_and_is_marked() {
+    let mut app = app("hopper", 2, 4, WorldLayout::Separate);
+    let entities = instances(&mut app);
+    app.update();
+    let poisoned = entities[1];
+    let ok = app.world_mut().run_system_once_with(
+        |In(instance): In<Entity>,
+         parts: Query<&RobotParts>,
+         handles: Query<&RapierMultibodyJointHandle>,
+         mut worlds: Query<&mut RapierContextJoints>| {
+            let parts = parts.get(instance).unwrap();
+            let handle = handles.get(parts.bodies[1]).unwrap().0;
+            let mut joints = worlds.get_mut(parts.world).unwrap();
+            let (mb, _) = joints.multibody_joints.get_mut(handle).unwrap();
+            mb.generalized_velocity_mut()[3] = f32::NAN;
+        },
+        poisoned,
+    );
+    assert!(ok.is_ok());
+    app.update();
+    let log = app
+        .world_mut()
+        .resource_mut::<EpisodeLog>()
+        .finished
+        .drain(..)
+        .collect::<Vec<_>>();
+    assert_eq!(log.len(), 1, "{log:?}");
+    assert_eq!(log[0].instance, 1);
+    assert_eq!(log[0].end, EpisodeEnd::NonFinite);
+    // The instance was reset to a finite state and runs on.
+    for _ in 0..20 {
+        app.update();
+        let obs = &app.world().get::<Observation>(poisoned).unwrap().0;
+        assert!(obs.iter().all(|v| v.is_finite()));
+        assert!(!app.world().get::<StepOutcome>(poisoned).unwrap().non_finite);
+    }
+}
+
+fn trajectory(robot: &str, layout: WorldLayout, n_envs: usize) -> Vec<Vec<u32>> {
+    let mut app = app(robot, n_envs, 7, layout);
+    let entities = instances(&mut app);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let mut out = Vec::new();
+    for _ in 0..300 {
+        set_actions(&mut app, &entities, &mut rng);
+        app.update();
+        for &e in &entities {
+            out.push(
+                app.world()
+                    .get::<Observation>(e)
+                    .unwrap()
+                    .0
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
+#[test]
+fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
+    for robot in ROBOTS {
+        assert_eq!(
+            trajectory(robot, WorldLayout::Separate, 3),
+            trajectory(robot, WorldLayout::Separate, 3),
+            "{robot}"
+        );
+    }
+    assert_eq!(
+        trajectory("hopper", WorldLayout::Shared, 3),
+        trajectory("hopper", WorldLayout::Shared, 3)
+    );
+}
+
+/// A pose set in the simulation reads back, index by index, as the observation says it should.
+#[test]
+fn observation_layout_of_a_hand_built_pose() {
+    let mut app = app("walker2d", 1, 1, WorldLayout::Separate);
+    let e = instances(&mut app)[0];
+    let model = app.world().resource::<RobotModel>().clone();
+    // thigh -75 deg (mid-range), leg -150 deg (lower limit), foot 22.5 deg (3/4 of its range),
+    // and the left leg: thigh -30, leg 0 (upper limit), foot -45 (lower limit).
+    let pose = [-75.0f32, -150.0, 22.5, -30.0, 0.0, -45.0]
+        .map(f32::to_radians)
+        .to_vec();
+    assert!(force_pose(app.world_mut(), e, pose));
+    let state = state_of(app.world_mut(), e).unwrap();
+    let obs = observation(&model, &state);
+    let expected = [
+        0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, // z - z0, sin, cos, vx, vy, vz, roll, pitch
+        0.0, 0.0, // thigh
+        -1.0, 0.0, // leg
+        0.5, 0.0, // foot: 22.5 in [-45, 45]
+        0.6, 0.0, // left thigh: -30 in [-150, 0]
+        1.0, 0.0, // left leg
+        -1.0, 0.0, // left foot
+        0.0, 0.0, // no foot touches the ground in the air
+    ];
+    assert_eq!(obs.len(), 22);
+    for (i, (o, x)) in obs.iter().zip(expected).enumerate() {
+        assert!((o - x).abs() < 1e-4, "index {i}: {o} vs {x}");
+    }
+}
+
+/// Instances in one shared world do not touch each other: a robot's trajectory is the same,
+/// bit for bit, with and without seven others in its world doing other things.
+#[test]
+fn robots_in_a_shared_world_do_not_interact() {
+    fn first_instance(n_envs: usize) -> Vec<Vec<u32>> {
+        let mut app = app("hopper", n_envs, 7, WorldLayout::Shared);
+        let entities = instances(&mut app);
+        let mut out = Vec::new();
+        for k in 0..300u64 {
+            for (i, &e) in entities.iter().enumerate() {
+                // Actions depend only on (instance, step), so instance 0 gets the same ones.
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(k * 1000 + i as u64);
+                for a in app.world_mut().get_mut::<Action>(e).unwrap().0.iter_mut() {
+                    *a = rng.random_range(-1.0..=1.0);
+                }
+            }
+            app.update();
+            out.push(
+                app.world()
+                    .get::<Observation>(entities[0])
+                    .unwrap()
+                    .0
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect(),
+            );
+        }
+        out
+    }
+    assert_eq!(first_instance(1), first_instance(8));
+}
