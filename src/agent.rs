@@ -79,6 +79,8 @@ pub struct AgentState {
     pub updates: u64,
     /// The step budget, for learning-rate annealing.
     pub total_steps: u64,
+    /// Transitions that reached the rollout in this App (accepted episodes only).
+    pub committed: u64,
 }
 
 impl AgentState {
@@ -147,6 +149,7 @@ impl AgentState {
             pending: vec![Vec::new(); config.n_envs],
             updates: 0,
             total_steps: config.total_steps,
+            committed: 0,
         })
     }
 
@@ -180,6 +183,7 @@ impl AgentState {
         };
         transition.final_obs = raw_final_obs.map(|raw| self.normalized(&raw));
         self.rollout.extend(instance, [transition]);
+        self.committed += 1;
     }
 
     /// Ends the last recorded transition of `instance` as a truncation whose final observation

@@ -4,18 +4,18 @@ use bevy::app::TaskPoolPlugin;
 use bevy::prelude::*;
 use bevy::time::TimePlugin;
 
-use crate::agent::{AgentPlugin, AgentState};
 use crate::env::{EnvFactory, EnvSpec};
 use crate::error::Result;
 use crate::plugin::CoachNetPlugin;
 
-/// A headless App: task pools, time, the environment, the pipeline, and the agent that `agent`
-/// builds from the environment's spec (none for physics-only Apps). Finished and cleaned up, so
-/// each `app.update()` is one control step.
+/// A headless App: task pools, time, the environment, the pipeline, and whatever `setup` adds
+/// knowing the environment's spec (an [`AgentPlugin`](crate::agent::AgentPlugin), CoachNet;
+/// nothing for physics-only Apps). Finished and cleaned up, so each `app.update()` is one
+/// control step.
 pub fn build_app(
     env: &EnvFactory,
     pipeline: CoachNetPlugin,
-    agent: impl FnOnce(&EnvSpec) -> Result<Option<AgentState>>,
+    setup: impl FnOnce(&mut App, &EnvSpec) -> Result<()>,
 ) -> Result<App> {
     let mut app = App::new();
     app.add_plugins((TaskPoolPlugin::default(), TimePlugin));
@@ -29,9 +29,7 @@ pub fn build_app(
         .cloned()
         .unwrap_or_else(|| panic!("environment `{}` did not insert an EnvSpec", env.name()));
     app.add_plugins(pipeline);
-    if let Some(state) = agent(&spec)? {
-        app.add_plugins(AgentPlugin::new(state));
-    }
+    setup(&mut app, &spec)?;
     app.finish();
     app.cleanup();
     Ok(app)

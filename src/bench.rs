@@ -149,9 +149,9 @@ pub fn run(
         rule: AcceptanceRule::AlwaysAccept,
     };
     let mut spec: Option<EnvSpec> = None;
-    let mut app = build_app(env, pipeline, |s| {
+    let mut app = build_app(env, pipeline, |_, s| {
         spec = Some(s.clone());
-        Ok(None)
+        Ok(())
     })?;
     let spec = spec.expect("spec");
     app.insert_resource(RandomActions(Xoshiro256PlusPlus::seed_from_u64(seed)))

@@ -5,7 +5,10 @@
 //!   normalisers, step counters, update count and the random generators' states;
 //! - `policy.bpk`: the actor-critic parameters (burnpack);
 //! - `optimizer.bpk`: the Adam state (burnpack);
-//! - `config.toml`: the config of the run that wrote it.
+//! - `config.toml`: the config of the run that wrote it;
+//! - with CoachNet: `coach.json` (sizes, state statistics, random generator),
+//!   `coach_wsp.bpk` / `coach_mlp.bpk` (the predictors), their optimisers, and
+//!   `coach_dataset.cbor` (every stored episode).
 //!
 //! It is written into a temporary sibling directory and renamed into place, so a checkpoint
 //! directory is either complete or absent.
@@ -19,7 +22,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use crate::agent::{AgentMode, AgentState};
-use crate::config::Config;
+use crate::coach::Coach;
+use crate::coach::model::CoachKind;
+use crate::config::{CoachConfig, Config};
 use crate::env::EnvSpec;
 use crate::error::{Error, Result};
 use crate::normalize::{RewardScaler, RunningMeanStd};
@@ -56,14 +61,82 @@ pub struct AgentManifest {
     pub action_rng: Xoshiro256PlusPlus,
     /// Minibatch-shuffle generator.
     pub update_rng: Xoshiro256PlusPlus,
+    /// The agent's age in environment steps (all stages) when the checkpoint was written.
+    #[serde(default)]
+    pub age: u64,
 }
 
-/// Writes a checkpoint of `agent` to `dir` (which must not exist yet).
+/// The JSON part of a checkpoint's CoachNet.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CoachManifest {
+    /// CoachNet settings (architecture sizes included).
+    pub config: CoachConfig,
+    /// State size.
+    pub state_dim: usize,
+    /// Prefix length.
+    pub prefix_len: usize,
+    /// Statistics of the recorded states.
+    pub state_stats: RunningMeanStd,
+    /// Batch-sampling generator.
+    pub rng: Xoshiro256PlusPlus,
+    /// Minibatch steps of each predictor so far.
+    pub wsp_steps: u64,
+    /// Minibatch steps of each predictor so far.
+    pub mlp_steps: u64,
+}
+
+const COACH_FILE: &str = "coach.json";
+const COACH_DATASET_FILE: &str = "coach_dataset.cbor";
+
+fn coach_files(kind: CoachKind) -> (String, String) {
+    (
+        format!("coach_{}.bpk", kind.name()),
+        format!("coach_{}_optimizer.bpk", kind.name()),
+    )
+}
+
+fn save_coach(dir: &Path, coach: &Coach) -> Result<()> {
+    let manifest = CoachManifest {
+        config: coach.config.clone(),
+        state_dim: coach.dims.state_dim,
+        prefix_len: coach.dims.prefix_len,
+        state_stats: coach.state_stats.clone(),
+        rng: coach.rng.clone(),
+        wsp_steps: coach.wsp.steps,
+        mlp_steps: coach.mlp.steps,
+    };
+    let json = serde_json::to_string_pretty(&manifest).expect("coach manifest serialises");
+    write_file(&dir.join(COACH_FILE), json.as_bytes())?;
+    for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+        let (model_file, optimizer_file) = coach_files(kind);
+        let predictor = coach.predictor(kind);
+        predictor
+            .model
+            .clone()
+            .into_record()
+            .save(dir.join(&model_file))
+            .map_err(|e| Error::checkpoint(dir.join(&model_file), e.to_string()))?;
+        predictor
+            .optimizer
+            .save(dir.join(&optimizer_file))
+            .map_err(|e| Error::checkpoint(dir.join(&optimizer_file), e.to_string()))?;
+    }
+    let path = dir.join(COACH_DATASET_FILE);
+    let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
+    ciborium::into_writer(&coach.dataset, std::io::BufWriter::new(file))
+        .map_err(|e| Error::checkpoint(&path, e.to_string()))?;
+    Ok(())
+}
+
+/// Writes a checkpoint of `agent` (and CoachNet, if given) to `dir`, which must not exist yet.
+/// `age` is the agent's age in environment steps over all stages.
 pub fn save(
     dir: &Path,
     agent: &AgentState,
+    coach: Option<&Coach>,
     spec: &EnvSpec,
     counters: StepCounters,
+    age: u64,
     config: &Config,
 ) -> Result<()> {
     let learner = agent
@@ -94,6 +167,7 @@ pub fn save(
         updates: agent.updates,
         action_rng: agent.action_rng.clone(),
         update_rng: agent.update_rng.clone(),
+        age,
     };
     let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
     write_file(&tmp.join(AGENT_FILE), json.as_bytes())?;
@@ -108,6 +182,9 @@ pub fn save(
         .optimizer
         .save(tmp.join(OPTIMIZER_FILE))
         .map_err(|e| Error::checkpoint(tmp.join(OPTIMIZER_FILE), e.to_string()))?;
+    if let Some(coach) = coach {
+        save_coach(&tmp, coach)?;
+    }
     if dir.exists() {
         return Err(Error::checkpoint(
             dir,
@@ -192,6 +269,69 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
 }
 
 impl Checkpoint {
+    /// Whether the checkpoint holds CoachNet.
+    pub fn has_coach(&self) -> bool {
+        self.dir.join(COACH_FILE).is_file()
+    }
+
+    /// Loads CoachNet (both predictors, optimisers, data). Fails if the checkpoint has none or a
+    /// file is missing or corrupt.
+    pub fn to_coach(&self, seed: u64) -> Result<Coach> {
+        let path = self.dir.join(COACH_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|_| {
+            Error::checkpoint(
+                &self.dir,
+                format!("missing {COACH_FILE} (no CoachNet in this checkpoint)"),
+            )
+        })?;
+        let manifest: CoachManifest = serde_json::from_str(&text)
+            .map_err(|e| Error::checkpoint(&path, format!("corrupt: {e}")))?;
+        let mut coach = Coach::new(
+            &manifest.config,
+            manifest.state_dim,
+            manifest.prefix_len,
+            seed,
+        )?;
+        for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+            let (model_file, optimizer_file) = coach_files(kind);
+            let model_path = self.dir.join(&model_file);
+            if !model_path.is_file() {
+                return Err(Error::checkpoint(
+                    &self.dir,
+                    format!("missing {model_file}"),
+                ));
+            }
+            let record = ModuleRecord::load(&model_path)
+                .map_err(|e| Error::checkpoint(&model_path, format!("corrupt: {e}")))?;
+            let predictor = match kind {
+                CoachKind::Wsp => &mut coach.wsp,
+                CoachKind::Mlp => &mut coach.mlp,
+            };
+            predictor.model = predictor
+                .model
+                .clone()
+                .try_load_record(record)
+                .map_err(|e| Error::checkpoint(&model_path, e.to_string()))?;
+            predictor.scoring = predictor.model.valid();
+            let optimizer_path = self.dir.join(&optimizer_file);
+            predictor.optimizer = predictor
+                .optimizer
+                .clone()
+                .load(&optimizer_path)
+                .map_err(|e| Error::checkpoint(&optimizer_path, format!("corrupt: {e}")))?;
+        }
+        coach.wsp.steps = manifest.wsp_steps;
+        coach.mlp.steps = manifest.mlp_steps;
+        coach.state_stats = manifest.state_stats;
+        coach.rng = manifest.rng;
+        let data_path = self.dir.join(COACH_DATASET_FILE);
+        let file = std::fs::File::open(&data_path)
+            .map_err(|_| Error::checkpoint(&self.dir, format!("missing {COACH_DATASET_FILE}")))?;
+        coach.dataset = ciborium::from_reader(std::io::BufReader::new(file))
+            .map_err(|e| Error::checkpoint(&data_path, format!("corrupt: {e}")))?;
+        Ok(coach)
+    }
+
     /// Builds an agent for `spec` with `n_envs` instances. Fails if the environment or any
     /// dimension differs from the one the checkpoint was trained on, or if a parameter file is
     /// corrupt.

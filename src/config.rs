@@ -48,6 +48,70 @@ pub struct Config {
     pub checkpoint: CheckpointConfig,
     /// Physics world layout.
     pub physics: PhysicsConfig,
+    /// The failure predictor.
+    pub coach: CoachConfig,
+    /// The VMC-versus-ADV experiment.
+    pub experiment: ExperimentConfig,
+}
+
+/// CoachNet: data, architectures and training.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CoachConfig {
+    /// Predictor that adversarial sampling uses: `wsp` or `mlp` (both are trained in stage 1).
+    pub model: String,
+    /// Horizon `H`: an episode fails if it terminates within its first `H` steps.
+    pub horizon: usize,
+    /// Largest number of episodes kept.
+    pub capacity: usize,
+    /// Stage 1 collects data once the mean training return (last 100 episodes) reaches this.
+    pub collect_after_return: f64,
+    /// Episodes to collect in stage 1 before training CoachNet.
+    pub stage1_episodes: usize,
+    /// phi = agent age in environment steps / `phi_scale`.
+    pub phi_scale: f64,
+    /// WSP: LSTM widths (paper: [1024, 512]).
+    pub wsp_lstm: Vec<usize>,
+    /// WSP: classifier hidden widths (paper: [1024, 512]).
+    pub wsp_classifier: Vec<usize>,
+    /// MLP: hidden widths (paper: [1024, 512, 256, 128]).
+    pub mlp_hidden: Vec<usize>,
+    /// Weight of the state-prediction MSE.
+    pub k1: f32,
+    /// Weight of the classification BCE.
+    pub k2: f32,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Episodes per minibatch.
+    pub batch_size: usize,
+    /// Minibatch steps of the initial training (each predictor).
+    pub train_steps: usize,
+    /// Fine-tune every this many environment steps in stage 2 (`M`).
+    pub finetune_every: u64,
+    /// Minibatch steps per fine-tuning.
+    pub finetune_steps: usize,
+    /// Recency weighting: a record's weight halves this many records back from the newest.
+    pub recency_half_life: f64,
+    /// Smallest failure share in a batch.
+    pub min_failure_share: f64,
+    /// Largest failure share in a batch.
+    pub max_failure_share: f64,
+}
+
+/// The experiment: stage 1 to the threshold, then VMC and ADV with equal step budgets.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Stage-1 step budget (the run stops earlier once the data is collected).
+    pub stage1_max_steps: u64,
+    /// Stage-2 step budget of each of VMC and ADV (rejected prefixes included).
+    pub stage2_steps: u64,
+    /// Checkpoint (and evaluate) every this many stage-2 steps.
+    pub checkpoint_every: u64,
+    /// Held-out evaluation episodes per checkpoint.
+    pub eval_episodes: usize,
+    /// Held-out seeds for CoachNet's predictor-quality table.
+    pub coach_eval_episodes: usize,
 }
 
 /// How the physics of the instances is laid out and stepped.
@@ -129,10 +193,18 @@ pub struct PpoConfig {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SamplerConfig {
-    /// `vmc` (vanilla Monte Carlo: accept every episode).
+    /// `vmc` (vanilla Monte Carlo: accept every episode) or `coachnet` (adversarial sampling).
     pub rule: String,
     /// Prefix length `l`: the verdict is given after this many steps of an episode.
     pub prefix_len: usize,
+    /// Exponent on the predicted failure probability: `p = min(f^alpha + mu, 1)`.
+    pub alpha: f32,
+    /// Initial `mu`.
+    pub mu0: f32,
+    /// `constant` or `linear` (from `mu0` to 1 over `mu_ramp_steps`).
+    pub mu_schedule: String,
+    /// Steps of the linear ramp; 0 means the whole run (`total_steps`).
+    pub mu_ramp_steps: u64,
 }
 
 /// Held-out evaluation.
@@ -193,6 +265,10 @@ impl Default for Config {
             sampler: SamplerConfig {
                 rule: "vmc".into(),
                 prefix_len: 5,
+                alpha: 1.0,
+                mu0: 0.1,
+                mu_schedule: "linear".into(),
+                mu_ramp_steps: 0,
             },
             eval: EvalConfig {
                 episodes: 50,
@@ -203,6 +279,34 @@ impl Default for Config {
             physics: PhysicsConfig {
                 worlds: "separate".into(),
                 threads: 2,
+            },
+            coach: CoachConfig {
+                model: "wsp".into(),
+                horizon: 50,
+                capacity: 20_000,
+                collect_after_return: 500.0,
+                stage1_episodes: 1000,
+                phi_scale: 1e6,
+                wsp_lstm: vec![64, 64],
+                wsp_classifier: vec![128, 64],
+                mlp_hidden: vec![128, 64, 32, 16],
+                k1: 1.0,
+                k2: 1.0,
+                learning_rate: 1e-3,
+                batch_size: 64,
+                train_steps: 1000,
+                finetune_every: 100_000,
+                finetune_steps: 100,
+                recency_half_life: 2000.0,
+                min_failure_share: 0.3,
+                max_failure_share: 0.7,
+            },
+            experiment: ExperimentConfig {
+                stage1_max_steps: 1_000_000,
+                stage2_steps: 500_000,
+                checkpoint_every: 50_000,
+                eval_episodes: 50,
+                coach_eval_episodes: 100,
             },
         }
     }
@@ -313,12 +417,97 @@ impl Config {
         float_range_open_low("ppo.observation_clip", p.observation_clip as f64, 0.0, 1e6)?;
         float_range_open_low("ppo.reward_clip", p.reward_clip as f64, 0.0, 1e6)?;
         float_range_open_low("ppo.adam_epsilon", p.adam_epsilon as f64, 0.0, 1.0)?;
-        one_of("sampler.rule", &self.sampler.rule, &["vmc"])?;
+        one_of("sampler.rule", &self.sampler.rule, &["vmc", "coachnet"])?;
         int_range(
             "sampler.prefix_len",
             self.sampler.prefix_len as u64,
             1,
             10_000,
+        )?;
+        float_range("sampler.alpha", self.sampler.alpha as f64, 0.0, 100.0)?;
+        float_range_open_low("sampler.mu0", self.sampler.mu0 as f64, 0.0, 1.0)?;
+        one_of(
+            "sampler.mu_schedule",
+            &self.sampler.mu_schedule,
+            &["constant", "linear"],
+        )?;
+        let c = &self.coach;
+        one_of("coach.model", &c.model, &["wsp", "mlp"])?;
+        int_range("coach.horizon", c.horizon as u64, 2, 10_000)?;
+        if self.sampler.prefix_len >= c.horizon {
+            return Err(out_of_range(
+                "sampler.prefix_len",
+                &self.sampler.prefix_len.to_string(),
+                &format!(
+                    "allowed 1..{} (below coach.horizon = {})",
+                    c.horizon, c.horizon
+                ),
+            ));
+        }
+        int_range("coach.capacity", c.capacity as u64, 1, 10_000_000)?;
+        int_range(
+            "coach.stage1_episodes",
+            c.stage1_episodes as u64,
+            1,
+            10_000_000,
+        )?;
+        float_range_open_low("coach.phi_scale", c.phi_scale, 0.0, 1e15)?;
+        for (key, widths) in [
+            ("coach.wsp_lstm", &c.wsp_lstm),
+            ("coach.wsp_classifier", &c.wsp_classifier),
+            ("coach.mlp_hidden", &c.mlp_hidden),
+        ] {
+            if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 8192) {
+                return Err(out_of_range(
+                    key,
+                    &format!("{widths:?}"),
+                    "one or more widths in 1..=8192",
+                ));
+            }
+        }
+        float_range("coach.k1", c.k1 as f64, 0.0, 1e6)?;
+        float_range("coach.k2", c.k2 as f64, 0.0, 1e6)?;
+        float_range_open_low("coach.learning_rate", c.learning_rate, 0.0, 1.0)?;
+        int_range("coach.batch_size", c.batch_size as u64, 1, 1_000_000)?;
+        int_range("coach.finetune_every", c.finetune_every, 1, u64::MAX / 2)?;
+        float_range_open_low("coach.recency_half_life", c.recency_half_life, 0.0, 1e12)?;
+        float_range("coach.min_failure_share", c.min_failure_share, 0.0, 1.0)?;
+        float_range(
+            "coach.max_failure_share",
+            c.max_failure_share,
+            c.min_failure_share,
+            1.0,
+        )?;
+        let e = &self.experiment;
+        int_range(
+            "experiment.stage1_max_steps",
+            e.stage1_max_steps,
+            1,
+            1_000_000_000_000,
+        )?;
+        int_range(
+            "experiment.stage2_steps",
+            e.stage2_steps,
+            1,
+            1_000_000_000_000,
+        )?;
+        int_range(
+            "experiment.checkpoint_every",
+            e.checkpoint_every,
+            1,
+            1_000_000_000_000,
+        )?;
+        int_range(
+            "experiment.eval_episodes",
+            e.eval_episodes as u64,
+            1,
+            1_000_000,
+        )?;
+        int_range(
+            "experiment.coach_eval_episodes",
+            e.coach_eval_episodes as u64,
+            2,
+            1_000_000,
         )?;
         int_range("eval.episodes", self.eval.episodes as u64, 1, 1_000_000)?;
         int_range(

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-use crate::agent::{AgentMode, AgentState};
+use crate::agent::{AgentMode, AgentPlugin, AgentState};
 use crate::app::build_app;
 use crate::checkpoint::Checkpoint;
 use crate::env::{EnvFactory, EnvSpec};
@@ -82,12 +82,13 @@ pub fn evaluate(
         rule: AcceptanceRule::AlwaysAccept,
     };
     let mut max_steps = 0u64;
-    let mut app = build_app(env, pipeline, |spec| {
+    let mut app = build_app(env, pipeline, |app, spec| {
         max_steps = spec.max_episode_steps as u64;
         let mut agent = make_agent(spec, n_envs)?;
         agent.mode = AgentMode::Evaluate;
         agent.learner = None;
-        Ok(Some(agent))
+        app.add_plugins(AgentPlugin::new(agent));
+        Ok(())
     })?;
     let mut finished = Vec::with_capacity(seeds.len());
     // Every instance runs at most ceil(seeds / n_envs) episodes of at most max_steps steps,

@@ -20,6 +20,7 @@ pub mod agent;
 pub mod app;
 pub mod bench;
 pub mod checkpoint;
+pub mod coach;
 pub mod config;
 pub mod env;
 pub mod error;

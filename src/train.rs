@@ -14,9 +14,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::agent::{Agent, AgentMode, AgentState, UpdateLog, UpdateRecord};
+use crate::agent::{Agent, AgentMode, AgentPlugin, AgentState, UpdateLog, UpdateRecord};
 use crate::app::build_app;
 use crate::checkpoint;
+use crate::coach::model::CoachKind;
+use crate::coach::plugin::CoachPlugin;
+use crate::coach::{Coach, CoachTrainStats};
 use crate::config::Config;
 use crate::env::{EnvFactory, EnvSpec};
 use crate::error::{Error, Result};
@@ -26,7 +29,9 @@ use crate::pipeline::{
 };
 use crate::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
+use crate::systems::coach::{CoachLog, CoachResource, CoachSettings, ScoreSource};
 use crate::systems::learn::LearnerFault;
+use std::collections::VecDeque;
 
 /// `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -47,10 +52,14 @@ pub struct Summary {
     pub episodes_rejected: u64,
     /// PPO updates.
     pub updates: u64,
-    /// Wall-clock seconds of the training loop.
+    /// Wall-clock seconds of the training loop (periodic evaluations excluded).
     pub wall_seconds: f64,
     /// `env_steps_total / wall_seconds`, end to end (stepping, inference, updates).
     pub env_steps_per_second: f64,
+    /// Wall-clock seconds spent evaluating checkpoints during the run.
+    pub evaluation_seconds: f64,
+    /// The agent's age at the end, in environment steps over all stages.
+    pub age: u64,
     /// The final checkpoint, relative to the run directory.
     pub checkpoint: String,
     /// Held-out evaluation of the final checkpoint.
@@ -65,6 +74,7 @@ pub const WALL_CLOCK_KEYS: &[&str] = &[
     "time/elapsed_seconds",
     "wall_seconds",
     "env_steps_per_second",
+    "evaluation_seconds",
 ];
 
 /// Options of a training run that are not part of its config.
@@ -111,6 +121,9 @@ struct EpisodeWindow {
     failures: u64,
     verdicts: u64,
     rejected: u64,
+    scores: Vec<f32>,
+    finetunes: Vec<(u64, CoachTrainStats)>,
+    stored: u64,
 }
 
 impl EpisodeWindow {
@@ -141,6 +154,8 @@ fn metrics_line(
     record: &UpdateRecord,
     counters: &StepCounters,
     window: &EpisodeWindow,
+    mu: f32,
+    coach_records: Option<u64>,
     sps: f64,
     elapsed: f64,
 ) -> String {
@@ -176,9 +191,78 @@ fn metrics_line(
     };
     m.insert("sampler/acceptance_rate".into(), acceptance);
     m.insert("sampler/rejected".into(), json!(window.rejected));
+    m.insert("sampler/mu".into(), json!(mu));
+    let scores: Vec<f64> = window.scores.iter().map(|&f| f as f64).collect();
+    m.insert("sampler/mean_f".into(), mean(&scores));
+    if let Some(records) = coach_records {
+        m.insert("coach/records".into(), json!(records));
+        m.insert("coach/stored".into(), json!(window.stored));
+    }
+    if let Some((_, stats)) = window.finetunes.last() {
+        m.insert("losses/coach".into(), json!(stats.loss));
+        m.insert("losses/coach_bce".into(), json!(stats.bce));
+        m.insert("losses/coach_mse".into(), json!(stats.mse));
+    }
     m.insert("time/update_seconds".into(), json!(record.seconds));
     m.insert("time/elapsed_seconds".into(), json!(elapsed));
     Value::Object(m).to_string()
+}
+
+/// CoachNet in a training run.
+pub struct CoachSetup {
+    /// Predictors and data.
+    pub coach: Coach,
+    /// What the coach systems do.
+    pub settings: CoachSettings,
+    /// Where prefix scores come from (`None`: nothing is scored).
+    pub scores: Option<ScoreSource>,
+    /// Start collecting once the mean return of the last 100 finished episodes reaches this
+    /// (`None`: as `settings.collect` says from the start).
+    pub collect_after_return: Option<f64>,
+    /// Stop the run once the dataset holds this many new records.
+    pub stop_after_records: Option<usize>,
+    /// Train each predictor for this many minibatch steps before the final checkpoint.
+    pub train_at_end: Option<usize>,
+}
+
+/// Everything about one training run.
+pub struct RunSetup<'a> {
+    /// The resolved config.
+    pub config: &'a Config,
+    /// The environment.
+    pub env: &'a EnvFactory,
+    /// The run directory (new or empty).
+    pub run_dir: &'a Path,
+    /// Progress bar and such.
+    pub options: TrainOptions,
+    /// Continue this agent (weights, optimiser, normalisers, random generators, age).
+    pub resume: Option<&'a checkpoint::Checkpoint>,
+    /// CoachNet, if in the loop.
+    pub coach: Option<CoachSetup>,
+    /// Evaluate the starting point and every checkpoint on this many held-out episodes, into
+    /// `evaluations.jsonl` (not counted in the training wall time).
+    pub evaluate_checkpoints: Option<usize>,
+}
+
+/// What a run leaves besides its directory.
+pub struct RunOutcome {
+    /// `summary.json`.
+    pub summary: Summary,
+    /// The final checkpoint directory.
+    pub final_checkpoint: PathBuf,
+}
+
+/// One line of `evaluations.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointEvaluation {
+    /// Environment steps of this run at the checkpoint.
+    pub env_steps: u64,
+    /// Accepted steps of this run at the checkpoint.
+    pub env_steps_accepted: u64,
+    /// The agent's age over all stages.
+    pub age: u64,
+    /// The held-out evaluation.
+    pub eval: EvalReport,
 }
 
 /// Trains on `config` into `run_dir` and evaluates the result. The directory must be new or
@@ -189,15 +273,48 @@ pub fn train(
     run_dir: &Path,
     options: &TrainOptions,
 ) -> Result<Summary> {
+    let outcome = run(RunSetup {
+        config,
+        env,
+        run_dir,
+        options: options.clone(),
+        resume: None,
+        coach: None,
+        evaluate_checkpoints: None,
+    })?;
+    Ok(outcome.summary)
+}
+
+/// Runs a training run as `setup` says.
+pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
+    let RunSetup {
+        config,
+        env,
+        run_dir,
+        options,
+        resume,
+        coach,
+        evaluate_checkpoints,
+    } = setup;
     config.validate()?;
     let rule =
-        AcceptanceRule::from_name(&config.sampler.rule).ok_or_else(|| Error::OutOfRange {
-            key: "sampler.rule".into(),
-            value: config.sampler.rule.clone(),
-            allowed: "vmc".into(),
+        AcceptanceRule::from_config(&config.sampler, config.total_steps).ok_or_else(|| {
+            Error::OutOfRange {
+                key: "sampler.rule".into(),
+                value: config.sampler.rule.clone(),
+                allowed: "vmc, coachnet".into(),
+            }
         })?;
+    if rule.needs_scores() && coach.as_ref().and_then(|c| c.scores).is_none() {
+        return Err(Error::InvalidConfig(
+            "sampler.rule = \"coachnet\" needs a trained CoachNet (run `coachnet experiment`, \
+             which trains one in stage 1)"
+                .into(),
+        ));
+    }
     create_run_dir(run_dir)?;
     write_atomic(&run_dir.join("config.toml"), config.to_toml().as_bytes())?;
+    let age_offset = resume.map_or(0, |c| c.manifest.age);
 
     let pipeline = CoachNetPlugin {
         settings: PipelineSettings {
@@ -212,11 +329,32 @@ pub fn train(
         rule,
     };
     let mut spec_out: Option<EnvSpec> = None;
-    let mut app = build_app(env, pipeline, |spec| {
+    let mut stop_after_records = None;
+    let mut collect_after_return = None;
+    let mut train_at_end = None;
+    let mut app = build_app(env, pipeline, |app, spec| {
         spec_out = Some(spec.clone());
-        AgentState::new(config, spec, AgentMode::Train).map(Some)
+        let agent = match resume {
+            Some(checkpoint) => checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?,
+            None => AgentState::new(config, spec, AgentMode::Train)?,
+        };
+        app.add_plugins(AgentPlugin::new(agent));
+        if let Some(setup) = coach {
+            stop_after_records = setup.stop_after_records;
+            collect_after_return = setup.collect_after_return;
+            train_at_end = setup.train_at_end;
+            app.add_plugins(CoachPlugin {
+                coach: std::sync::Mutex::new(Some(setup.coach)),
+                settings: CoachSettings {
+                    age_offset,
+                    ..setup.settings
+                },
+                scores: setup.scores,
+            });
+        }
+        Ok(())
     })?;
-    let spec = spec_out.expect("build_app calls the agent builder");
+    let spec = spec_out.expect("build_app calls the setup");
 
     let metrics_path = run_dir.join("metrics.jsonl");
     let mut metrics = std::io::BufWriter::new(
@@ -235,9 +373,21 @@ pub fn train(
         .progress_chars("=> "),
     );
 
+    let mut evaluator = evaluate_checkpoints.map(|episodes| Evaluator {
+        episodes,
+        path: run_dir.join("evaluations.jsonl"),
+        seconds: 0.0,
+    });
+    if let Some(evaluator) = &mut evaluator {
+        let dir = save_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
+        evaluator.evaluate(env, &dir, config, age_offset)?;
+    }
+
     let started = Instant::now();
     let mut window = EpisodeWindow::default();
+    let mut recent_returns: VecDeque<f64> = VecDeque::new();
     let mut last_return: Option<f64> = None;
+    let mut records_at_start = None;
     let mut next_checkpoint = if config.checkpoint.every_steps > 0 {
         config.checkpoint.every_steps
     } else {
@@ -252,7 +402,27 @@ pub fn train(
         app.update();
         let world = app.world_mut();
         for episode in world.resource_mut::<EpisodeLog>().finished.drain(..) {
+            if episode.end != EpisodeEnd::Rejected {
+                recent_returns.push_back(episode.episode_return);
+                if recent_returns.len() > 100 {
+                    recent_returns.pop_front();
+                }
+            }
             window.add(&episode);
+        }
+        if let Some(log) = world.get_resource_mut::<CoachLog>() {
+            let log = log.into_inner();
+            window.scores.append(&mut log.scores);
+            window.finetunes.append(&mut log.finetunes);
+            window.stored += std::mem::take(&mut log.stored);
+        }
+        if let Some(threshold) = collect_after_return
+            && recent_returns.len() == 100
+            && recent_returns.iter().sum::<f64>() / 100.0 >= threshold
+            && let Some(mut settings) = world.get_resource_mut::<CoachSettings>()
+            && !settings.collect
+        {
+            settings.collect = true;
         }
         if let Some(fault) = world.resource::<LearnerFault>().0.clone() {
             metrics.flush().map_err(|e| Error::io(&metrics_path, e))?;
@@ -264,6 +434,10 @@ pub fn train(
             .drain(..)
             .collect();
         let counters = *world.resource::<StepCounters>();
+        let mu = world.resource::<AcceptanceRule>().mu();
+        let stored = world
+            .get_resource_mut::<CoachResource>()
+            .map(|mut c| c.coach().dataset.inserted);
         for record in records {
             let (t0, s0) = sps_mark;
             let dt = t0.elapsed().as_secs_f64().max(1e-9);
@@ -273,6 +447,8 @@ pub fn train(
                 &record,
                 &counters,
                 &window,
+                mu,
+                stored,
                 sps,
                 started.elapsed().as_secs_f64(),
             );
@@ -289,15 +465,40 @@ pub fn train(
         }
         bar.set_position(counters.env_steps_total.min(config.total_steps));
         if counters.env_steps_total >= next_checkpoint {
-            save_checkpoint(&mut app, run_dir, &spec, config)?;
+            let pause = Instant::now();
+            let dir = save_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
+            if let Some(evaluator) = &mut evaluator {
+                evaluator.evaluate(env, &dir, config, age_offset)?;
+            }
+            sps_mark.0 += pause.elapsed();
             next_checkpoint += config.checkpoint.every_steps;
         }
+        if let (Some(limit), Some(stored)) = (stop_after_records, stored) {
+            let start = *records_at_start.get_or_insert(stored);
+            if stored - start >= limit as u64 {
+                break;
+            }
+        }
     }
-    let wall_seconds = started.elapsed().as_secs_f64();
+    let evaluation_seconds = evaluator.as_ref().map_or(0.0, |e| e.seconds);
+    let wall_seconds = started.elapsed().as_secs_f64() - evaluation_seconds;
     metrics.flush().map_err(|e| Error::io(&metrics_path, e))?;
     bar.finish_and_clear();
 
-    let final_dir = save_checkpoint(&mut app, run_dir, &spec, config)?;
+    if let Some(steps) = train_at_end
+        && let Some(mut coach) = app.world_mut().get_resource_mut::<CoachResource>()
+    {
+        let coach = coach.coach();
+        for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+            coach.train(kind, steps)?;
+        }
+    }
+    let final_dir = save_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
+    if let Some(evaluator) = &mut evaluator
+        && !evaluator.has(app.world().resource::<StepCounters>().env_steps_total)?
+    {
+        evaluator.evaluate(env, &final_dir, config, age_offset)?;
+    }
     let counters = *app.world().resource::<StepCounters>();
     let updates = app.world_mut().resource_mut::<Agent>().state().updates;
     drop(app);
@@ -322,6 +523,8 @@ pub fn train(
         updates,
         wall_seconds,
         env_steps_per_second: counters.env_steps_total as f64 / wall_seconds.max(1e-9),
+        evaluation_seconds,
+        age: age_offset + counters.env_steps_total,
         checkpoint: final_dir
             .strip_prefix(run_dir)
             .unwrap_or(&final_dir)
@@ -331,7 +534,80 @@ pub fn train(
     };
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomic(&run_dir.join("summary.json"), text.as_bytes())?;
-    Ok(summary)
+    Ok(RunOutcome {
+        summary,
+        final_checkpoint: final_dir,
+    })
+}
+
+/// Evaluates checkpoints as they are written.
+struct Evaluator {
+    episodes: usize,
+    path: PathBuf,
+    seconds: f64,
+}
+
+impl Evaluator {
+    fn evaluate(
+        &mut self,
+        env: &EnvFactory,
+        dir: &Path,
+        config: &Config,
+        age_offset: u64,
+    ) -> Result<()> {
+        let started = Instant::now();
+        let checkpoint = checkpoint::load(dir)?;
+        let eval = evaluate_checkpoint(
+            env,
+            &checkpoint,
+            self.episodes,
+            config.eval.seed_start,
+            config.eval.n_envs,
+            config.physics_settings(),
+        )?;
+        let counters = checkpoint.manifest.counters;
+        let line = CheckpointEvaluation {
+            env_steps: counters.env_steps_total,
+            env_steps_accepted: counters.env_steps_accepted,
+            age: age_offset + counters.env_steps_total,
+            eval,
+        };
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)
+            .map_err(|e| Error::io(&self.path, e))?;
+        writeln!(
+            file,
+            "{}",
+            serde_json::to_string(&line).expect("evaluation serialises")
+        )
+        .map_err(|e| Error::io(&self.path, e))?;
+        self.seconds += started.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn has(&self, env_steps: u64) -> Result<bool> {
+        Ok(read_evaluations(&self.path)?
+            .iter()
+            .any(|e| e.env_steps == env_steps))
+    }
+}
+
+/// Reads `evaluations.jsonl` (empty if absent).
+pub fn read_evaluations(path: &Path) -> Result<Vec<CheckpointEvaluation>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    text.lines()
+        .map(|l| {
+            serde_json::from_str(l).map_err(|e| Error::Serde {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })
+        })
+        .collect()
 }
 
 /// Saves `checkpoints/<env_steps_total>/` unless it already exists (a periodic checkpoint that
@@ -341,6 +617,7 @@ fn save_checkpoint(
     run_dir: &Path,
     spec: &EnvSpec,
     config: &Config,
+    age_offset: u64,
 ) -> Result<PathBuf> {
     let counters = *app.world().resource::<StepCounters>();
     let dir = run_dir
@@ -349,7 +626,22 @@ fn save_checkpoint(
     if dir.exists() {
         return Ok(dir);
     }
-    let mut agent = app.world_mut().resource_mut::<Agent>();
-    checkpoint::save(&dir, agent.state(), spec, counters, config)?;
-    Ok(dir)
+    let world = app.world_mut();
+    let mut coach = world.remove_resource::<CoachResource>();
+    let result = {
+        let mut agent = world.resource_mut::<Agent>();
+        checkpoint::save(
+            &dir,
+            agent.state(),
+            coach.as_mut().map(|c| &*c.coach()),
+            spec,
+            counters,
+            age_offset + counters.env_steps_total,
+            config,
+        )
+    };
+    if let Some(coach) = coach {
+        world.insert_resource(coach);
+    }
+    result.map(|_| dir)
 }

@@ -55,7 +55,7 @@ fn trajectories(substeps: usize) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
     let mut app = build_app(
         &cartpole(substeps),
         pipeline(1, ScenarioSource::Seeds(vec![1].into())),
-        |_| Ok(None),
+        |_, _| Ok(()),
     )
     .unwrap();
     app.update();

@@ -25,7 +25,7 @@ fn app(robot: &str, n_envs: usize, seed: u64, layout: WorldLayout) -> App {
     let mut app = build_app(
         &builtin(robot).unwrap(),
         pipeline_with(n_envs, ScenarioSource::Training { run_seed: seed }, physics),
-        |_| Ok(None),
+        |_, _| Ok(()),
     )
     .unwrap();
     app.update();

@@ -1,6 +1,7 @@
 //! Whole-App behaviour: stage order and ambiguities, episode flow, physics against analytic
 //! equations, training end to end, determinism, checkpoints and the command line.
 
+mod adversarial;
 mod cartpole_physics;
 mod cli;
 mod locomotion;

@@ -2,7 +2,7 @@
 
 use bevy::ecs::schedule::{ScheduleLabel, SystemSet};
 use bevy::prelude::*;
-use coachnet::agent::{AgentMode, AgentState};
+use coachnet::agent::{AgentMode, AgentPlugin, AgentState};
 use coachnet::app::build_app;
 use coachnet::config::Config;
 use coachnet::env::{Action, Observation, ResetRequest, training_scenario_seed};
@@ -29,7 +29,14 @@ fn training_app(config: &Config) -> App {
                 run_seed: config.seed,
             },
         ),
-        |spec| AgentState::new(config, spec, AgentMode::Train).map(Some),
+        |app, spec| {
+            app.add_plugins(AgentPlugin::new(AgentState::new(
+                config,
+                spec,
+                AgentMode::Train,
+            )?));
+            Ok(())
+        },
     )
     .unwrap()
 }
@@ -96,7 +103,7 @@ fn instances_reset_on_their_own_with_their_own_seeds() {
     let mut app = build_app(
         &cartpole(4),
         pipeline(3, ScenarioSource::Training { run_seed: 5 }),
-        |_| Ok(None),
+        |_, _| Ok(()),
     )
     .unwrap();
     // First update: every instance is set up from its first seed.
@@ -167,7 +174,7 @@ fn instances_do_not_affect_each_other() {
         let mut app = build_app(
             &cartpole(4),
             pipeline(n_envs, ScenarioSource::Seeds(seeds.into())),
-            |_| Ok(None),
+            |_, _| Ok(()),
         )
         .unwrap();
         app.update();
@@ -197,7 +204,7 @@ fn vmc_sends_one_accepting_verdict_per_episode_after_the_prefix() {
     let mut app = build_app(
         &cartpole(4),
         pipeline(2, ScenarioSource::Training { run_seed: 3 }),
-        |_| Ok(None),
+        |_, _| Ok(()),
     )
     .unwrap();
     app.update();

@@ -40,7 +40,7 @@ fn random_policy_return(seeds: &[u64]) -> f64 {
             seeds.len(),
             ScenarioSource::Seeds(seeds.iter().copied().collect()),
         ),
-        |_| Ok(None),
+        |_, _| Ok(()),
     )
     .unwrap();
     app.update();

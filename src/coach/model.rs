@@ -1,0 +1,361 @@
+//! The two CoachNet predictors behind one interface.
+//!
+//! - **CoachNet-WSP** (with state predictor): a two-layer LSTM reads the first `l` steps of
+//!   (state, phi); from then on it feeds its own predicted state back in (with phi held at its
+//!   step-`l` value) and predicts the states up to the horizon `H`. A feed-forward classifier
+//!   reads phi, the `l` initial states and the `H - l` predicted states and outputs the logit of
+//!   p(fail). Loss `k1 * MSE(predicted states, actual states) + k2 * BCE(p, c)`.
+//! - **CoachNet-MLP**: a feed-forward classifier on phi and the `l` initial states. Loss
+//!   `k2 * BCE`.
+//!
+//! Shapes: states `[B, l, S]` (normalised; zero-padding stays zero), phi `[B, l]`, targets
+//! `[B, H - l, S]`, labels `[B]`.
+//!
+//! The LSTM cell is written here rather than taken from `burn::nn::Lstm`: one fused gate matrix
+//! per input instead of eight separate projections, the exp-based activations of
+//! [`crate::policy::tanh`], and initialisation from the run's own random generator (uniform in
+//! +/- 1/sqrt(hidden), forget-gate bias 1), so runs are reproducible.
+
+use burn::module::{Module, Param};
+use burn::nn::Linear;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::Rng;
+use rand::RngExt;
+
+use crate::policy::{Activation, Mlp, tanh};
+
+/// `sigmoid(x) = 1 / (1 + exp(-x))`, with `x` clamped to +/- 30 to keep `exp` finite.
+pub fn sigmoid<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    x.clamp(-30.0, 30.0).neg().exp().add_scalar(1.0).recip()
+}
+
+/// A linear layer with weights and bias uniform in +/- `bound` (PyTorch's LSTM initialisation).
+fn linear_uniform(
+    d_input: usize,
+    d_output: usize,
+    bound: f32,
+    bias: bool,
+    rng: &mut impl Rng,
+    device: &Device,
+) -> Linear {
+    let w: Vec<f32> = (0..d_input * d_output)
+        .map(|_| rng.random_range(-bound..=bound))
+        .collect();
+    Linear {
+        weight: Param::from_data(TensorData::new(w, [d_input, d_output]), device),
+        bias: bias.then(|| {
+            let b: Vec<f32> = (0..d_output)
+                .map(|_| rng.random_range(-bound..=bound))
+                .collect();
+            Param::from_data(TensorData::new(b, [d_output]), device)
+        }),
+    }
+}
+
+/// One LSTM layer: gates `[i, f, g, o] = x W_x + h W_h + b`, `c' = f c + i g`, `h' = o tanh(c')`.
+#[derive(Module, Debug)]
+pub struct LstmLayer {
+    /// `[in, 4h]` with the bias.
+    pub input: Linear,
+    /// `[h, 4h]`, no bias.
+    pub recurrent: Linear,
+    #[module(skip)]
+    hidden: usize,
+}
+
+impl LstmLayer {
+    /// A layer from `d_input` to `hidden` units.
+    pub fn new(d_input: usize, hidden: usize, rng: &mut impl Rng, device: &Device) -> Self {
+        let bound = 1.0 / (hidden as f32).sqrt();
+        let mut input = linear_uniform(d_input, 4 * hidden, bound, true, rng, device);
+        // Forget-gate bias 1: remember by default at the start of training.
+        if let Some(bias) = input.bias.take() {
+            let mut b: Vec<f32> = bias.val().into_data().try_into_vec().expect("f32 bias");
+            b[hidden..2 * hidden].iter_mut().for_each(|v| *v += 1.0);
+            input.bias = Some(Param::from_data(TensorData::new(b, [4 * hidden]), device));
+        }
+        LstmLayer {
+            input,
+            recurrent: linear_uniform(hidden, 4 * hidden, bound, false, rng, device),
+            hidden,
+        }
+    }
+
+    /// One step: `x [B, in]`, state `(h, c)` each `[B, hidden]`.
+    pub fn step(&self, x: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let n = self.hidden;
+        let gates = self.input.forward(x) + self.recurrent.forward(h);
+        let ifo = sigmoid(gates.clone().narrow(1, 0, 2 * n));
+        let o = sigmoid(gates.clone().narrow(1, 3 * n, n));
+        let g = tanh(gates.narrow(1, 2 * n, n));
+        let i = ifo.clone().narrow(1, 0, n);
+        let f = ifo.narrow(1, n, n);
+        let c = f * c + i * g;
+        let h = o * tanh(c.clone());
+        (h, c)
+    }
+
+    /// Hidden size.
+    pub fn hidden(&self) -> usize {
+        self.hidden
+    }
+}
+
+/// CoachNet-WSP.
+#[derive(Module, Debug)]
+pub struct WspNet {
+    /// The stacked LSTM of the state predictor.
+    pub layers: Vec<LstmLayer>,
+    /// Hidden state of the last layer to the next state, `[h, S]`.
+    pub state_head: Linear,
+    /// phi, initial states and predicted states to the failure logit.
+    pub classifier: Mlp,
+    #[module(skip)]
+    dims: CoachDims,
+}
+
+/// CoachNet-MLP.
+#[derive(Module, Debug)]
+pub struct MlpNet {
+    /// phi and initial states to the failure logit.
+    pub classifier: Mlp,
+    #[module(skip)]
+    dims: CoachDims,
+}
+
+/// Sizes shared by both predictors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CoachDims {
+    /// State size `S`.
+    pub state_dim: usize,
+    /// Prefix length `l`.
+    pub prefix_len: usize,
+    /// Horizon `H`.
+    pub horizon: usize,
+}
+
+/// Which predictor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CoachKind {
+    /// With the LSTM state predictor.
+    Wsp,
+    /// Feed-forward only.
+    Mlp,
+}
+
+impl CoachKind {
+    /// The config and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            CoachKind::Wsp => "wsp",
+            CoachKind::Mlp => "mlp",
+        }
+    }
+}
+
+/// Both predictors behind one interface.
+#[derive(Module, Debug)]
+pub enum CoachModel {
+    /// CoachNet-WSP.
+    Wsp(WspNet),
+    /// CoachNet-MLP.
+    Mlp(MlpNet),
+}
+
+/// What a forward pass gives.
+pub struct CoachOutput {
+    /// Failure logits, `[B]`.
+    pub logits: Tensor<1>,
+    /// Predicted states `l..H`, `[B, H - l, S]` (WSP only).
+    pub predicted: Option<Tensor<3>>,
+}
+
+impl CoachModel {
+    /// A freshly initialised predictor. `lstm` are the WSP LSTM widths, `classifier` the hidden
+    /// widths of the feed-forward part.
+    pub fn new(
+        kind: CoachKind,
+        dims: CoachDims,
+        lstm: &[usize],
+        classifier: &[usize],
+        rng: &mut impl Rng,
+        device: &Device,
+    ) -> Self {
+        let sqrt2 = std::f32::consts::SQRT_2;
+        match kind {
+            CoachKind::Wsp => {
+                let mut layers = Vec::new();
+                let mut d_in = dims.state_dim + 1;
+                for &h in lstm {
+                    layers.push(LstmLayer::new(d_in, h, rng, device));
+                    d_in = h;
+                }
+                let state_head =
+                    crate::policy::linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
+                let input = 1 + dims.horizon * dims.state_dim;
+                let classifier = Mlp::new(
+                    input,
+                    classifier,
+                    1,
+                    Activation::Relu,
+                    sqrt2,
+                    1.0,
+                    rng,
+                    device,
+                );
+                CoachModel::Wsp(WspNet {
+                    layers,
+                    state_head,
+                    classifier,
+                    dims,
+                })
+            }
+            CoachKind::Mlp => {
+                let input = 1 + dims.prefix_len * dims.state_dim;
+                let classifier = Mlp::new(
+                    input,
+                    classifier,
+                    1,
+                    Activation::Relu,
+                    sqrt2,
+                    1.0,
+                    rng,
+                    device,
+                );
+                CoachModel::Mlp(MlpNet { classifier, dims })
+            }
+        }
+    }
+
+    /// Which predictor this is.
+    pub fn kind(&self) -> CoachKind {
+        match self {
+            CoachModel::Wsp(_) => CoachKind::Wsp,
+            CoachModel::Mlp(_) => CoachKind::Mlp,
+        }
+    }
+
+    /// The sizes.
+    pub fn dims(&self) -> CoachDims {
+        match self {
+            CoachModel::Wsp(m) => m.dims,
+            CoachModel::Mlp(m) => m.dims,
+        }
+    }
+
+    /// Forward pass: `states [B, l, S]`, `phi [B, l]`.
+    pub fn forward(&self, states: Tensor<3>, phi: Tensor<2>) -> CoachOutput {
+        let [batch, l, s] = states.dims();
+        let phi_l = phi.clone().narrow(1, l - 1, 1);
+        match self {
+            CoachModel::Mlp(m) => {
+                let input = Tensor::cat(vec![phi_l, states.reshape([batch, l * s])], 1);
+                CoachOutput {
+                    logits: m.classifier.forward(input).squeeze_dim::<1>(1),
+                    predicted: None,
+                }
+            }
+            CoachModel::Wsp(m) => {
+                let device = states.device();
+                let mut h: Vec<Tensor<2>> = m
+                    .layers
+                    .iter()
+                    .map(|layer| Tensor::zeros([batch, layer.hidden()], &device))
+                    .collect();
+                let mut c = h.clone();
+                let run =
+                    |x: Tensor<2>, h: &mut Vec<Tensor<2>>, c: &mut Vec<Tensor<2>>| -> Tensor<2> {
+                        let mut input = x;
+                        for (k, layer) in m.layers.iter().enumerate() {
+                            let (hk, ck) = layer.step(input, h[k].clone(), c[k].clone());
+                            h[k] = hk.clone();
+                            c[k] = ck;
+                            input = hk;
+                        }
+                        m.state_head.forward(input)
+                    };
+                let mut next = None;
+                for t in 0..l {
+                    let s_t = states.clone().narrow(1, t, 1).reshape([batch, s]);
+                    let p_t = phi.clone().narrow(1, t, 1);
+                    next = Some(run(Tensor::cat(vec![s_t, p_t], 1), &mut h, &mut c));
+                }
+                let mut predicted = Vec::with_capacity(m.dims.horizon - l);
+                let mut current = next.expect("prefix of at least one step");
+                for _ in l..m.dims.horizon {
+                    predicted.push(current.clone());
+                    let x = Tensor::cat(vec![current, phi_l.clone()], 1);
+                    current = run(x, &mut h, &mut c);
+                }
+                let predicted: Tensor<3> = Tensor::stack(predicted, 1);
+                let input = Tensor::cat(
+                    vec![
+                        phi_l,
+                        states.reshape([batch, l * s]),
+                        predicted.clone().reshape([batch, (m.dims.horizon - l) * s]),
+                    ],
+                    1,
+                );
+                CoachOutput {
+                    logits: m.classifier.forward(input).squeeze_dim::<1>(1),
+                    predicted: Some(predicted),
+                }
+            }
+        }
+    }
+}
+
+/// Binary cross-entropy from logits, averaged: `mean(max(z, 0) - z y + log(1 + exp(-|z|)))`.
+pub fn bce_with_logits(logits: Tensor<1>, labels: Tensor<1>) -> Tensor<1> {
+    let relu = logits.clone().clamp_min(0.0);
+    let soft = logits.clone().abs().neg().exp().add_scalar(1.0).log();
+    (relu - logits * labels + soft).mean()
+}
+
+/// The CoachNet loss: `k1 * MSE(predicted, target) + k2 * BCE(logits, labels)`. Returns
+/// `(total, mse, bce)`; MSE is 0 without a state predictor.
+pub fn coach_loss(
+    output: CoachOutput,
+    targets: Option<Tensor<3>>,
+    labels: Tensor<1>,
+    k1: f32,
+    k2: f32,
+) -> (Tensor<1>, Tensor<1>, Tensor<1>) {
+    let bce = bce_with_logits(output.logits, labels.clone());
+    let mse = match (output.predicted, targets) {
+        (Some(p), Some(t)) => (p - t).square().mean(),
+        _ => Tensor::zeros([1], &labels.device()),
+    };
+    let total = mse.clone().mul_scalar(k1) + bce.clone().mul_scalar(k2);
+    (total, mse, bce)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::{tensor1, to_vec1};
+
+    #[test]
+    fn bce_with_logits_by_hand() {
+        let device = Device::flex();
+        // z = 0: log 2 whatever the label; z = 2, y = 1: log(1 + e^-2); z = -3, y = 1: 3 + log(1 + e^-3).
+        let loss = bce_with_logits(
+            tensor1(vec![0.0, 2.0, -3.0], &device),
+            tensor1(vec![1.0, 1.0, 1.0], &device),
+        );
+        let expected =
+            (2f32.ln() + (1.0 + (-2f32).exp()).ln() + 3.0 + (1.0 + (-3f32).exp()).ln()) / 3.0;
+        assert!((to_vec1(loss)[0] - expected).abs() < 1e-6);
+    }
+
+    #[test]
+    fn sigmoid_matches_the_definition() {
+        let device = Device::flex();
+        let xs = vec![-40.0, -2.0, 0.0, 1.5, 40.0];
+        let ys = to_vec1(sigmoid(tensor1(xs.clone(), &device)));
+        for (x, y) in xs.iter().zip(ys) {
+            assert!((1.0 / (1.0 + (-x).exp()) - y).abs() < 1e-6);
+        }
+    }
+}
