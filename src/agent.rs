@@ -31,6 +31,9 @@ pub enum AgentMode {
     Train,
     /// Act with the mean action; normalisers frozen; nothing recorded.
     Evaluate,
+    /// Sample actions as in training, but learn nothing (normalisers frozen): the episodes
+    /// CoachNet is trained on and evaluated against.
+    Explore,
 }
 
 /// A transition waiting for its episode's verdict, with the raw values that the normalisers

@@ -95,7 +95,7 @@ fn coach_files(kind: CoachKind) -> (String, String) {
     )
 }
 
-fn save_coach(dir: &Path, coach: &Coach) -> Result<()> {
+fn save_coach(dir: &Path, coach: &Coach, with_dataset: bool) -> Result<()> {
     let manifest = CoachManifest {
         config: coach.config.clone(),
         state_dim: coach.dims.state_dim,
@@ -121,19 +121,34 @@ fn save_coach(dir: &Path, coach: &Coach) -> Result<()> {
             .save(dir.join(&optimizer_file))
             .map_err(|e| Error::checkpoint(dir.join(&optimizer_file), e.to_string()))?;
     }
-    let path = dir.join(COACH_DATASET_FILE);
-    let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
-    ciborium::into_writer(&coach.dataset, std::io::BufWriter::new(file))
-        .map_err(|e| Error::checkpoint(&path, e.to_string()))?;
+    if with_dataset {
+        let path = dir.join(COACH_DATASET_FILE);
+        let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
+        ciborium::into_writer(&coach.dataset, std::io::BufWriter::new(file))
+            .map_err(|e| Error::checkpoint(&path, e.to_string()))?;
+    }
     Ok(())
+}
+
+/// What of CoachNet a checkpoint holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CoachContent {
+    /// No CoachNet.
+    None,
+    /// The predictors, their optimisers and statistics, but not the episode store (periodic
+    /// checkpoints: the store can be tens of megabytes).
+    Models,
+    /// Everything, the episode store included (final checkpoints).
+    Everything,
 }
 
 /// Writes a checkpoint of `agent` (and CoachNet, if given) to `dir`, which must not exist yet.
 /// `age` is the agent's age in environment steps over all stages.
+#[allow(clippy::too_many_arguments)]
 pub fn save(
     dir: &Path,
     agent: &AgentState,
-    coach: Option<&Coach>,
+    coach: Option<(&Coach, CoachContent)>,
     spec: &EnvSpec,
     counters: StepCounters,
     age: u64,
@@ -182,8 +197,10 @@ pub fn save(
         .optimizer
         .save(tmp.join(OPTIMIZER_FILE))
         .map_err(|e| Error::checkpoint(tmp.join(OPTIMIZER_FILE), e.to_string()))?;
-    if let Some(coach) = coach {
-        save_coach(&tmp, coach)?;
+    match coach {
+        Some((coach, CoachContent::Models)) => save_coach(&tmp, coach, false)?,
+        Some((coach, CoachContent::Everything)) => save_coach(&tmp, coach, true)?,
+        _ => {}
     }
     if dir.exists() {
         return Err(Error::checkpoint(
@@ -324,11 +341,13 @@ impl Checkpoint {
         coach.mlp.steps = manifest.mlp_steps;
         coach.state_stats = manifest.state_stats;
         coach.rng = manifest.rng;
+        // Periodic checkpoints hold no episode store: CoachNet then starts with an empty one.
         let data_path = self.dir.join(COACH_DATASET_FILE);
-        let file = std::fs::File::open(&data_path)
-            .map_err(|_| Error::checkpoint(&self.dir, format!("missing {COACH_DATASET_FILE}")))?;
-        coach.dataset = ciborium::from_reader(std::io::BufReader::new(file))
-            .map_err(|e| Error::checkpoint(&data_path, format!("corrupt: {e}")))?;
+        if data_path.is_file() {
+            let file = std::fs::File::open(&data_path).map_err(|e| Error::io(&data_path, e))?;
+            coach.dataset = ciborium::from_reader(std::io::BufReader::new(file))
+                .map_err(|e| Error::checkpoint(&data_path, format!("corrupt: {e}")))?;
+        }
         Ok(coach)
     }
 

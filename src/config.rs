@@ -18,10 +18,25 @@ pub const PRESETS: &[(&str, &str)] = &[
     ),
     ("smoke", include_str!("../assets/experiments/smoke.toml")),
     ("hopper", include_str!("../assets/experiments/hopper.toml")),
+    (
+        "walker2d",
+        include_str!("../assets/experiments/walker2d.toml"),
+    ),
+    (
+        "halfcheetah",
+        include_str!("../assets/experiments/halfcheetah.toml"),
+    ),
+    (
+        "experiment",
+        include_str!("../assets/experiments/experiment.toml"),
+    ),
 ];
 
-/// The preset that `coachnet` runs when it is given no arguments.
+/// The training preset of `coachnet train` without `--config`.
 pub const DEFAULT_PRESET: &str = "cartpole";
+
+/// The experiment that `coachnet` runs when it is given no arguments.
+pub const DEFAULT_EXPERIMENT: &str = "experiment";
 
 /// A whole run: environment, learner, sampler, evaluation and checkpoints.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -52,6 +67,8 @@ pub struct Config {
     pub coach: CoachConfig,
     /// The VMC-versus-ADV experiment.
     pub experiment: ExperimentConfig,
+    /// Rerun logging (when a `--rerun` sink is given).
+    pub telemetry: crate::telemetry::TelemetryConfig,
 }
 
 /// CoachNet: data, architectures and training.
@@ -62,6 +79,9 @@ pub struct CoachConfig {
     pub model: String,
     /// Horizon `H`: an episode fails if it terminates within its first `H` steps.
     pub horizon: usize,
+    /// WSP predicts the state every `predict_stride` steps from the prefix up to `H` (1: every
+    /// step, as in the paper).
+    pub predict_stride: usize,
     /// Largest number of episodes kept.
     pub capacity: usize,
     /// Stage 1 collects data once the mean training return (last 100 episodes) reaches this.
@@ -283,6 +303,7 @@ impl Default for Config {
             coach: CoachConfig {
                 model: "wsp".into(),
                 horizon: 50,
+                predict_stride: 1,
                 capacity: 20_000,
                 collect_after_return: 500.0,
                 stage1_episodes: 1000,
@@ -308,6 +329,7 @@ impl Default for Config {
                 eval_episodes: 50,
                 coach_eval_episodes: 100,
             },
+            telemetry: crate::telemetry::TelemetryConfig::default(),
         }
     }
 }
@@ -444,6 +466,12 @@ impl Config {
                 ),
             ));
         }
+        int_range(
+            "coach.predict_stride",
+            c.predict_stride as u64,
+            1,
+            c.horizon as u64,
+        )?;
         int_range("coach.capacity", c.capacity as u64, 1, 10_000_000)?;
         int_range(
             "coach.stage1_episodes",

@@ -16,6 +16,7 @@ use crate::physics::PhysicsSettings;
 use crate::pipeline::{EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource};
 use crate::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
+use crate::telemetry::{Telemetry, TelemetryPlugin};
 
 /// The `eval` object of `summary.json` and of `coachnet eval`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,13 +63,14 @@ impl EvalReport {
 }
 
 /// Runs one episode per seed with `agent` (switched to evaluation mode) on `n_envs` parallel
-/// instances. Returns the episodes sorted by seed.
+/// instances, logging to Rerun when `telemetry` is given. Returns the episodes sorted by seed.
 pub fn evaluate(
     env: &EnvFactory,
     make_agent: impl FnOnce(&EnvSpec, usize) -> Result<AgentState>,
     seeds: &[u64],
     n_envs: usize,
     physics: PhysicsSettings,
+    telemetry: Option<Telemetry>,
 ) -> Result<Vec<FinishedEpisode>> {
     let n_envs = n_envs.clamp(1, seeds.len().max(1));
     let pipeline = CoachNetPlugin {
@@ -88,6 +90,11 @@ pub fn evaluate(
         agent.mode = AgentMode::Evaluate;
         agent.learner = None;
         app.add_plugins(AgentPlugin::new(agent));
+        if let Some(telemetry) = telemetry {
+            app.add_plugins(TelemetryPlugin {
+                telemetry: std::sync::Mutex::new(Some(telemetry)),
+            });
+        }
         Ok(())
     })?;
     let mut finished = Vec::with_capacity(seeds.len());
@@ -129,6 +136,7 @@ pub fn evaluate_checkpoint(
         &seeds,
         n_envs,
         physics,
+        None,
     )?;
     Ok(EvalReport::from_episodes(&finished))
 }

@@ -25,15 +25,19 @@ pub mod config;
 pub mod env;
 pub mod error;
 pub mod eval;
+pub mod experiment;
 pub mod normalize;
 pub mod physics;
 pub mod pipeline;
 pub mod plugin;
 pub mod policy;
 pub mod ppo;
+pub mod replay;
+pub mod report;
 pub mod rollout;
 pub mod sampler;
 pub mod systems;
+pub mod telemetry;
 pub mod train;
 
 /// The types most users need.

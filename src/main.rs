@@ -4,17 +4,23 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+use coachnet::agent::AgentMode;
 use coachnet::bench;
 use coachnet::checkpoint;
-use coachnet::config::{Config, DEFAULT_PRESET, PRESETS};
+use coachnet::coach::quality::{coach_eval, to_markdown};
+use coachnet::config::{Config, DEFAULT_EXPERIMENT, DEFAULT_PRESET, PRESETS};
 use coachnet::env;
-use coachnet::eval::evaluate_checkpoint;
+use coachnet::eval::{EvalReport, evaluate};
+use coachnet::experiment;
 use coachnet::physics::{PhysicsSettings, WorldLayout};
-use coachnet::train::{TrainOptions, fresh_run_dir, train};
+use coachnet::replay;
+use coachnet::telemetry::{self, RerunMode, Telemetry, TelemetrySink};
+use coachnet::train::{RunSetup, TrainOptions, fresh_run_dir, run};
 
 /// CoachNet adversarial sampling for RL: train, evaluate and inspect agents.
 ///
-/// With no subcommand, trains on the built-in default config into a new directory under runs/.
+/// With no subcommand, runs the VMC-versus-ADV experiment on the built-in default config
+/// (`experiment` preset, seeds 1, 2, 3) into a new directory under runs/.
 #[derive(Parser)]
 #[command(version, about)]
 struct Cli {
@@ -32,6 +38,53 @@ enum Command {
     Config(ConfigArgs),
     /// Throughput of the whole pipeline with random actions.
     Bench(BenchArgs),
+    /// The VMC-versus-ADV experiment, end to end, with its report.
+    Experiment(ExperimentArgs),
+    /// CoachNet's predictor quality (Table 1) for a checkpoint that holds CoachNet.
+    CoachEval(CoachEvalArgs),
+    /// Re-run evaluation episodes from their seeds and log them to Rerun.
+    Replay(ReplayArgs),
+}
+
+#[derive(Args)]
+struct ExperimentArgs {
+    /// A preset name or a TOML file.
+    #[arg(long, default_value = DEFAULT_EXPERIMENT)]
+    config: String,
+    /// Training seeds, e.g. `1,2,3` or `1..4`.
+    #[arg(long, default_value = "1,2,3")]
+    seeds: String,
+    /// Output directory; must not exist or be empty. Default: runs/experiment-<preset>[-k].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Override a config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Do not draw progress bars.
+    #[arg(long)]
+    quiet: bool,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "off")]
+    rerun: String,
+}
+
+#[derive(Args)]
+struct CoachEvalArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Scenario seeds, e.g. `2000000..2000100` or `5,6,7`.
+    #[arg(long, default_value = "2000000..2000100")]
+    seeds: String,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10)]
+    n_envs: usize,
+    /// Also write the Markdown tables to this file (they always go to stderr).
+    #[arg(long)]
+    markdown: Option<PathBuf>,
+    /// Take CoachNet from this checkpoint instead (to score an earlier agent version).
+    #[arg(long)]
+    coach: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -76,6 +129,9 @@ struct TrainArgs {
     /// Do not draw the progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "off")]
+    rerun: String,
 }
 
 #[derive(Args)]
@@ -92,6 +148,28 @@ struct EvalArgs {
     /// Instances run in parallel.
     #[arg(long, default_value_t = 10)]
     n_envs: usize,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "off")]
+    rerun: String,
+}
+
+#[derive(Args)]
+struct ReplayArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Scenario seeds, e.g. `1000000..1000050` or `5,6,7`.
+    #[arg(long, default_value = "1000000..1000010")]
+    seeds: String,
+    /// Replay only the K scenarios among the seeds that CoachNet ranks most likely to fail.
+    #[arg(long)]
+    hardest: Option<usize>,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10)]
+    n_envs: usize,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "spawn")]
+    rerun: String,
 }
 
 #[derive(Args)]
@@ -110,17 +188,138 @@ struct ConfigArgs {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        None => run_train(TrainArgs {
-            config: DEFAULT_PRESET.into(),
+        None => run_experiment(ExperimentArgs {
+            config: DEFAULT_EXPERIMENT.into(),
+            seeds: "1,2,3".into(),
             out: None,
             overrides: Vec::new(),
             quiet: false,
+            rerun: "off".into(),
         }),
         Some(Command::Train(args)) => run_train(args),
         Some(Command::Eval(args)) => run_eval(args),
         Some(Command::Config(args)) => run_config(args),
         Some(Command::Bench(args)) => run_bench(args),
+        Some(Command::Experiment(args)) => run_experiment(args),
+        Some(Command::CoachEval(args)) => run_coach_eval(args),
+        Some(Command::Replay(args)) => run_replay(args),
     }
+}
+
+/// Opens the Rerun stream of `--rerun` (errors only for an unwritable `save` path).
+fn open_rerun(mode: &str) -> Result<Option<rerun::RecordingStream>> {
+    let mode: RerunMode = mode.parse()?;
+    Ok(telemetry::open(&mode, "coachnet")?)
+}
+
+fn flush(rec: &Option<rerun::RecordingStream>) {
+    if let Some(rec) = rec
+        && let Err(e) = rec.flush_blocking()
+    {
+        eprintln!("warning: Rerun stream did not flush: {e}");
+    }
+}
+
+fn run_replay(args: ReplayArgs) -> Result<()> {
+    let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let env = env::builtin(&checkpoint.manifest.env.name)?;
+    let seeds = parse_seeds(&args.seeds)?;
+    let rec = open_rerun(&args.rerun)?;
+    let sink = rec.as_ref().map(|rec| TelemetrySink {
+        rec: rec.clone(),
+        root: String::new(),
+    });
+    let episodes = replay::replay(&env, &checkpoint, &seeds, args.hardest, args.n_envs, sink)?;
+    flush(&rec);
+    println!("{}", serde_json::to_string_pretty(&episodes)?);
+    Ok(())
+}
+
+/// Parses `1,2,3`, `1..4` (end exclusive) or a mix: `1..3,7`.
+fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        if let Some((a, b)) = part.split_once("..") {
+            let (a, b): (u64, u64) = (
+                a.trim()
+                    .parse()
+                    .with_context(|| format!("bad seed range `{part}`"))?,
+                b.trim()
+                    .parse()
+                    .with_context(|| format!("bad seed range `{part}`"))?,
+            );
+            anyhow::ensure!(a < b, "empty seed range `{part}` (the end is exclusive)");
+            seeds.extend(a..b);
+        } else {
+            seeds.push(part.parse().with_context(|| format!("bad seed `{part}`"))?);
+        }
+    }
+    anyhow::ensure!(!seeds.is_empty(), "no seeds in `{text}`");
+    Ok(seeds)
+}
+
+fn run_experiment(args: ExperimentArgs) -> Result<()> {
+    let config = Config::resolve(&args.config, &args.overrides)
+        .with_context(|| format!("resolving config `{}`", args.config))?;
+    let seeds = parse_seeds(&args.seeds)?;
+    let env = env::builtin(&config.env.name)?;
+    let out = match args.out {
+        Some(out) => out,
+        None => {
+            let stem = std::path::Path::new(&args.config)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "experiment".into());
+            fresh_run_dir(std::path::Path::new("runs"), &format!("experiment-{stem}"))
+        }
+    };
+    eprintln!(
+        "experiment on {} with seeds {:?} into {}",
+        config.env.name,
+        seeds,
+        out.display()
+    );
+    let options = TrainOptions {
+        progress: !args.quiet,
+    };
+    let rec = open_rerun(&args.rerun)?;
+    experiment::run_experiment(&config, &env, &seeds, &out, &options, rec.as_ref())
+        .with_context(|| format!("experiment into {}", out.display()))?;
+    flush(&rec);
+    let report = out.join("report");
+    eprintln!("report: {}", report.join("report.md").display());
+    println!("{}", std::fs::read_to_string(report.join("summary.json"))?);
+    Ok(())
+}
+
+fn run_coach_eval(args: CoachEvalArgs) -> Result<()> {
+    let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let coach = match &args.coach {
+        Some(path) => checkpoint::load(path)?,
+        None => checkpoint::load(&args.checkpoint)?,
+    };
+    anyhow::ensure!(
+        coach.has_coach(),
+        "checkpoint {} holds no CoachNet; use a stage-1 or ADV checkpoint of `coachnet experiment`",
+        coach.dir.display()
+    );
+    let env = env::builtin(&checkpoint.manifest.env.name)?;
+    let seeds = parse_seeds(&args.seeds)?;
+    let report = coach_eval(
+        &env,
+        &checkpoint,
+        &coach,
+        &seeds,
+        args.n_envs,
+        checkpoint.config.physics_settings(),
+    )?;
+    let markdown = to_markdown(&report);
+    eprintln!("{markdown}");
+    if let Some(path) = args.markdown {
+        std::fs::write(&path, &markdown).with_context(|| format!("writing {}", path.display()))?;
+    }
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
 }
 
 fn run_bench(args: BenchArgs) -> Result<()> {
@@ -199,15 +398,25 @@ fn run_train(args: TrainArgs) -> Result<()> {
         config.seed,
         out.display()
     );
-    let summary = train(
-        &config,
-        &env,
-        &out,
-        &TrainOptions {
+    let rec = open_rerun(&args.rerun)?;
+    let summary = run(RunSetup {
+        config: &config,
+        env: &env,
+        run_dir: &out,
+        options: TrainOptions {
             progress: !args.quiet,
         },
-    )
-    .with_context(|| format!("training into {}", out.display()))?;
+        resume: None,
+        coach: None,
+        evaluate_checkpoints: None,
+        telemetry: rec.as_ref().map(|rec| TelemetrySink {
+            rec: rec.clone(),
+            root: String::new(),
+        }),
+    })
+    .with_context(|| format!("training into {}", out.display()))?
+    .summary;
+    flush(&rec);
     eprintln!(
         "done: {} env steps in {:.1} s ({:.0} steps/s); eval over {} episodes: mean return {:.1}, {} failures",
         summary.env_steps_total,
@@ -225,14 +434,26 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let env = env::builtin(&checkpoint.manifest.env.name)?;
     let physics = checkpoint.config.physics_settings();
-    let report = evaluate_checkpoint(
+    let rec = open_rerun(&args.rerun)?;
+    let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.episodes as u64).collect();
+    let telemetry = rec.as_ref().map(|rec| {
+        Telemetry::new(
+            rec.clone(),
+            checkpoint.config.telemetry.clone(),
+            checkpoint.config.sampler.prefix_len,
+            "",
+        )
+    });
+    let finished = evaluate(
         &env,
-        &checkpoint,
-        args.episodes,
-        args.seed_start,
+        |spec, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate),
+        &seeds,
         args.n_envs,
         physics,
+        telemetry,
     )?;
+    flush(&rec);
+    let report = EvalReport::from_episodes(&finished);
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }

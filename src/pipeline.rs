@@ -114,6 +114,9 @@ pub struct StepCounters {
     pub episodes_finished: u64,
     /// Episodes rejected after their prefix.
     pub episodes_rejected: u64,
+    /// Verdicts given (one per episode that reached its prefix or ended before it).
+    #[serde(default)]
+    pub verdicts: u64,
 }
 
 /// One finished episode.

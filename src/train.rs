@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use crate::agent::{Agent, AgentMode, AgentPlugin, AgentState, UpdateLog, UpdateRecord};
 use crate::app::build_app;
-use crate::checkpoint;
+use crate::checkpoint::{self, CoachContent};
 use crate::coach::model::CoachKind;
 use crate::coach::plugin::CoachPlugin;
 use crate::coach::{Coach, CoachTrainStats};
@@ -31,6 +31,7 @@ use crate::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
 use crate::systems::coach::{CoachLog, CoachResource, CoachSettings, ScoreSource};
 use crate::systems::learn::LearnerFault;
+use crate::telemetry::{Telemetry, TelemetryPlugin, TelemetrySink, log_metrics};
 use std::collections::VecDeque;
 
 /// `summary.json`.
@@ -50,6 +51,8 @@ pub struct Summary {
     pub episodes: u64,
     /// Episodes rejected after their prefix.
     pub episodes_rejected: u64,
+    /// Verdicts given by the Judge stage.
+    pub verdicts: u64,
     /// PPO updates.
     pub updates: u64,
     /// Wall-clock seconds of the training loop (periodic evaluations excluded).
@@ -58,8 +61,15 @@ pub struct Summary {
     pub env_steps_per_second: f64,
     /// Wall-clock seconds spent evaluating checkpoints during the run.
     pub evaluation_seconds: f64,
+    /// Of `wall_seconds`: CoachNet scoring prefixes.
+    pub coach_score_seconds: f64,
+    /// Of `wall_seconds`: CoachNet fine-tuning.
+    pub coach_finetune_seconds: f64,
     /// The agent's age at the end, in environment steps over all stages.
     pub age: u64,
+    /// Step at which CoachNet's data collection started (stage 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collection_started_at: Option<u64>,
     /// The final checkpoint, relative to the run directory.
     pub checkpoint: String,
     /// Held-out evaluation of the final checkpoint.
@@ -75,6 +85,8 @@ pub const WALL_CLOCK_KEYS: &[&str] = &[
     "wall_seconds",
     "env_steps_per_second",
     "evaluation_seconds",
+    "coach_score_seconds",
+    "coach_finetune_seconds",
 ];
 
 /// Options of a training run that are not part of its config.
@@ -242,6 +254,8 @@ pub struct RunSetup<'a> {
     /// Evaluate the starting point and every checkpoint on this many held-out episodes, into
     /// `evaluations.jsonl` (not counted in the training wall time).
     pub evaluate_checkpoints: Option<usize>,
+    /// Rerun telemetry, when a sink is open.
+    pub telemetry: Option<TelemetrySink>,
 }
 
 /// What a run leaves besides its directory.
@@ -281,6 +295,7 @@ pub fn train(
         resume: None,
         coach: None,
         evaluate_checkpoints: None,
+        telemetry: None,
     })?;
     Ok(outcome.summary)
 }
@@ -295,6 +310,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
         resume,
         coach,
         evaluate_checkpoints,
+        telemetry,
     } = setup;
     config.validate()?;
     let rule =
@@ -352,6 +368,16 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
                 scores: setup.scores,
             });
         }
+        if let Some(sink) = &telemetry {
+            app.add_plugins(TelemetryPlugin {
+                telemetry: std::sync::Mutex::new(Some(Telemetry::new(
+                    sink.rec.clone(),
+                    config.telemetry.clone(),
+                    config.sampler.prefix_len,
+                    &sink.root,
+                ))),
+            });
+        }
         Ok(())
     })?;
     let spec = spec_out.expect("build_app calls the setup");
@@ -379,7 +405,14 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
         seconds: 0.0,
     });
     if let Some(evaluator) = &mut evaluator {
-        let dir = save_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
+        let dir = save_checkpoint(
+            &mut app,
+            run_dir,
+            &spec,
+            config,
+            age_offset,
+            CoachContent::Models,
+        )?;
         evaluator.evaluate(env, &dir, config, age_offset)?;
     }
 
@@ -388,6 +421,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let mut recent_returns: VecDeque<f64> = VecDeque::new();
     let mut last_return: Option<f64> = None;
     let mut records_at_start = None;
+    let mut collection_started_at = None;
     let mut next_checkpoint = if config.checkpoint.every_steps > 0 {
         config.checkpoint.every_steps
     } else {
@@ -423,6 +457,20 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
             && !settings.collect
         {
             settings.collect = true;
+            let steps = world.resource::<StepCounters>().env_steps_total;
+            collection_started_at = Some(steps);
+            // The agent version at which collection starts, for CoachNet's evaluation.
+            let pause = Instant::now();
+            save_checkpoint(
+                &mut app,
+                run_dir,
+                &spec,
+                config,
+                age_offset,
+                CoachContent::Models,
+            )?;
+            sps_mark.0 += pause.elapsed();
+            continue;
         }
         if let Some(fault) = world.resource::<LearnerFault>().0.clone() {
             metrics.flush().map_err(|e| Error::io(&metrics_path, e))?;
@@ -453,6 +501,11 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
                 started.elapsed().as_secs_f64(),
             );
             writeln!(metrics, "{line}").map_err(|e| Error::io(&metrics_path, e))?;
+            if let (Some(sink), Ok(Value::Object(map))) =
+                (&telemetry, serde_json::from_str::<Value>(&line))
+            {
+                log_metrics(&sink.rec, &sink.root, &map);
+            }
             if let Value::Number(r) = mean(&window.returns) {
                 last_return = r.as_f64();
             }
@@ -466,7 +519,14 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
         bar.set_position(counters.env_steps_total.min(config.total_steps));
         if counters.env_steps_total >= next_checkpoint {
             let pause = Instant::now();
-            let dir = save_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
+            let dir = save_checkpoint(
+                &mut app,
+                run_dir,
+                &spec,
+                config,
+                age_offset,
+                CoachContent::Models,
+            )?;
             if let Some(evaluator) = &mut evaluator {
                 evaluator.evaluate(env, &dir, config, age_offset)?;
             }
@@ -493,7 +553,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
             coach.train(kind, steps)?;
         }
     }
-    let final_dir = save_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
+    let final_dir = final_checkpoint(&mut app, run_dir, &spec, config, age_offset)?;
     if let Some(evaluator) = &mut evaluator
         && !evaluator.has(app.world().resource::<StepCounters>().env_steps_total)?
     {
@@ -501,6 +561,10 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     }
     let counters = *app.world().resource::<StepCounters>();
     let updates = app.world_mut().resource_mut::<Agent>().state().updates;
+    let (coach_score_seconds, coach_finetune_seconds) = app
+        .world()
+        .get_resource::<CoachLog>()
+        .map_or((0.0, 0.0), |l| (l.score_seconds, l.finetune_seconds));
     drop(app);
 
     let checkpoint = checkpoint::load(&final_dir)?;
@@ -520,11 +584,15 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
         env_steps_accepted: counters.env_steps_accepted,
         episodes: counters.episodes_finished,
         episodes_rejected: counters.episodes_rejected,
+        verdicts: counters.verdicts,
         updates,
         wall_seconds,
         env_steps_per_second: counters.env_steps_total as f64 / wall_seconds.max(1e-9),
         evaluation_seconds,
+        coach_score_seconds,
+        coach_finetune_seconds,
         age: age_offset + counters.env_steps_total,
+        collection_started_at,
         checkpoint: final_dir
             .strip_prefix(run_dir)
             .unwrap_or(&final_dir)
@@ -610,6 +678,30 @@ pub fn read_evaluations(path: &Path) -> Result<Vec<CheckpointEvaluation>> {
         .collect()
 }
 
+/// Saves the final checkpoint, CoachNet's episode store included. A periodic checkpoint at the
+/// same step (written without the store) is replaced.
+fn final_checkpoint(
+    app: &mut bevy::app::App,
+    run_dir: &Path,
+    spec: &EnvSpec,
+    config: &Config,
+    age_offset: u64,
+) -> Result<PathBuf> {
+    let steps = app.world().resource::<StepCounters>().env_steps_total;
+    let dir = run_dir.join("checkpoints").join(steps.to_string());
+    if dir.exists() && app.world().get_resource::<CoachResource>().is_some() {
+        std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    }
+    save_checkpoint(
+        app,
+        run_dir,
+        spec,
+        config,
+        age_offset,
+        CoachContent::Everything,
+    )
+}
+
 /// Saves `checkpoints/<env_steps_total>/` unless it already exists (a periodic checkpoint that
 /// coincides with the final one). Returns its path.
 fn save_checkpoint(
@@ -618,6 +710,7 @@ fn save_checkpoint(
     spec: &EnvSpec,
     config: &Config,
     age_offset: u64,
+    content: checkpoint::CoachContent,
 ) -> Result<PathBuf> {
     let counters = *app.world().resource::<StepCounters>();
     let dir = run_dir
@@ -633,7 +726,7 @@ fn save_checkpoint(
         checkpoint::save(
             &dir,
             agent.state(),
-            coach.as_mut().map(|c| &*c.coach()),
+            coach.as_mut().map(|c| (&*c.coach(), content)),
             spec,
             counters,
             age_offset + counters.env_steps_total,

@@ -25,6 +25,9 @@ pub struct EpisodeRecord {
     pub failed: bool,
     /// Insertion number, for recency.
     pub serial: u64,
+    /// The episode's scenario seed.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 /// Builds records from the states of an episode as it runs.
@@ -80,6 +83,7 @@ impl EpisodeRecorder {
             length: self.length,
             failed: terminated && steps <= horizon,
             serial: 0,
+            seed: 0,
         }
     }
 

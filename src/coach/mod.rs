@@ -12,6 +12,7 @@
 pub mod dataset;
 pub mod model;
 pub mod plugin;
+pub mod quality;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -105,6 +106,7 @@ impl Coach {
             state_dim,
             prefix_len,
             horizon: config.horizon,
+            stride: config.predict_stride,
         };
         let device = Device::flex().autodiff();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::env::splitmix64(seed ^ 0xc0ac));
@@ -211,6 +213,8 @@ impl Coach {
             return Ok(stats);
         }
         let (l, s, h) = (self.dims.prefix_len, self.dims.state_dim, self.dims.horizon);
+        let predicted_steps = self.dims.predicted_steps();
+        let p = predicted_steps.len();
         let settings = SamplingSettings {
             recency_half_life: self.config.recency_half_life,
             min_failure_share: self.config.min_failure_share,
@@ -222,13 +226,15 @@ impl Coach {
             let b = indices.len();
             let mut prefix = Vec::with_capacity(b * l * s);
             let mut phi = Vec::with_capacity(b * l);
-            let mut target = Vec::with_capacity(b * (h - l) * s);
+            let mut target = Vec::with_capacity(b * p * s);
             let mut labels = Vec::with_capacity(b);
             for &i in &indices {
                 let r = &self.dataset.records[i];
                 let normalized = self.normalize_rows(&r.states, h, r.length);
                 prefix.extend_from_slice(&normalized[..l * s]);
-                target.extend_from_slice(&normalized[l * s..]);
+                for &t in &predicted_steps {
+                    target.extend_from_slice(&normalized[t * s..(t + 1) * s]);
+                }
                 phi.extend_from_slice(&r.phi[..l]);
                 labels.push(if r.failed { 1.0 } else { 0.0 });
             }
@@ -240,7 +246,7 @@ impl Coach {
                 Tensor::from_data(TensorData::new(phi, [b, l]), &d),
             );
             let targets = (kind == CoachKind::Wsp)
-                .then(|| Tensor::from_data(TensorData::new(target, [b, h - l, s]), &d));
+                .then(|| Tensor::from_data(TensorData::new(target, [b, p, s]), &d));
             let labels = Tensor::from_data(TensorData::new(labels, [b]), &d);
             let (loss, mse, bce) = coach_loss(output, targets, labels, k1, k2);
             let value: f32 = loss.clone().into_scalar();
@@ -307,6 +313,7 @@ mod tests {
     fn small_coach() -> Coach {
         let mut config = crate::config::Config::default().coach;
         config.horizon = 12;
+        config.predict_stride = 2;
         config.wsp_lstm = vec![16, 16];
         config.wsp_classifier = vec![32];
         config.mlp_hidden = vec![32, 16];

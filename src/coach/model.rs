@@ -2,14 +2,16 @@
 //!
 //! - **CoachNet-WSP** (with state predictor): a two-layer LSTM reads the first `l` steps of
 //!   (state, phi); from then on it feeds its own predicted state back in (with phi held at its
-//!   step-`l` value) and predicts the states up to the horizon `H`. A feed-forward classifier
-//!   reads phi, the `l` initial states and the `H - l` predicted states and outputs the logit of
-//!   p(fail). Loss `k1 * MSE(predicted states, actual states) + k2 * BCE(p, c)`.
+//!   step-`l` value) and predicts the states up to the horizon `H`, every `stride`-th step
+//!   (`stride = 1` predicts every step, as in the paper; a larger stride rolls out over longer
+//!   horizons at the same cost). A feed-forward classifier reads phi, the `l` initial states and
+//!   the predicted states and outputs the logit of p(fail). Loss
+//!   `k1 * MSE(predicted states, actual states) + k2 * BCE(p, c)`.
 //! - **CoachNet-MLP**: a feed-forward classifier on phi and the `l` initial states. Loss
 //!   `k2 * BCE`.
 //!
 //! Shapes: states `[B, l, S]` (normalised; zero-padding stays zero), phi `[B, l]`, targets
-//! `[B, H - l, S]`, labels `[B]`.
+//! `[B, P, S]` with `P` = [`CoachDims::predicted_steps`], labels `[B]`.
 //!
 //! The LSTM cell is written here rather than taken from `burn::nn::Lstm`: one fused gate matrix
 //! per input instead of eight separate projections, the exp-based activations of
@@ -132,6 +134,19 @@ pub struct CoachDims {
     pub prefix_len: usize,
     /// Horizon `H`.
     pub horizon: usize,
+    /// The state predictor predicts every `stride`-th step after the prefix.
+    pub stride: usize,
+}
+
+impl CoachDims {
+    /// Steps of the episode (0-based) whose states the predictor predicts:
+    /// `l - 1 + stride, l - 1 + 2 stride, ...` below `H`.
+    pub fn predicted_steps(&self) -> Vec<usize> {
+        (1..)
+            .map(|k| self.prefix_len - 1 + k * self.stride)
+            .take_while(|&t| t < self.horizon)
+            .collect()
+    }
 }
 
 /// Which predictor.
@@ -167,7 +182,7 @@ pub enum CoachModel {
 pub struct CoachOutput {
     /// Failure logits, `[B]`.
     pub logits: Tensor<1>,
-    /// Predicted states `l..H`, `[B, H - l, S]` (WSP only).
+    /// Predicted states at [`CoachDims::predicted_steps`], `[B, P, S]` (WSP only).
     pub predicted: Option<Tensor<3>>,
 }
 
@@ -193,7 +208,7 @@ impl CoachModel {
                 }
                 let state_head =
                     crate::policy::linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
-                let input = 1 + dims.horizon * dims.state_dim;
+                let input = 1 + (dims.prefix_len + dims.predicted_steps().len()) * dims.state_dim;
                 let classifier = Mlp::new(
                     input,
                     classifier,
@@ -281,19 +296,22 @@ impl CoachModel {
                     let p_t = phi.clone().narrow(1, t, 1);
                     next = Some(run(Tensor::cat(vec![s_t, p_t], 1), &mut h, &mut c));
                 }
-                let mut predicted = Vec::with_capacity(m.dims.horizon - l);
+                let count = m.dims.predicted_steps().len();
+                let mut predicted = Vec::with_capacity(count);
                 let mut current = next.expect("prefix of at least one step");
-                for _ in l..m.dims.horizon {
+                for k in 0..count {
                     predicted.push(current.clone());
-                    let x = Tensor::cat(vec![current, phi_l.clone()], 1);
-                    current = run(x, &mut h, &mut c);
+                    if k + 1 < count {
+                        let x = Tensor::cat(vec![current, phi_l.clone()], 1);
+                        current = run(x, &mut h, &mut c);
+                    }
                 }
                 let predicted: Tensor<3> = Tensor::stack(predicted, 1);
                 let input = Tensor::cat(
                     vec![
                         phi_l,
                         states.reshape([batch, l * s]),
-                        predicted.clone().reshape([batch, (m.dims.horizon - l) * s]),
+                        predicted.clone().reshape([batch, count * s]),
                     ],
                     1,
                 );

@@ -25,6 +25,7 @@ use crate::env::{
 };
 use crate::physics::InstanceWorld;
 use crate::plugin::Stage;
+use crate::telemetry::{BodyShape, Visual};
 
 /// Cart mass, kg.
 pub const CART_MASS: f32 = 1.0;
@@ -163,9 +164,30 @@ fn spawn_cartpoles(
                 ),
             ))
             .id();
-        commands
-            .entity(entity)
-            .insert(CartPoleBodies { cart, pole });
+        commands.entity(entity).insert((
+            CartPoleBodies { cart, pole },
+            Visual {
+                bodies: vec![
+                    (
+                        cart,
+                        "cart".into(),
+                        vec![BodyShape::Cuboid {
+                            half_size: Vec3::new(0.25, 0.12, 0.08),
+                        }],
+                    ),
+                    (
+                        pole,
+                        "pole".into(),
+                        vec![BodyShape::Capsule {
+                            from: Vec3::new(0.0, 0.0, -POLE_HALF_LENGTH),
+                            to: Vec3::new(0.0, 0.0, POLE_HALF_LENGTH),
+                            radius: 0.025,
+                        }],
+                    ),
+                ],
+                tracked: pole,
+            },
+        ));
     }
 }
 

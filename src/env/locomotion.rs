@@ -49,6 +49,7 @@ use crate::env::{
 };
 use crate::physics::InstanceWorld;
 use crate::plugin::Stage;
+use crate::telemetry::{BodyShape, Visual};
 
 /// Control period, s (Roboschool's scene timestep).
 pub const CONTROL_DT: f32 = 0.0165;
@@ -339,6 +340,26 @@ fn spawn_robots(
                 ))
                 .id();
         }
+        let visual = Visual {
+            bodies: model
+                .order
+                .iter()
+                .map(|&b| {
+                    let origin = model.body_origin[b];
+                    let shapes = d.bodies[b]
+                        .capsules
+                        .iter()
+                        .map(|c| BodyShape::Capsule {
+                            from: Vec3::from_array(c.from) - origin,
+                            to: Vec3::from_array(c.to) - origin,
+                            radius: c.radius,
+                        })
+                        .collect();
+                    (bodies[b], d.bodies[b].name.clone(), shapes)
+                })
+                .collect(),
+            tracked: bodies[model.root],
+        };
         commands.entity(entity).insert((
             RobotParts {
                 bodies,
@@ -348,6 +369,7 @@ fn spawn_robots(
             },
             WalkerProgress::default(),
             ForwardDistance(0.0),
+            visual,
         ));
     }
 }

@@ -152,7 +152,7 @@ impl RobotDescription {
                 return Err(format!("body `{}` has no capsules", body.name));
             }
             for capsule in &body.capsules {
-                if !(capsule.radius > 0.0) || !capsule.radius.is_finite() {
+                if !positive(capsule.radius) {
                     return Err(format!(
                         "body `{}` has a capsule with non-positive radius {}",
                         body.name, capsule.radius
@@ -160,14 +160,14 @@ impl RobotDescription {
                 }
             }
             if let Some(density) = body.density
-                && !(density > 0.0)
+                && !positive(density)
             {
                 return Err(format!(
                     "body `{}` has non-positive density {density}",
                     body.name
                 ));
             }
-            if !(body.friction >= 0.0) {
+            if !non_negative(body.friction) {
                 return Err(format!("body `{}` has negative friction", body.name));
             }
         }
@@ -200,17 +200,17 @@ impl RobotDescription {
                 return Err(format!("body `{}` is the child of two joints", joint.child));
             }
             let [lo, hi] = joint.range;
-            if !(lo < hi) || lo > 0.0 || hi < 0.0 {
+            if !positive(hi - lo) || lo > 0.0 || hi < 0.0 {
                 return Err(format!(
                     "joint `{}` range [{lo}, {hi}] must satisfy lower < upper and contain 0 (the nominal pose)",
                     joint.name
                 ));
             }
             let norm = joint.axis.iter().map(|v| v * v).sum::<f32>().sqrt();
-            if !(norm > 1e-6) {
+            if !positive(norm - 1e-6) {
                 return Err(format!("joint `{}` has a zero axis", joint.name));
             }
-            if !(joint.damping >= 0.0) {
+            if !non_negative(joint.damping) {
                 return Err(format!("joint `{}` has negative damping", joint.name));
             }
         }
@@ -239,7 +239,7 @@ impl RobotDescription {
             if !driven.insert(actuator.joint.as_str()) {
                 return Err(format!("joint `{}` has two actuators", actuator.joint));
             }
-            if !(actuator.gear > 0.0) {
+            if !positive(actuator.gear) {
                 return Err(format!(
                     "actuator of `{}` has non-positive gear",
                     actuator.joint
@@ -257,7 +257,7 @@ impl RobotDescription {
         {
             body(name, "contact rule")?;
         }
-        if !(self.termination.max_abs_pitch > 0.0) {
+        if !positive(self.termination.max_abs_pitch) {
             return Err("termination.max_abs_pitch must be positive".into());
         }
         Ok(())
@@ -309,6 +309,16 @@ impl RobotDescription {
             })
             .sum()
     }
+}
+
+/// `x > 0` and finite (false for NaN).
+fn positive(x: f32) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+/// `x >= 0` and finite (false for NaN).
+fn non_negative(x: f32) -> bool {
+    x.is_finite() && x >= 0.0
 }
 
 /// Euclidean distance.

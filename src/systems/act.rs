@@ -55,7 +55,7 @@ pub fn act(
     let means = to_vec(agent.acting.mean(input.clone()));
     let values = to_vec1(agent.acting.value(input));
     let log_std = to_vec1(agent.acting.log_std.val());
-    let stochastic = agent.mode == AgentMode::Train;
+    let stochastic = agent.mode != AgentMode::Evaluate;
 
     for (slot, &i) in running.iter().enumerate() {
         let (_, _, _, obs, action, step) = &mut rows[i];

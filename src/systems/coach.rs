@@ -39,6 +39,8 @@ pub enum ScoreSource {
 pub struct CoachSettings {
     /// Agent age (env steps) before this run started, for phi.
     pub age_offset: u64,
+    /// The agent does not learn in this App (evaluation): its age stays `age_offset`.
+    pub age_frozen: bool,
     /// phi = age / phi_scale.
     pub phi_scale: f64,
     /// Store finished episodes in the dataset.
@@ -60,6 +62,10 @@ pub struct CoachLog {
     pub scores: Vec<f32>,
     /// Records stored since the last drain.
     pub stored: u64,
+    /// Wall seconds spent scoring prefixes, over the whole run.
+    pub score_seconds: f64,
+    /// Wall seconds spent fine-tuning, over the whole run.
+    pub finetune_seconds: f64,
 }
 
 /// `Startup`: gives every instance a trace.
@@ -71,7 +77,12 @@ pub fn attach_traces(mut commands: Commands, instances: Query<Entity, With<EnvIn
 
 /// The agent's age as CoachNet's phi.
 pub fn phi(settings: &CoachSettings, counters: &StepCounters) -> f32 {
-    ((settings.age_offset + counters.env_steps_total) as f64 / settings.phi_scale) as f32
+    let steps = if settings.age_frozen {
+        0
+    } else {
+        counters.env_steps_total
+    };
+    ((settings.age_offset + steps) as f64 / settings.phi_scale) as f32
 }
 
 /// Score stage: appends this step's state (the observation the policy acted on) and phi.
@@ -116,6 +127,7 @@ pub fn score_prefixes(
     let scores = match *source {
         ScoreSource::Constant(f) => vec![f; due.len()],
         ScoreSource::Coach(kind) => {
+            let started = std::time::Instant::now();
             let coach = coach.coach();
             let s = coach.dims.state_dim;
             let prefixes: Vec<(&[f32], &[f32])> = due
@@ -125,7 +137,9 @@ pub fn score_prefixes(
             if prefixes.len() != due.len() {
                 return;
             }
-            coach.predict(kind, &prefixes)
+            let scores = coach.predict(kind, &prefixes);
+            log.score_seconds += started.elapsed().as_secs_f64();
+            scores
         }
     };
     for ((_, mut episode, _, _), f) in due.into_iter().zip(scores) {
@@ -180,7 +194,10 @@ pub fn finetune(
         return;
     }
     *due += every;
-    match coach.coach().train(kind, steps) {
+    let started = std::time::Instant::now();
+    let result = coach.coach().train(kind, steps);
+    log.finetune_seconds += started.elapsed().as_secs_f64();
+    match result {
         Ok(stats) => log.finetunes.push((counters.env_steps_total, stats)),
         Err(error) => fault.0 = Some(format!("CoachNet fine-tuning: {error}")),
     }

@@ -42,6 +42,7 @@ pub fn judge_episodes(
             (p, accepted, VerdictReason::Prefix)
         };
         episode.accepted = Some(accepted);
+        counters.verdicts += 1;
         if accepted {
             counters.env_steps_accepted += episode.step as u64;
         } else {

@@ -33,6 +33,7 @@ fn adversarial_config(mu0: f32) -> Config {
 fn coach_settings() -> CoachSettings {
     CoachSettings {
         age_offset: 0,
+        age_frozen: false,
         phi_scale: 1e6,
         collect: false,
         finetune: None,
@@ -169,6 +170,7 @@ fn a_predictor_that_says_always_fails_matches_vmc_exactly() {
         resume: None,
         coach: None,
         evaluate_checkpoints: None,
+        telemetry: None,
     })
     .unwrap();
     let adv_config = adversarial_config(0.05);
@@ -188,6 +190,7 @@ fn a_predictor_that_says_always_fails_matches_vmc_exactly() {
             train_at_end: None,
         }),
         evaluate_checkpoints: None,
+        telemetry: None,
     })
     .unwrap();
     let ignore = ["sampler/mu", "sampler/mean_f"];

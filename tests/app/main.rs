@@ -7,4 +7,5 @@ mod cli;
 mod locomotion;
 mod pipeline;
 mod support;
+mod telemetry;
 mod training;

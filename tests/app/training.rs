@@ -272,3 +272,77 @@ fn a_run_never_overwrites_an_existing_run_directory() {
     assert!(matches!(err, Error::RunDirExists(_)), "{err}");
     assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), before);
 }
+
+#[test]
+fn the_experiment_runs_end_to_end_and_writes_its_report() {
+    let config = Config::resolve("smoke", &[]).unwrap();
+    let out = temp_dir("experiment");
+    let runs = coachnet::experiment::run_experiment(
+        &config,
+        &builtin("cartpole").unwrap(),
+        &[1, 2],
+        &out,
+        &TrainOptions::default(),
+        None,
+    )
+    .unwrap();
+    assert_eq!(runs.len(), 2);
+    for seed in [1, 2] {
+        for run in ["stage1", "vmc", "adv"] {
+            let dir = out.join(format!("seed-{seed}")).join(run);
+            assert!(dir.join("summary.json").is_file(), "{}", dir.display());
+            // Ordinary run directories: evaluation works on them.
+            assert!(checkpoint::load(&dir).is_ok());
+        }
+        for run in ["vmc", "adv"] {
+            let evals = coachnet::train::read_evaluations(
+                &out.join(format!("seed-{seed}"))
+                    .join(run)
+                    .join("evaluations.jsonl"),
+            )
+            .unwrap();
+            let steps: Vec<u64> = evals.iter().map(|e| e.env_steps).collect();
+            assert_eq!(steps, vec![0, 1500, 3000], "checkpoint grid of {run}");
+        }
+        // Stage 1 stopped once 30 episodes were stored, and the stage-1 checkpoint holds CoachNet.
+        let stage1 = checkpoint::load(&out.join(format!("seed-{seed}/stage1"))).unwrap();
+        assert!(stage1.to_coach(seed).unwrap().dataset.len() >= 30);
+    }
+    for file in [
+        "report.md",
+        "summary.json",
+        "test_failures.svg",
+        "test_return.svg",
+        "training_return.svg",
+        "sampler.svg",
+    ] {
+        assert!(
+            out.join("report").join(file).is_file(),
+            "report lacks {file}"
+        );
+    }
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
+            .unwrap();
+    for scope in [
+        &summary["per_seed"]["1"],
+        &summary["per_seed"]["2"],
+        &summary["average"],
+    ] {
+        assert_eq!(scope["failure_ratio"].as_array().unwrap().len(), 3);
+        assert_eq!(scope["return_difference"].as_array().unwrap().len(), 3);
+    }
+    let svg = std::fs::read_to_string(out.join("report/test_failures.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("VMC") && svg.contains("ADV"));
+    // The ADV run scored prefixes and the sampler logged its schedule.
+    let adv: Vec<Value> = std::fs::read_to_string(out.join("seed-1/adv/metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(adv.iter().any(|l| l["sampler/mean_f"].is_number()));
+    assert!(
+        adv.windows(2)
+            .all(|w| w[1]["sampler/mu"].as_f64() >= w[0]["sampler/mu"].as_f64())
+    );
+}

@@ -1,0 +1,155 @@
+//! Rerun telemetry through the training code path, decoded back with Rerun's own decoder.
+
+use coachnet::coach::Coach;
+use coachnet::config::Config;
+use coachnet::env::builtin;
+use coachnet::systems::coach::{CoachSettings, ScoreSource};
+use coachnet::telemetry::{RerunMode, TelemetrySink, open};
+use coachnet::train::{CoachSetup, RunSetup, TrainOptions, run};
+use rerun::external::re_log_encoding::DecoderApp;
+use std::collections::HashMap;
+
+use crate::support::temp_dir;
+
+/// Rows logged per entity path in an `.rrd` file.
+fn rows_per_entity(path: &std::path::Path) -> HashMap<String, usize> {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut rows = HashMap::new();
+    for msg in DecoderApp::decode_eager(file).unwrap() {
+        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
+            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
+            *rows.entry(chunk.entity_path().to_string()).or_insert(0) += chunk.num_rows();
+        }
+    }
+    rows
+}
+
+#[test]
+fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
+    // f = 0.3 and mu = 0.2: p = 0.5, so both accepted and rejected verdicts occur.
+    let config = Config::resolve(
+        "smoke",
+        &[
+            "sampler.rule=coachnet".into(),
+            "sampler.mu0=0.2".into(),
+            "sampler.mu_schedule=constant".into(),
+            "telemetry.instances=2".into(),
+            "telemetry.every_episodes=1".into(),
+        ],
+    )
+    .unwrap();
+    let dir = temp_dir("rrd-run");
+    let rrd = temp_dir("rrd-file").with_extension("rrd");
+    let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
+        .unwrap()
+        .unwrap();
+    let outcome = run(RunSetup {
+        config: &config,
+        env: &builtin("cartpole").unwrap(),
+        run_dir: &dir,
+        options: TrainOptions::default(),
+        resume: None,
+        coach: Some(CoachSetup {
+            coach: Coach::new(&config.coach, 4, 5, 1).unwrap(),
+            settings: CoachSettings {
+                age_offset: 0,
+                age_frozen: false,
+                phi_scale: 1e6,
+                collect: false,
+                finetune: None,
+            },
+            scores: Some(ScoreSource::Constant(0.3)),
+            collect_after_return: None,
+            stop_after_records: None,
+            train_at_end: None,
+        }),
+        evaluate_checkpoints: None,
+        telemetry: Some(TelemetrySink {
+            rec: rec.clone(),
+            root: String::new(),
+        }),
+    })
+    .unwrap();
+    rec.flush_blocking().unwrap();
+    drop(rec);
+
+    let rows = rows_per_entity(&rrd);
+    for path in [
+        "/world/ground",
+        "/world/instance_0/cart",
+        "/world/instance_0/pole",
+        "/world/instance_0/pole/shape",
+        "/world/instance_0/torso_path",
+        "/world/instance_1/cart",
+        "/verdicts/log",
+        "/episodes/log",
+        "/charts/episode_return",
+        "/charts/sps",
+        "/losses/policy",
+        "/losses/value",
+        "/sampler/acceptance_rate",
+        "/sampler/mu",
+        "/sampler/f",
+    ] {
+        assert!(
+            rows.contains_key(path),
+            "no {path} in {:?}",
+            rows.keys().collect::<Vec<_>>()
+        );
+    }
+    assert!(
+        rows.keys()
+            .any(|p| p.starts_with("/verdicts/accepted/instance_"))
+    );
+    assert!(
+        rows.keys()
+            .any(|p| p.starts_with("/verdicts/rejected/instance_"))
+    );
+    assert!(
+        !rows.keys().any(|p| p.starts_with("/world/instance_2")),
+        "only 2 instances are tracked"
+    );
+    let summary = &outcome.summary;
+    assert!(summary.episodes_rejected > 0 && summary.verdicts > summary.episodes_rejected);
+    assert_eq!(
+        rows["/verdicts/log"] as u64, summary.verdicts,
+        "one logged line per verdict"
+    );
+    let accepted: usize = rows
+        .iter()
+        .filter(|(p, _)| p.starts_with("/verdicts/accepted/"))
+        .map(|(_, n)| n)
+        .sum();
+    let rejected: usize = rows
+        .iter()
+        .filter(|(p, _)| p.starts_with("/verdicts/rejected/"))
+        .map(|(_, n)| n)
+        .sum();
+    assert_eq!(rejected as u64, summary.episodes_rejected);
+    assert_eq!((accepted + rejected) as u64, summary.verdicts);
+}
+
+#[test]
+fn an_unwritable_save_path_is_an_error_and_a_missing_viewer_only_a_warning() {
+    let blocker = temp_dir("rrd-blocker");
+    std::fs::write(&blocker, b"a file, not a directory").unwrap();
+    let err = open(&RerunMode::Save(blocker.join("run.rrd")), "coachnet-test").unwrap_err();
+    assert!(
+        err.to_string().contains("run.rrd")
+            || err.to_string().contains(&blocker.display().to_string()),
+        "{err}"
+    );
+    // Nothing listens on this port: a warning and no stream.
+    let none = open(
+        &RerunMode::Connect(Some("rerun+http://127.0.0.1:9/proxy".into())),
+        "coachnet-test",
+    )
+    .unwrap();
+    assert!(none.is_none());
+    assert!("save=".parse::<RerunMode>().is_err());
+    assert!("bogus".parse::<RerunMode>().is_err());
+    assert_eq!(
+        "connect".parse::<RerunMode>().unwrap(),
+        RerunMode::Connect(None)
+    );
+}
