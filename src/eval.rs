@@ -7,6 +7,8 @@
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+use bevy::app::App;
+
 use crate::agent::{AgentMode, AgentPlugin, AgentState};
 use crate::app::build_app;
 use crate::checkpoint::Checkpoint;
@@ -97,26 +99,36 @@ pub fn evaluate(
         }
         Ok(())
     })?;
-    let mut finished = Vec::with_capacity(seeds.len());
-    // Every instance runs at most ceil(seeds / n_envs) episodes of at most max_steps steps,
-    // plus one reset update each.
-    let per_instance = seeds.len().div_ceil(n_envs) as u64;
-    let limit = per_instance * (max_steps + 1) + 2;
+    let mut finished = run_seed_list(&mut app, seeds.len(), n_envs, max_steps)?;
+    finished.sort_by_key(|e| e.seed);
+    Ok(finished)
+}
+
+/// Steps an App whose scenarios are an explicit list of `episodes` seeds until every episode
+/// has finished, and returns them in finishing order. Every instance runs at most
+/// `ceil(episodes / n_envs)` episodes of at most `max_steps` steps, plus one reset update each;
+/// running longer than that is an error.
+pub fn run_seed_list(
+    app: &mut App,
+    episodes: usize,
+    n_envs: usize,
+    max_steps: u64,
+) -> Result<Vec<FinishedEpisode>> {
+    let mut finished = Vec::with_capacity(episodes);
+    let limit = episodes.div_ceil(n_envs.max(1)) as u64 * (max_steps + 1) + 2;
     for _ in 0..limit {
         app.update();
         finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
-        if finished.len() >= seeds.len() {
+        if finished.len() >= episodes {
             break;
         }
     }
-    if finished.len() != seeds.len() {
+    if finished.len() != episodes {
         return Err(Error::InvalidConfig(format!(
-            "evaluation finished {} of {} episodes",
-            finished.len(),
-            seeds.len()
+            "only {} of {episodes} episodes finished",
+            finished.len()
         )));
     }
-    finished.sort_by_key(|e| e.seed);
     Ok(finished)
 }
 

@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::experiment::SeedRuns;
-use crate::train::{CheckpointEvaluation, Summary, read_evaluations, write_atomic};
+use crate::train::{CheckpointEvaluation, Summary, read_evaluations, read_jsonl, write_atomic};
 
 /// One curve: a name, points, and an optional (lower, upper) spread per point.
 struct Curve {
@@ -122,18 +122,6 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     })
 }
 
-fn read_metrics(path: &Path) -> Result<Vec<Value>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    text.lines()
-        .map(|l| {
-            serde_json::from_str(l).map_err(|e| Error::Serde {
-                path: path.to_path_buf(),
-                reason: e.to_string(),
-            })
-        })
-        .collect()
-}
-
 /// The mean over seeds and the (min, max) spread, point by point.
 fn across_seeds(series: &[Vec<f64>]) -> (Vec<f64>, Vec<(f64, f64)>) {
     let n = series.iter().map(Vec::len).min().unwrap_or(0);
@@ -228,8 +216,8 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
     for r in runs {
         vmc_evals.push(read_evaluations(&r.vmc.join("evaluations.jsonl"))?);
         adv_evals.push(read_evaluations(&r.adv.join("evaluations.jsonl"))?);
-        vmc_metrics.push(read_metrics(&r.vmc.join("metrics.jsonl"))?);
-        adv_metrics.push(read_metrics(&r.adv.join("metrics.jsonl"))?);
+        vmc_metrics.push(read_jsonl(&r.vmc.join("metrics.jsonl"))?);
+        adv_metrics.push(read_jsonl(&r.adv.join("metrics.jsonl"))?);
         vmc_summaries.push(read_json(&r.vmc.join("summary.json"))?);
         adv_summaries.push(read_json(&r.adv.join("summary.json"))?);
     }

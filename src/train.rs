@@ -55,11 +55,12 @@ pub struct Summary {
     pub verdicts: u64,
     /// PPO updates.
     pub updates: u64,
-    /// Wall-clock seconds of the training loop (periodic evaluations excluded).
+    /// Wall-clock seconds of the training loop (periodic checkpoint writing and evaluation
+    /// excluded).
     pub wall_seconds: f64,
     /// `env_steps_total / wall_seconds`, end to end (stepping, inference, updates).
     pub env_steps_per_second: f64,
-    /// Wall-clock seconds spent evaluating checkpoints during the run.
+    /// Wall-clock seconds spent writing and evaluating periodic checkpoints during the run.
     pub evaluation_seconds: f64,
     /// Of `wall_seconds`: CoachNet scoring prefixes.
     pub coach_score_seconds: f64,
@@ -402,7 +403,6 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let mut evaluator = evaluate_checkpoints.map(|episodes| Evaluator {
         episodes,
         path: run_dir.join("evaluations.jsonl"),
-        seconds: 0.0,
     });
     if let Some(evaluator) = &mut evaluator {
         let dir = save_checkpoint(
@@ -422,6 +422,8 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let mut last_return: Option<f64> = None;
     let mut records_at_start = None;
     let mut collection_started_at = None;
+    // Checkpoint writing and evaluation inside the loop: not training, not in wall_seconds.
+    let mut paused_seconds = 0.0f64;
     let mut next_checkpoint = if config.checkpoint.every_steps > 0 {
         config.checkpoint.every_steps
     } else {
@@ -470,6 +472,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
                 CoachContent::Models,
             )?;
             sps_mark.0 += pause.elapsed();
+            paused_seconds += pause.elapsed().as_secs_f64();
             continue;
         }
         if let Some(fault) = world.resource::<LearnerFault>().0.clone() {
@@ -531,6 +534,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
                 evaluator.evaluate(env, &dir, config, age_offset)?;
             }
             sps_mark.0 += pause.elapsed();
+            paused_seconds += pause.elapsed().as_secs_f64();
             next_checkpoint += config.checkpoint.every_steps;
         }
         if let (Some(limit), Some(stored)) = (stop_after_records, stored) {
@@ -540,8 +544,8 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
             }
         }
     }
-    let evaluation_seconds = evaluator.as_ref().map_or(0.0, |e| e.seconds);
-    let wall_seconds = started.elapsed().as_secs_f64() - evaluation_seconds;
+    let evaluation_seconds = paused_seconds;
+    let wall_seconds = started.elapsed().as_secs_f64() - paused_seconds;
     metrics.flush().map_err(|e| Error::io(&metrics_path, e))?;
     bar.finish_and_clear();
 
@@ -612,7 +616,6 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
 struct Evaluator {
     episodes: usize,
     path: PathBuf,
-    seconds: f64,
 }
 
 impl Evaluator {
@@ -623,7 +626,6 @@ impl Evaluator {
         config: &Config,
         age_offset: u64,
     ) -> Result<()> {
-        let started = Instant::now();
         let checkpoint = checkpoint::load(dir)?;
         let eval = evaluate_checkpoint(
             env,
@@ -651,7 +653,6 @@ impl Evaluator {
             serde_json::to_string(&line).expect("evaluation serialises")
         )
         .map_err(|e| Error::io(&self.path, e))?;
-        self.seconds += started.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -667,6 +668,11 @@ pub fn read_evaluations(path: &Path) -> Result<Vec<CheckpointEvaluation>> {
     if !path.exists() {
         return Ok(Vec::new());
     }
+    read_jsonl(path)
+}
+
+/// Reads a JSON-lines file, one `T` per line.
+pub fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     text.lines()
         .map(|l| {

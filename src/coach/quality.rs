@@ -15,9 +15,10 @@ use crate::coach::dataset::EpisodeRecord;
 use crate::coach::model::CoachKind;
 use crate::coach::plugin::CoachPlugin;
 use crate::env::EnvFactory;
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::eval::run_seed_list;
 use crate::physics::PhysicsSettings;
-use crate::pipeline::{EpisodeLog, PipelineSettings, ScenarioSource};
+use crate::pipeline::{PipelineSettings, ScenarioSource};
 use crate::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
 use crate::systems::coach::{CoachResource, CoachSettings};
@@ -202,22 +203,7 @@ pub fn collect_episodes(
         });
         Ok(())
     })?;
-    let mut finished = Vec::new();
-    let limit = seeds.len().div_ceil(n_envs) as u64 * (max_steps + 1) + 2;
-    for _ in 0..limit {
-        app.update();
-        finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
-        if finished.len() >= seeds.len() {
-            break;
-        }
-    }
-    if finished.len() != seeds.len() {
-        return Err(Error::InvalidConfig(format!(
-            "coach-eval finished {} of {} episodes",
-            finished.len(),
-            seeds.len()
-        )));
-    }
+    let finished = run_seed_list(&mut app, seeds.len(), n_envs, max_steps)?;
     let mut coach_res = app
         .world_mut()
         .remove_resource::<CoachResource>()
