@@ -12,21 +12,29 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use std::time::Instant;
 
+/// Hidden sizes of both predictors.
+struct Sizes {
+    label: &'static str,
+    lstm: Vec<usize>,
+    classifier: Vec<usize>,
+    mlp: Vec<usize>,
+}
+
 fn main() {
     let base = Config::resolve("hopper", &[]).expect("hopper preset").coach;
-    let sizes: [(&str, Vec<usize>, Vec<usize>, Vec<usize>); 2] = [
-        (
-            "CPU defaults",
-            base.wsp_lstm.clone(),
-            base.wsp_classifier.clone(),
-            base.mlp_hidden.clone(),
-        ),
-        (
-            "paper sizes",
-            vec![1024, 512],
-            vec![1024, 512],
-            vec![1024, 512, 256, 128],
-        ),
+    let sizes = [
+        Sizes {
+            label: "CPU defaults",
+            lstm: base.wsp_lstm.clone(),
+            classifier: base.wsp_classifier.clone(),
+            mlp: base.mlp_hidden.clone(),
+        },
+        Sizes {
+            label: "paper sizes",
+            lstm: vec![1024, 512],
+            classifier: vec![1024, 512],
+            mlp: vec![1024, 512, 256, 128],
+        },
     ];
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
     println!(
@@ -34,7 +42,13 @@ fn main() {
         base.batch_size, base.horizon, base.predict_stride
     );
     println!("sizes         predictor  ms/train step  ms/score 16 prefixes");
-    for (label, lstm, classifier, mlp) in sizes {
+    for Sizes {
+        label,
+        lstm,
+        classifier,
+        mlp,
+    } in sizes
+    {
         let mut config = base.clone();
         config.wsp_lstm = lstm;
         config.wsp_classifier = classifier;

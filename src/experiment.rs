@@ -22,7 +22,7 @@ use crate::config::Config;
 use crate::env::{EnvFactory, EnvSpec};
 use crate::error::{Error, Result};
 use crate::systems::coach::{CoachSettings, ScoreSource};
-use crate::telemetry::TelemetrySink;
+use crate::telemetry::{TelemetrySink, log_coach_quality};
 use crate::train::{CoachSetup, RunSetup, TrainOptions, create_run_dir, run, write_atomic};
 
 /// The spec of an environment (built in a throw-away App).
@@ -82,6 +82,19 @@ pub struct SeedRuns {
     pub coach_eval: CoachEvalReport,
 }
 
+/// The entity-path prefix of one run of an experiment in its Rerun recording.
+pub fn telemetry_root(seed: u64, stage: &str) -> String {
+    format!("seed-{seed}/{stage}/")
+}
+
+/// Every run's entity-path prefix in an experiment over `seeds`, in the order they run.
+pub fn telemetry_roots(seeds: &[u64]) -> Vec<String> {
+    seeds
+        .iter()
+        .flat_map(|&seed| ["stage1", "vmc", "adv"].map(|stage| telemetry_root(seed, stage)))
+        .collect()
+}
+
 /// Runs the whole experiment into `out` (which must be new or empty).
 pub fn run_experiment(
     config: &Config,
@@ -112,7 +125,7 @@ pub fn run_experiment(
         let sink = |stage: &str| {
             telemetry.map(|rec| TelemetrySink {
                 rec: rec.clone(),
-                root: format!("seed-{seed}/{stage}/"),
+                root: telemetry_root(seed, stage),
             })
         };
 
@@ -205,6 +218,9 @@ pub fn run_experiment(
             .as_bytes(),
         )?;
         write_atomic(&dir.join("coach_eval.md"), to_markdown(&report).as_bytes())?;
+        if let Some(sink) = sink("stage1") {
+            log_coach_quality(&sink.rec, &sink.root, outcome.summary.age, &report);
+        }
 
         // Stage 2, twice from the same checkpoint with the same budget.
         let mut stage2 = config.clone();

@@ -206,10 +206,15 @@ fn main() -> Result<()> {
     }
 }
 
-/// Opens the Rerun stream of `--rerun` (errors only for an unwritable `save` path).
-fn open_rerun(mode: &str) -> Result<Option<rerun::RecordingStream>> {
+/// Opens the Rerun stream of `--rerun` (errors only for an unwritable `save` path) and sends
+/// the viewer layout for the runs under `roots`.
+fn open_rerun(mode: &str, roots: &[String]) -> Result<Option<rerun::RecordingStream>> {
     let mode: RerunMode = mode.parse()?;
-    Ok(telemetry::open(&mode, "coachnet")?)
+    let rec = telemetry::open(&mode, "coachnet")?;
+    if let Some(rec) = &rec {
+        telemetry::send_layout(rec, roots);
+    }
+    Ok(rec)
 }
 
 fn flush(rec: &Option<rerun::RecordingStream>) {
@@ -224,7 +229,7 @@ fn run_replay(args: ReplayArgs) -> Result<()> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let env = env::builtin(&checkpoint.manifest.env.name)?;
     let seeds = parse_seeds(&args.seeds)?;
-    let rec = open_rerun(&args.rerun)?;
+    let rec = open_rerun(&args.rerun, &[String::new()])?;
     let sink = rec.as_ref().map(|rec| TelemetrySink {
         rec: rec.clone(),
         root: String::new(),
@@ -282,7 +287,7 @@ fn run_experiment(args: ExperimentArgs) -> Result<()> {
     let options = TrainOptions {
         progress: !args.quiet,
     };
-    let rec = open_rerun(&args.rerun)?;
+    let rec = open_rerun(&args.rerun, &experiment::telemetry_roots(&seeds))?;
     experiment::run_experiment(&config, &env, &seeds, &out, &options, rec.as_ref())
         .with_context(|| format!("experiment into {}", out.display()))?;
     flush(&rec);
@@ -398,7 +403,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
         config.seed,
         out.display()
     );
-    let rec = open_rerun(&args.rerun)?;
+    let rec = open_rerun(&args.rerun, &[String::new()])?;
     let summary = run(RunSetup {
         config: &config,
         env: &env,
@@ -434,7 +439,7 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let env = env::builtin(&checkpoint.manifest.env.name)?;
     let physics = checkpoint.config.physics_settings();
-    let rec = open_rerun(&args.rerun)?;
+    let rec = open_rerun(&args.rerun, &[String::new()])?;
     let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.episodes as u64).collect();
     let telemetry = rec.as_ref().map(|rec| {
         Telemetry::new(
@@ -442,6 +447,7 @@ fn run_eval(args: EvalArgs) -> Result<()> {
             checkpoint.config.telemetry.clone(),
             checkpoint.config.sampler.prefix_len,
             "",
+            0,
         )
     });
     let finished = evaluate(

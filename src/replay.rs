@@ -90,6 +90,7 @@ pub fn replay(
             },
             checkpoint.config.sampler.prefix_len,
             &sink.root,
+            0,
         )
     });
     let finished = evaluate(

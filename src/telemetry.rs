@@ -1,19 +1,22 @@
 //! Rerun telemetry: the Telemetry stage logs bodies, verdicts and outcomes; the driver logs the
 //! time series. A disabled stream costs nothing: without a sink no telemetry system is added.
 //!
-//! Entity paths (all on the `env_step` timeline, bodies also on `episode_step`):
+//! Entity paths (all on the `env_step` timeline, bodies also on `episode_step`; `env_step` counts
+//! the agent's environment steps over all stages, so an experiment's stage-2 runs continue
+//! stage 1's timeline side by side):
 //!
 //! | path | what |
 //! |---|---|
 //! | `world/ground` | the ground plane (static) |
 //! | `world/instance_<i>/<body>` | tracked instances' bodies: capsules or boxes with their transforms |
 //! | `world/instance_<i>/torso_path` | the tracked body's path in the current episode |
-//! | `verdicts/accepted/instance_<i>`, `verdicts/rejected/instance_<i>` | each verdict's prefix path (the first `l` positions of the tracked body), green or red, labelled with seed, `f` and `p` |
+//! | `verdicts/accepted/instance_<i>`, `verdicts/rejected/instance_<i>` | each verdict's prefix path (the first `l` positions of the tracked body), green or red (the tracked instances' labelled with `f` and `p`) |
 //! | `verdicts/log` | one text line per verdict: seed, `f`, `p`, accepted or rejected |
+//! | `sampler/f_accepted`, `sampler/f_rejected` | each scored prefix's `f`, as green or red points |
 //! | `episodes/log` | one text line per finished accepted episode: seed, failed at step t or survived |
 //! | `charts/*`, `losses/*`, `sampler/*`, `coach/*` | time series of `metrics.jsonl` (and CoachNet's quality when evaluated) |
 //!
-//! Instances are drawn side by side (1.5 m apart along y) although their physics worlds overlap.
+//! Instances are drawn side by side (0.6 m apart along y) although their physics worlds overlap.
 //! In an experiment each run's paths sit under `seed-<s>/<stage1|vmc|adv>/`.
 
 use bevy::prelude::*;
@@ -121,6 +124,114 @@ pub fn open(mode: &RerunMode, application: &'static str) -> Result<Option<Record
     }
 }
 
+/// The viewer layout for runs under `roots` (each `""` or ending with `/`, as
+/// [`TelemetrySink::root`]): on the left one tab per run with its bodies and verdict prefixes in
+/// 3D above its verdict and outcome log (ADV runs' tabs first); on the right the time series of
+/// every run overlaid (sampler, each prefix's `f` by verdict, episode return, failures, CoachNet
+/// loss), so VMC and ADV share axes.
+///
+/// Rerun's entity-path queries only take a trailing `/**` wildcard, so the queries are spelled out
+/// per run.
+pub fn layout(roots: &[String]) -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{
+        BarChartView, Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel,
+        Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
+        components::PanelState,
+    };
+    let name = |root: &str| {
+        let trimmed = root.trim_end_matches('/');
+        if trimmed.is_empty() {
+            "run".to_string()
+        } else {
+            trimmed.to_string()
+        }
+    };
+    // ADV runs first: they are the ones with rejected episodes to look at.
+    let mut ordered: Vec<&String> = roots.iter().collect();
+    ordered.sort_by_key(|root| !root.ends_with("adv/"));
+    let tabs: Vec<ContainerLike> = ordered
+        .into_iter()
+        .map(|root| {
+            let world = Spatial3DView::new(format!("{}: bodies and verdicts", name(root)))
+                .with_origin("/")
+                .with_contents([
+                    format!("+ /{root}world/**"),
+                    format!("+ /{root}verdicts/accepted/**"),
+                    format!("+ /{root}verdicts/rejected/**"),
+                ]);
+            let log = TextLogView::new(format!("{}: verdicts and outcomes", name(root)))
+                .with_contents([
+                    format!("+ /{root}verdicts/log"),
+                    format!("+ /{root}episodes/log"),
+                    format!("+ /{root}replay/**"),
+                ]);
+            let mut rows: Vec<ContainerLike> = vec![world.into(), log.into()];
+            let mut shares = vec![3.0, 1.0];
+            if root.ends_with("stage1/") {
+                // Where CoachNet's Table 1 is logged: its calibration after stage 1.
+                let calibration = Horizontal::new(["wsp", "mlp"].map(|model| {
+                    BarChartView::new(format!(
+                        "{}: {model} calibration (observed failure rate per tenth of p(fail))",
+                        name(root)
+                    ))
+                    .with_contents([format!("+ /{root}coach/{model}/calibration")])
+                    .into()
+                }));
+                rows.push(calibration.into());
+                shares.push(1.0);
+            }
+            Vertical::new(rows)
+                .with_name(name(root))
+                .with_row_shares(shares)
+                .into()
+        })
+        .collect();
+    let series = |title: &str, suffixes: &[&str]| -> ContainerLike {
+        TimeSeriesView::new(title)
+            .with_contents(
+                roots
+                    .iter()
+                    .flat_map(|root| suffixes.iter().map(move |s| format!("+ /{root}{s}")))
+                    .collect::<Vec<_>>(),
+            )
+            .into()
+    };
+    let charts = Vertical::new([
+        series(
+            "sampler: acceptance rate, mu, mean f",
+            &["sampler/acceptance_rate", "sampler/mu", "sampler/mean_f"],
+        ),
+        series(
+            "f of every scored prefix: accepted, rejected",
+            &["sampler/f_accepted", "sampler/f_rejected"],
+        ),
+        series("episode return", &["charts/episode_return"]),
+        series("failures per update", &["charts/failures"]),
+        series(
+            "CoachNet loss",
+            &["losses/coach", "losses/coach_bce", "losses/coach_mse"],
+        ),
+    ]);
+    Blueprint::new(
+        Horizontal::new([Tabs::new(tabs).into(), charts.into()]).with_column_shares([0.6, 0.4]),
+    )
+    // The tree and selection panels stay one click away; the views get the room.
+    .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+    .with_time_panel(TimePanel::new().with_timeline("env_step"))
+}
+
+/// Sends [`layout`] for `roots` as the recording's active and default blueprint.
+pub fn send_layout(rec: &RecordingStream, roots: &[String]) {
+    let activation = rerun::blueprint::BlueprintActivation {
+        make_active: true,
+        make_default: true,
+    };
+    if let Err(e) = layout(roots).send(rec, activation) {
+        eprintln!("warning: cannot send the Rerun layout ({e}); the viewer will lay it out itself");
+    }
+}
+
 /// Whether something accepts TCP connections at the host and port of a `rerun+http://` URL.
 fn viewer_listening(url: &str) -> bool {
     let rest = url
@@ -204,6 +315,9 @@ pub struct Telemetry {
     pub verdicts_logged: u64,
     /// Entity-path prefix of this run (`""` for a lone run, `seed-1/adv/` in an experiment).
     pub root: String,
+    /// Added to the run's env steps on the `env_step` timeline: the agent's age when the run
+    /// started, so that stage 2 continues stage 1's timeline.
+    pub step_offset: u64,
     shapes_logged: HashMap<usize, bool>,
     paths: HashMap<usize, Vec<[f32; 3]>>,
     prefixes: HashMap<usize, Vec<[f32; 3]>>,
@@ -218,6 +332,7 @@ impl Telemetry {
         config: TelemetryConfig,
         prefix_len: usize,
         root: &str,
+        step_offset: u64,
     ) -> Self {
         Telemetry {
             rec,
@@ -225,6 +340,7 @@ impl Telemetry {
             prefix_len,
             verdicts_logged: 0,
             root: root.to_string(),
+            step_offset,
             shapes_logged: HashMap::new(),
             paths: HashMap::new(),
             prefixes: HashMap::new(),
@@ -234,10 +350,23 @@ impl Telemetry {
     }
 }
 
+/// Colour of accepted (green) and rejected (red) episodes' prefixes and scores.
+fn verdict_color(accepted: bool) -> rerun::Color {
+    if accepted {
+        rerun::Color::from_rgb(40, 170, 60)
+    } else {
+        rerun::Color::from_rgb(210, 40, 40)
+    }
+}
+
 /// The display offset of an instance.
 fn offset(index: usize) -> Vec3 {
-    Vec3::new(0.0, 1.5 * index as f32, 0.0)
+    Vec3::new(0.0, LANE_WIDTH * index as f32, 0.0)
 }
+
+/// Metres between instances' lanes (along y): wider than every robot, narrow enough that a
+/// few dozen lanes fit in one view.
+const LANE_WIDTH: f32 = 0.6;
 
 fn to_rr(v: Vec3) -> [f32; 3] {
     [v.x, v.y, v.z]
@@ -268,13 +397,31 @@ pub fn log_step(
 ) {
     let t = &mut *telemetry;
     let rec = t.rec.clone();
-    rec.set_time_sequence("env_step", counters.env_steps_total as i64);
+    rec.set_time_sequence(
+        "env_step",
+        (counters.env_steps_total + t.step_offset) as i64,
+    );
     if !t.ground_logged {
+        for (status, accepted) in [("accepted", true), ("rejected", false)] {
+            let _ = rec.log_static(
+                format!("{}sampler/f_{status}", t.root),
+                &rerun::SeriesPoints::new()
+                    .with_colors([verdict_color(accepted)])
+                    .with_names([format!("f, {status}")])
+                    .with_marker_sizes([2.0]),
+            );
+        }
         let _ = rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP());
+        // Under every lane, from a little behind the start to 20 m ahead.
+        let lanes = instances.iter().count().max(1) as f32;
+        let half_width = 0.5 * LANE_WIDTH * lanes + 0.5;
         let _ = rec.log_static(
             format!("{}world/ground", t.root),
-            &rerun::Boxes3D::from_centers_and_half_sizes([[0.0, 0.0, -0.01]], [[20.0, 6.0, 0.01]])
-                .with_colors([rerun::Color::from_rgb(200, 200, 190)]),
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [[9.0, 0.5 * LANE_WIDTH * (lanes - 1.0), -0.01]],
+                [[11.0, half_width, 0.01]],
+            )
+            .with_colors([rerun::Color::from_rgb(200, 200, 190)]),
         );
         t.ground_logged = true;
     }
@@ -303,21 +450,22 @@ pub fn log_step(
                 .with_level(level),
         );
         if let Some(prefix) = t.prefixes.get(&verdict.instance).filter(|p| !p.is_empty()) {
-            let color = if verdict.accepted {
-                rerun::Color::from_rgb(40, 170, 60)
-            } else {
-                rerun::Color::from_rgb(210, 40, 40)
-            };
+            let mut strip = rerun::LineStrips3D::new([prefix.clone()])
+                .with_colors([verdict_color(verdict.accepted)]);
+            // Labels only on the tracked instances: dozens of them would hide the bodies. The
+            // log line carries every verdict's figures.
+            if verdict.instance < t.config.instances {
+                strip =
+                    strip.with_labels([format!("f {f} p {:.2}", verdict.acceptance_probability)]);
+            }
             let _ = rec.log(
                 format!("{}verdicts/{status}/instance_{}", t.root, verdict.instance),
-                &rerun::LineStrips3D::new([prefix.clone()])
-                    .with_colors([color])
-                    .with_labels([label.clone()]),
+                &strip,
             );
         }
         if let Some(f) = verdict.failure_probability {
             let _ = rec.log(
-                format!("{}sampler/f", t.root),
+                format!("{}sampler/f_{status}", t.root),
                 &rerun::Scalars::single(f as f64),
             );
         }
@@ -410,7 +558,10 @@ pub fn log_step(
             );
         }
         rec.reset_time();
-        rec.set_time_sequence("env_step", counters.env_steps_total as i64);
+        rec.set_time_sequence(
+            "env_step",
+            (counters.env_steps_total + t.step_offset) as i64,
+        );
     }
 }
 
@@ -454,16 +605,18 @@ fn log_shapes(rec: &RecordingStream, path: &str, shapes: &[BodyShape]) {
     }
 }
 
-/// Logs one `metrics.jsonl` line as scalars, at its `global_step`, under `root`.
+/// Logs one `metrics.jsonl` line as scalars, at its `global_step` plus `step_offset` (the
+/// agent's age when the run started), under `root`.
 pub fn log_metrics(
     rec: &RecordingStream,
     root: &str,
+    step_offset: u64,
     line: &serde_json::Map<String, serde_json::Value>,
 ) {
-    let Some(step) = line.get("global_step").and_then(|v| v.as_i64()) else {
+    let Some(step) = line.get("global_step").and_then(|v| v.as_u64()) else {
         return;
     };
-    rec.set_time_sequence("env_step", step);
+    rec.set_time_sequence("env_step", (step + step_offset) as i64);
     for (key, value) in line {
         let prefixed = ["charts/", "losses/", "sampler/", "coach/"]
             .iter()
@@ -471,6 +624,43 @@ pub fn log_metrics(
         if let (true, Some(v)) = (prefixed, value.as_f64()) {
             let _ = rec.log(format!("{root}{key}"), &rerun::Scalars::single(v));
         }
+    }
+}
+
+/// Logs CoachNet's quality on held-out episodes (Table 1) under `root` at env step `step`:
+/// `coach/<wsp|mlp>/{mean_p_fail_on_failed, mean_p_fail_on_success, auc, brier}` as scalars and
+/// `coach/<wsp|mlp>/calibration` as a bar chart of the observed failure rate in each tenth of
+/// predicted p(fail) (0 for an empty bin).
+pub fn log_coach_quality(
+    rec: &RecordingStream,
+    root: &str,
+    step: u64,
+    report: &crate::coach::quality::CoachEvalReport,
+) {
+    rec.set_time_sequence("env_step", step as i64);
+    for (name, quality) in [("wsp", &report.wsp), ("mlp", &report.mlp)] {
+        for (key, value) in [
+            ("mean_p_fail_on_failed", quality.mean_p_fail_on_failed),
+            ("mean_p_fail_on_success", quality.mean_p_fail_on_success),
+            ("auc", quality.auc),
+            ("brier", Some(quality.brier)),
+        ] {
+            if let Some(v) = value {
+                let _ = rec.log(
+                    format!("{root}coach/{name}/{key}"),
+                    &rerun::Scalars::single(v),
+                );
+            }
+        }
+        let observed: Vec<f64> = quality
+            .calibration
+            .iter()
+            .map(|bin| bin.observed_failure_rate.unwrap_or(0.0))
+            .collect();
+        let _ = rec.log(
+            format!("{root}coach/{name}/calibration"),
+            &rerun::BarChart::new(observed),
+        );
     }
 }
 

@@ -376,6 +376,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
                     config.telemetry.clone(),
                     config.sampler.prefix_len,
                     &sink.root,
+                    age_offset,
                 ))),
             });
         }
@@ -507,7 +508,7 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
             if let (Some(sink), Ok(Value::Object(map))) =
                 (&telemetry, serde_json::from_str::<Value>(&line))
             {
-                log_metrics(&sink.rec, &sink.root, &map);
+                log_metrics(&sink.rec, &sink.root, age_offset, &map);
             }
             if let Value::Number(r) = mean(&window.returns) {
                 last_return = r.as_f64();

@@ -4,24 +4,38 @@ use coachnet::coach::Coach;
 use coachnet::config::Config;
 use coachnet::env::builtin;
 use coachnet::systems::coach::{CoachSettings, ScoreSource};
-use coachnet::telemetry::{RerunMode, TelemetrySink, open};
+use coachnet::telemetry::{RerunMode, TelemetrySink, open, send_layout};
 use coachnet::train::{CoachSetup, RunSetup, TrainOptions, run};
 use rerun::external::re_log_encoding::DecoderApp;
 use std::collections::HashMap;
 
 use crate::support::temp_dir;
 
-/// Rows logged per entity path in an `.rrd` file.
-fn rows_per_entity(path: &std::path::Path) -> HashMap<String, usize> {
+/// Rows logged per entity path in an `.rrd` file: the recording's, and its blueprint's.
+fn rows_per_entity(
+    path: &std::path::Path,
+) -> (HashMap<String, usize>, HashMap<String, usize>, usize) {
     let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
-    let mut rows = HashMap::new();
+    let (mut rows, mut blueprint_rows, mut activations) = (HashMap::new(), HashMap::new(), 0);
     for msg in DecoderApp::decode_eager(file).unwrap() {
-        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
-            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
-            *rows.entry(chunk.entity_path().to_string()).or_insert(0) += chunk.num_rows();
+        match msg.unwrap() {
+            rerun::log::LogMsg::ArrowMsg(store, arrow) => {
+                let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
+                let target = if store.kind() == rerun::StoreKind::Blueprint {
+                    &mut blueprint_rows
+                } else {
+                    &mut rows
+                };
+                *target.entry(chunk.entity_path().to_string()).or_insert(0) += chunk.num_rows();
+            }
+            rerun::log::LogMsg::BlueprintActivationCommand(command) => {
+                assert!(command.make_active && command.make_default);
+                activations += 1;
+            }
+            rerun::log::LogMsg::SetStoreInfo(_) => {}
         }
     }
-    rows
+    (rows, blueprint_rows, activations)
 }
 
 #[test]
@@ -43,6 +57,7 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
     let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
         .unwrap()
         .unwrap();
+    send_layout(&rec, &[String::new()]);
     let outcome = run(RunSetup {
         config: &config,
         env: &builtin("cartpole").unwrap(),
@@ -73,7 +88,18 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
     rec.flush_blocking().unwrap();
     drop(rec);
 
-    let rows = rows_per_entity(&rrd);
+    let (rows, blueprint, activations) = rows_per_entity(&rrd);
+    // The layout: one 3D view, one text log and five time-series views, activated once.
+    assert_eq!(activations, 1);
+    assert_eq!(
+        blueprint
+            .keys()
+            .filter(|p| p.starts_with("/view/") && !p.ends_with("/ViewContents"))
+            .count(),
+        7,
+        "{:?}",
+        blueprint.keys().collect::<Vec<_>>()
+    );
     for path in [
         "/world/ground",
         "/world/instance_0/cart",
@@ -89,7 +115,8 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
         "/losses/value",
         "/sampler/acceptance_rate",
         "/sampler/mu",
-        "/sampler/f",
+        "/sampler/f_accepted",
+        "/sampler/f_rejected",
     ] {
         assert!(
             rows.contains_key(path),
@@ -126,6 +153,16 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
         .map(|(_, n)| n)
         .sum();
     assert_eq!(rejected as u64, summary.episodes_rejected);
+    // Every verdict had a score (the stub's f = 0.3), as a point coloured by the verdict. The
+    // static style row of each series adds one.
+    assert_eq!(
+        (rows["/sampler/f_accepted"] - 1) as u64,
+        summary.verdicts - summary.episodes_rejected
+    );
+    assert_eq!(
+        (rows["/sampler/f_rejected"] - 1) as u64,
+        summary.episodes_rejected
+    );
     assert_eq!((accepted + rejected) as u64, summary.verdicts);
 }
 

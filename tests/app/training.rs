@@ -8,6 +8,7 @@ use coachnet::env::{Action, builtin};
 use coachnet::error::Error;
 use coachnet::eval::{EvalReport, evaluate_checkpoint};
 use coachnet::pipeline::{EpisodeLog, ScenarioSource};
+use coachnet::replay::replay;
 use coachnet::train::{TrainOptions, WALL_CLOCK_KEYS, train};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -344,5 +345,31 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
     assert!(
         adv.windows(2)
             .all(|w| w[1]["sampler/mu"].as_f64() >= w[0]["sampler/mu"].as_f64())
+    );
+
+    // Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
+    // each the same episode when replayed on its own.
+    let adv_checkpoint = checkpoint::load(&out.join("seed-1/adv")).unwrap();
+    let seeds: Vec<u64> = (3_000_000..3_000_012).collect();
+    let env = builtin("cartpole").unwrap();
+    let hardest = replay(&env, &adv_checkpoint, &seeds, Some(4), 5, None).unwrap();
+    assert_eq!(hardest.len(), 4);
+    assert!(
+        hardest
+            .windows(2)
+            .all(|w| w[0].predicted_failure >= w[1].predicted_failure)
+    );
+    let again = replay(&env, &adv_checkpoint, &[hardest[2].seed], None, 1, None).unwrap();
+    assert_eq!(
+        (again[0].length, again[0].episode_return, &again[0].outcome),
+        (
+            hardest[2].length,
+            hardest[2].episode_return,
+            &hardest[2].outcome
+        )
+    );
+    assert!(
+        replay(&env, &adv_checkpoint, &seeds, Some(4), 5, None).unwrap() == hardest,
+        "replay is deterministic"
     );
 }
