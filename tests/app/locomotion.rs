@@ -4,7 +4,9 @@ use bevy::ecs::system::RunSystemOnce;
 use bevy::prelude::*;
 use bevy_rapier3d::plugin::context::RapierContextJoints;
 use bevy_rapier3d::prelude::RapierMultibodyJointHandle;
+use coachnet::agent::{Agent, AgentMode, AgentPlugin, AgentState};
 use coachnet::app::build_app;
+use coachnet::config::Config;
 use coachnet::env::locomotion::{RobotModel, RobotParts, force_pose, observation, state_of};
 use coachnet::env::{Action, Observation, StepOutcome, builtin};
 use coachnet::physics::{PhysicsSettings, WorldLayout};
@@ -115,10 +117,30 @@ fn random_actions_respect_joint_limits_and_stay_finite() {
     }
 }
 
-/// A NaN in the physics state ends the episode, marked, and the instance starts afresh.
+/// A NaN in the physics state ends the episode, marked, the instance starts afresh, and the
+/// learner (a PPO agent acting on both instances) never sees a non-finite value.
 #[test]
 fn a_non_finite_state_ends_the_episode_and_is_marked() {
-    let mut app = app("hopper", 2, 4, WorldLayout::Separate);
+    let config = Config::resolve("hopper", &["n_envs=2".into()]).unwrap();
+    let physics = PhysicsSettings {
+        layout: WorldLayout::Separate,
+        threads: 2,
+        counters: false,
+    };
+    let mut app = build_app(
+        &builtin("hopper").unwrap(),
+        pipeline_with(2, ScenarioSource::Training { run_seed: 4 }, physics),
+        |app, spec| {
+            app.add_plugins(AgentPlugin::new(AgentState::new(
+                &config,
+                spec,
+                AgentMode::Train,
+            )?));
+            Ok(())
+        },
+    )
+    .unwrap();
+    app.update();
     let entities = instances(&mut app);
     app.update();
     let poisoned = entities[1];
@@ -153,6 +175,39 @@ fn a_non_finite_state_ends_the_episode_and_is_marked() {
         assert!(obs.iter().all(|v| v.is_finite()));
         assert!(!app.world().get::<StepOutcome>(poisoned).unwrap().non_finite);
     }
+    // Nothing non-finite was passed on to the learner: not in the rollout, not pending.
+    let mut agent = app.world_mut().resource_mut::<Agent>();
+    let state = agent.state();
+    let transitions: Vec<_> = state
+        .rollout
+        .segments
+        .iter()
+        .flatten()
+        .chain(state.pending.iter().flatten().map(|p| &p.transition))
+        .collect();
+    assert!(transitions.len() > 20, "{} transitions", transitions.len());
+    for t in &transitions {
+        assert!(
+            t.obs.iter().chain(&t.action).all(|v| v.is_finite())
+                && t.reward.is_finite()
+                && t.value.is_finite()
+                && t.log_prob.is_finite(),
+            "{t:?}"
+        );
+    }
+    // The poisoned instance's episode was cut at its last finite step, marked truncated (so GAE
+    // bootstraps there instead of running into the next episode), and the 20 steps after it
+    // belong to the new episode.
+    let poisoned_transitions: Vec<_> = state.rollout.segments[1]
+        .iter()
+        .chain(state.pending[1].iter().map(|p| &p.transition))
+        .collect();
+    let ends: Vec<usize> = (0..poisoned_transitions.len())
+        .filter(|&i| poisoned_transitions[i].terminated || poisoned_transitions[i].truncated)
+        .collect();
+    assert_eq!(ends.len(), 1, "{poisoned_transitions:?}");
+    assert!(poisoned_transitions[ends[0]].truncated);
+    assert_eq!(poisoned_transitions.len() - ends[0] - 1, 20);
 }
 
 fn trajectory(robot: &str, layout: WorldLayout, n_envs: usize) -> Vec<Vec<u32>> {
