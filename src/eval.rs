@@ -64,6 +64,26 @@ impl EvalReport {
     }
 }
 
+/// The pipeline of a held-out run: `n_envs` instances taking their scenarios from `seeds` in
+/// order, every episode accepted (nothing is judged), prefixes of `prefix_len` steps.
+pub fn seed_list_pipeline(
+    seeds: &[u64],
+    n_envs: usize,
+    prefix_len: u32,
+    physics: PhysicsSettings,
+) -> CoachNetPlugin {
+    CoachNetPlugin {
+        settings: PipelineSettings {
+            n_envs,
+            prefix_len,
+            judge_seed: 0,
+            physics,
+        },
+        scenarios: ScenarioSource::Seeds(seeds.iter().copied().collect::<VecDeque<_>>()),
+        rule: AcceptanceRule::AlwaysAccept,
+    }
+}
+
 /// Runs one episode per seed with `agent` (switched to evaluation mode) on `n_envs` parallel
 /// instances, logging to Rerun when `telemetry` is given. Returns the episodes sorted by seed.
 pub fn evaluate(
@@ -75,16 +95,7 @@ pub fn evaluate(
     telemetry: Option<Telemetry>,
 ) -> Result<Vec<FinishedEpisode>> {
     let n_envs = n_envs.clamp(1, seeds.len().max(1));
-    let pipeline = CoachNetPlugin {
-        settings: PipelineSettings {
-            n_envs,
-            prefix_len: 1,
-            judge_seed: 0,
-            physics,
-        },
-        scenarios: ScenarioSource::Seeds(seeds.iter().copied().collect::<VecDeque<_>>()),
-        rule: AcceptanceRule::AlwaysAccept,
-    };
+    let pipeline = seed_list_pipeline(seeds, n_envs, 1, physics);
     let mut max_steps = 0u64;
     let mut app = build_app(env, pipeline, |app, spec| {
         max_steps = spec.max_episode_steps as u64;

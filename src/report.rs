@@ -262,28 +262,21 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
         ],
     )?;
     let train_grid: Vec<f64> = xs.iter().copied().filter(|&x| x > 0.0).collect();
-    let vmc_train: Vec<Vec<f64>> = vmc_metrics
-        .iter()
-        .map(|m| {
-            binned(
-                m,
-                &train_grid,
-                "charts/episode_return",
-                Some("charts/episodes"),
-            )
-        })
-        .collect();
-    let adv_train: Vec<Vec<f64>> = adv_metrics
-        .iter()
-        .map(|m| {
-            binned(
-                m,
-                &train_grid,
-                "charts/episode_return",
-                Some("charts/episodes"),
-            )
-        })
-        .collect();
+    // Episode-weighted mean training return per seed, on the checkpoint grid.
+    let training_return = |runs: &[Vec<Value>]| -> Vec<Vec<f64>> {
+        runs.iter()
+            .map(|m| {
+                binned(
+                    m,
+                    &train_grid,
+                    "charts/episode_return",
+                    Some("charts/episodes"),
+                )
+            })
+            .collect()
+    };
+    let vmc_train = training_return(&vmc_metrics);
+    let adv_train = training_return(&adv_metrics);
     line_plot(
         &dir.join("training_return.svg"),
         "Training episode return (accepted episodes)",

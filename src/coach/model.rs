@@ -198,6 +198,19 @@ impl CoachModel {
         device: &Device,
     ) -> Self {
         let sqrt2 = std::f32::consts::SQRT_2;
+        // phi and the states in, one logit of p(fail) out.
+        let classifier_net = |input: usize, rng: &mut _| {
+            Mlp::new(
+                input,
+                classifier,
+                1,
+                Activation::Relu,
+                sqrt2,
+                1.0,
+                rng,
+                device,
+            )
+        };
         match kind {
             CoachKind::Wsp => {
                 let mut layers = Vec::new();
@@ -209,16 +222,7 @@ impl CoachModel {
                 let state_head =
                     crate::policy::linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
                 let input = 1 + (dims.prefix_len + dims.predicted_steps().len()) * dims.state_dim;
-                let classifier = Mlp::new(
-                    input,
-                    classifier,
-                    1,
-                    Activation::Relu,
-                    sqrt2,
-                    1.0,
-                    rng,
-                    device,
-                );
+                let classifier = classifier_net(input, rng);
                 CoachModel::Wsp(WspNet {
                     layers,
                     state_head,
@@ -227,17 +231,7 @@ impl CoachModel {
                 })
             }
             CoachKind::Mlp => {
-                let input = 1 + dims.prefix_len * dims.state_dim;
-                let classifier = Mlp::new(
-                    input,
-                    classifier,
-                    1,
-                    Activation::Relu,
-                    sqrt2,
-                    1.0,
-                    rng,
-                    device,
-                );
+                let classifier = classifier_net(1 + dims.prefix_len * dims.state_dim, rng);
                 CoachModel::Mlp(MlpNet { classifier, dims })
             }
         }

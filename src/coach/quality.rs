@@ -6,7 +6,6 @@
 //! score, and a 10-bin calibration table.
 
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 
 use crate::agent::{AgentMode, AgentPlugin};
 use crate::app::build_app;
@@ -16,11 +15,8 @@ use crate::coach::model::CoachKind;
 use crate::coach::plugin::CoachPlugin;
 use crate::env::EnvFactory;
 use crate::error::Result;
-use crate::eval::run_seed_list;
+use crate::eval::{run_seed_list, seed_list_pipeline};
 use crate::physics::PhysicsSettings;
-use crate::pipeline::{PipelineSettings, ScenarioSource};
-use crate::plugin::CoachNetPlugin;
-use crate::sampler::AcceptanceRule;
 use crate::systems::coach::{CoachResource, CoachSettings};
 
 /// One bin of the calibration table.
@@ -174,17 +170,7 @@ pub fn collect_episodes(
         coach.dims.horizon,
         coach.dims.state_dim,
     );
-    let prefix_len = coach.dims.prefix_len as u32;
-    let pipeline = CoachNetPlugin {
-        settings: PipelineSettings {
-            n_envs,
-            prefix_len,
-            judge_seed: 0,
-            physics,
-        },
-        scenarios: ScenarioSource::Seeds(seeds.iter().copied().collect::<VecDeque<_>>()),
-        rule: AcceptanceRule::AlwaysAccept,
-    };
+    let pipeline = seed_list_pipeline(seeds, n_envs, coach.dims.prefix_len as u32, physics);
     let mut max_steps = 0u64;
     let mut app = build_app(env, pipeline, |app, spec| {
         max_steps = spec.max_episode_steps as u64;
