@@ -510,6 +510,16 @@ pub fn log_step(
             continue;
         }
         let i = instance.index;
+        let tracked_instance =
+            i < t.config.instances && episode.counter % t.config.every_episodes.max(1) == 0;
+        let prefix_done = episode.step != 0
+            && t.prefixes
+                .get(&i)
+                .is_some_and(|prefix| prefix.len() >= t.prefix_len);
+        // Past its prefix, an untracked instance has nothing to log: skip the pose lookup.
+        if prefix_done && !tracked_instance {
+            continue;
+        }
         let Some((tracked, _)) = pose(visual.tracked, &handles, &worlds) else {
             continue;
         };
@@ -522,8 +532,6 @@ pub fn log_step(
         if prefix.len() < t.prefix_len {
             prefix.push(position);
         }
-        let tracked_instance =
-            i < t.config.instances && episode.counter % t.config.every_episodes.max(1) == 0;
         if !tracked_instance {
             continue;
         }
