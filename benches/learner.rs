@@ -1,6 +1,7 @@
 //! Learner benchmark: the cost of one PPO minibatch step (forward, backward, global gradient
 //! clipping, Adam) for the locomotion policy shape, by minibatch size, and what it implies for
-//! end-to-end throughput.
+//! end-to-end throughput; on one thread and with the actor's and the critic's passes on two
+//! (`ppo.learner_threads`), timed alternately in one run so the ratio is fair on a noisy machine.
 //!
 //! Run with `cargo bench --bench learner`. Arguments: observation size, action size (default
 //! 15 3: Hopper).
@@ -31,10 +32,12 @@ fn main() {
     };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
     println!(
-        "policy {obs_dim} -> {:?} -> {act_dim} (actor and critic), flex backend, one thread",
+        "policy {obs_dim} -> {:?} -> {act_dim} (actor and critic), flex backend; threads 2: actor and critic side by side",
         shape.hidden
     );
-    println!("minibatch  ms/step  us/sample  (10 epochs: learner us per env step)");
+    println!(
+        "minibatch  threads  ms/step  us/sample  (10 epochs: learner us per env step)  speed-up"
+    );
     for mb in [64usize, 128, 256, 512, 1024] {
         let device = Device::flex().autodiff();
         let model = ActorCritic::new(&shape, -0.5, &mut rng, &device);
@@ -56,24 +59,38 @@ fn main() {
         ppo.n_epochs = 1;
         ppo.n_minibatches = 8;
         ppo.target_kl = 0.0;
-        // Warm up, then time three passes of 8 minibatch steps.
-        learner
-            .update(&batch, &ppo, 3e-4, &mut rng)
-            .expect("update");
-        let started = Instant::now();
-        let mut steps = 0;
-        for _ in 0..3 {
-            steps += learner
-                .update(&batch, &ppo, 3e-4, &mut rng)
-                .expect("update")
-                .minibatch_steps;
+        // Warm up both, then alternate passes of 8 minibatch steps, 5 per thread count.
+        let mut seconds = [0.0f64; 2];
+        let mut steps = [0usize; 2];
+        for round in 0..6 {
+            for (slot, threads) in [1usize, 2].into_iter().enumerate() {
+                ppo.learner_threads = threads;
+                let started = Instant::now();
+                let done = learner
+                    .update(&batch, &ppo, 3e-4, &mut rng)
+                    .expect("update")
+                    .minibatch_steps;
+                if round > 0 {
+                    seconds[slot] += started.elapsed().as_secs_f64();
+                    steps[slot] += done;
+                }
+            }
         }
-        let per_step = started.elapsed().as_secs_f64() / steps as f64;
-        println!(
-            "{mb:>9}  {:>7.2}  {:>9.2}  {:>8.1}",
-            per_step * 1e3,
-            per_step * 1e6 / mb as f64,
-            10.0 * per_step * 1e6 / mb as f64
-        );
+        for slot in 0..2 {
+            let per_step = seconds[slot] / steps[slot] as f64;
+            let speed_up = if slot == 0 {
+                String::new()
+            } else {
+                let one = seconds[0] / steps[0] as f64;
+                format!("{:.2}x", one / per_step)
+            };
+            println!(
+                "{mb:>9}  {:>7}  {:>7.2}  {:>9.2}  {:>8.1}  {speed_up:>36}",
+                slot + 1,
+                per_step * 1e3,
+                per_step * 1e6 / mb as f64,
+                10.0 * per_step * 1e6 / mb as f64
+            );
+        }
     }
 }

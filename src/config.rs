@@ -106,7 +106,8 @@ pub struct CoachConfig {
     pub batch_size: usize,
     /// Minibatch steps of the initial training (each predictor).
     pub train_steps: usize,
-    /// Fine-tune every this many environment steps in stage 2 (`M`).
+    /// Fine-tune every this many environment steps in stage 2 (`M`); a pass due at the run's
+    /// last step is skipped.
     pub finetune_every: u64,
     /// Minibatch steps per fine-tuning.
     pub finetune_steps: usize,
@@ -207,6 +208,11 @@ pub struct PpoConfig {
     pub reward_clip: f32,
     /// Adam epsilon.
     pub adam_epsilon: f32,
+    /// Threads for the PPO update: with 2, the actor's and the critic's losses and gradients
+    /// (which share no parameter) are computed side by side; with 1, one after the other. Both
+    /// give the same update bit for bit. Collection and update never overlap, so the update's
+    /// second thread is the core that stepped physics a moment before.
+    pub learner_threads: usize,
 }
 
 /// How episodes are accepted after their prefix.
@@ -281,6 +287,7 @@ impl Default for Config {
                 observation_clip: 10.0,
                 reward_clip: 10.0,
                 adam_epsilon: 1e-5,
+                learner_threads: 2,
             },
             sampler: SamplerConfig {
                 rule: "vmc".into(),
@@ -439,6 +446,7 @@ impl Config {
         float_range_open_low("ppo.observation_clip", p.observation_clip as f64, 0.0, 1e6)?;
         float_range_open_low("ppo.reward_clip", p.reward_clip as f64, 0.0, 1e6)?;
         float_range_open_low("ppo.adam_epsilon", p.adam_epsilon as f64, 0.0, 1.0)?;
+        int_range("ppo.learner_threads", p.learner_threads as u64, 1, 2)?;
         one_of("sampler.rule", &self.sampler.rule, &["vmc", "coachnet"])?;
         int_range(
             "sampler.prefix_len",

@@ -69,6 +69,9 @@ pub enum Error {
         /// The size that was provided.
         got: usize,
     },
+    /// The learner could not run (a helper thread that stopped, say).
+    #[error("learner: {0}")]
+    Learner(String),
     /// A NaN or infinity appeared where it must not (physics state, loss, gradient).
     #[error("non-finite value in {0}")]
     NonFinite(String),

@@ -21,7 +21,7 @@ use crate::coach::quality::{CoachEvalReport, score_episodes, to_markdown};
 use crate::config::Config;
 use crate::env::{EnvFactory, EnvSpec};
 use crate::error::{Error, Result};
-use crate::systems::coach::{CoachSettings, ScoreSource};
+use crate::systems::coach::{CoachSettings, FinetuneSchedule, ScoreSource};
 use crate::telemetry::{TelemetrySink, log_coach_quality};
 use crate::train::{CoachSetup, RunSetup, TrainOptions, create_run_dir, run, write_atomic};
 
@@ -256,11 +256,12 @@ pub fn run_experiment(
                     age_frozen: false,
                     phi_scale: config.coach.phi_scale,
                     collect: true,
-                    finetune: Some((
+                    finetune: Some(FinetuneSchedule {
                         kind,
-                        config.coach.finetune_every,
-                        config.coach.finetune_steps,
-                    )),
+                        every: config.coach.finetune_every,
+                        steps: config.coach.finetune_steps,
+                        budget: adv.total_steps,
+                    }),
                 },
                 scores: Some(ScoreSource::Coach(kind)),
                 collect_after_return: None,

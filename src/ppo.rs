@@ -12,10 +12,11 @@ use burn::tensor::{Device, Tensor};
 use rand::Rng;
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
+use std::sync::mpsc;
 
 use crate::config::PpoConfig;
 use crate::error::{Error, Result};
-use crate::policy::{ActorCritic, tensor1, tensor2, to_vec1};
+use crate::policy::{ActorCritic, Mlp, tensor1, tensor2, to_vec1};
 
 /// The clipped surrogate objective, as a loss to minimise:
 /// `mean(max(-A * r, -A * clip(r, 1 - eps, 1 + eps)))`. Shapes `[B], [B] -> [1]`.
@@ -113,6 +114,9 @@ pub struct PpoLearner {
     pub observation_dim: usize,
     /// Action size.
     pub action_dim: usize,
+    /// The thread that runs the critic's passes when `learner_threads` is 2; started by the
+    /// first such update.
+    critic_worker: Option<CriticWorker>,
 }
 
 impl PpoLearner {
@@ -131,6 +135,7 @@ impl PpoLearner {
             device,
             observation_dim,
             action_dim,
+            critic_worker: None,
         }
     }
 
@@ -157,79 +162,89 @@ impl PpoLearner {
             learning_rate: lr,
             ..UpdateStats::default()
         };
-        let mut mb_obs = Vec::with_capacity(mb_size * obs_dim);
-        let mut mb_act = Vec::with_capacity(mb_size * act_dim);
         'epochs: for _ in 0..config.n_epochs {
             indices.shuffle(rng);
             for chunk in indices.chunks_exact(mb_size).take(n_minibatches) {
-                mb_obs.clear();
-                mb_act.clear();
-                let mut old_logp = Vec::with_capacity(mb_size);
-                let mut old_values = Vec::with_capacity(mb_size);
-                let mut adv = Vec::with_capacity(mb_size);
-                let mut ret = Vec::with_capacity(mb_size);
+                let rows = chunk.len();
+                let mut obs = Vec::with_capacity(rows * obs_dim);
+                let mut actions = Vec::with_capacity(rows * act_dim);
+                let mut old_log_probs = Vec::with_capacity(rows);
+                let mut old_values = Vec::with_capacity(rows);
+                let mut advantages = Vec::with_capacity(rows);
+                let mut returns = Vec::with_capacity(rows);
                 for &i in chunk {
-                    mb_obs.extend_from_slice(&batch.obs[i * obs_dim..(i + 1) * obs_dim]);
-                    mb_act.extend_from_slice(&batch.actions[i * act_dim..(i + 1) * act_dim]);
-                    old_logp.push(batch.log_probs[i]);
+                    obs.extend_from_slice(&batch.obs[i * obs_dim..(i + 1) * obs_dim]);
+                    actions.extend_from_slice(&batch.actions[i * act_dim..(i + 1) * act_dim]);
+                    old_log_probs.push(batch.log_probs[i]);
                     old_values.push(batch.values[i]);
-                    adv.push(batch.advantages[i]);
-                    ret.push(batch.returns[i]);
+                    advantages.push(batch.advantages[i]);
+                    returns.push(batch.returns[i]);
                 }
-                if config.normalize_advantages && adv.len() > 1 {
-                    normalize_in_place(&mut adv);
+                if config.normalize_advantages && advantages.len() > 1 {
+                    normalize_in_place(&mut advantages);
                 }
-                let d = &self.device;
-                let obs_t = tensor2(mb_obs.clone(), chunk.len(), obs_dim, d);
-                let act_t = tensor2(mb_act.clone(), chunk.len(), act_dim, d);
-                let old_logp_t = tensor1(old_logp, d);
-                let (new_logp, entropy) = self.model.log_prob_and_entropy(obs_t.clone(), act_t);
-                let new_values = self.model.value(obs_t);
-                let log_ratio = new_logp - old_logp_t;
-                let ratio = log_ratio.clone().exp();
-
-                let pg_loss =
-                    clipped_surrogate_loss(ratio.clone(), tensor1(adv, d), config.clip_coef);
-                let v_loss = value_loss(
-                    new_values,
-                    tensor1(old_values, d),
-                    tensor1(ret, d),
-                    config.clip_value_loss.then_some(config.clip_coef),
-                );
-                let loss = pg_loss.clone() - entropy.clone().mul_scalar(config.ent_coef)
-                    + v_loss.clone().mul_scalar(config.vf_coef);
-
-                let loss_value: f32 = loss.clone().into_scalar();
-                if !loss_value.is_finite() {
+                let critic_pass = CriticPass {
+                    critic: self.model.critic.clone(),
+                    obs: obs.clone(),
+                    old_values,
+                    returns,
+                    rows,
+                    observation_dim: obs_dim,
+                    clip_coef: config.clip_value_loss.then_some(config.clip_coef),
+                    vf_coef: config.vf_coef,
+                    device: self.device.clone(),
+                };
+                let actor_pass = ActorPass {
+                    model: self.model.clone(),
+                    obs,
+                    actions,
+                    old_log_probs,
+                    advantages,
+                    rows,
+                    observation_dim: obs_dim,
+                    action_dim: act_dim,
+                    clip_coef: config.clip_coef,
+                    ent_coef: config.ent_coef,
+                    device: self.device.clone(),
+                };
+                // Actor and critic share no parameter, so their losses and gradients are
+                // independent: on two threads they run side by side, each on its own autodiff
+                // graph.
+                let (actor, critic) = if config.learner_threads >= 2 {
+                    let worker = self.critic_worker.get_or_insert_with(CriticWorker::spawn);
+                    worker.submit(critic_pass)?;
+                    let actor = actor_pass.run();
+                    (actor, worker.collect()?)
+                } else {
+                    (actor_pass.run(), critic_pass.run())
+                };
+                if !actor.policy_loss.is_finite() || !critic.value_loss.is_finite() {
                     return Err(Error::NonFinite(format!(
                         "PPO loss (policy {:?}, value {:?})",
-                        pg_loss.into_scalar::<f32>(),
-                        v_loss.into_scalar::<f32>()
+                        actor.policy_loss, critic.value_loss
                     )));
                 }
-                let ratio_values = to_vec1(ratio.detach());
-                let log_ratio_values = to_vec1(log_ratio.detach());
                 let mut kl = 0.0f32;
                 let mut clipped = 0usize;
-                for (r, lr_) in ratio_values.iter().zip(&log_ratio_values) {
+                for (r, lr_) in actor.ratios.iter().zip(&actor.log_ratios) {
                     kl += (r - 1.0) - lr_;
                     if (r - 1.0).abs() > config.clip_coef {
                         clipped += 1;
                     }
                 }
-                let mb = ratio_values.len() as f32;
+                let mb = actor.ratios.len() as f32;
 
-                let grads = loss.backward();
-                let mut grads = GradientsParams::from_grads(grads, &self.model);
+                let mut grads = actor.grads;
+                merge_gradients(&self.model.critic, critic.grads, &mut grads);
                 let norm = clip_global_grad_norm(&self.model, &mut grads, config.max_grad_norm);
                 if !norm.is_finite() {
                     return Err(Error::NonFinite("PPO gradient norm".into()));
                 }
                 self.model = self.optimizer.step(lr, self.model.clone(), grads);
 
-                stats.policy_loss += pg_loss.into_scalar::<f32>();
-                stats.value_loss += v_loss.into_scalar::<f32>();
-                stats.entropy += entropy.into_scalar::<f32>();
+                stats.policy_loss += actor.policy_loss;
+                stats.value_loss += critic.value_loss;
+                stats.entropy += actor.entropy;
                 stats.approx_kl += kl / mb;
                 stats.clip_fraction += clipped as f32 / mb;
                 stats.grad_norm += norm;
@@ -249,6 +264,205 @@ impl PpoLearner {
         stats.explained_variance = explained_variance(&batch.values, &batch.returns);
         Ok(stats)
     }
+}
+
+/// The actor's share of a minibatch step: the clipped surrogate minus the entropy bonus, and its
+/// gradients (actor weights and `log_std`). Owns everything it reads, so it can run on another
+/// thread than the critic's share.
+struct ActorPass {
+    /// A handle on the model's parameters (cloning shares them; the gradients are keyed by
+    /// parameter id).
+    model: ActorCritic,
+    /// `[rows, observation_dim]`, row-major.
+    obs: Vec<f32>,
+    /// `[rows, action_dim]`, row-major.
+    actions: Vec<f32>,
+    /// `[rows]`.
+    old_log_probs: Vec<f32>,
+    /// `[rows]`, already normalised if the config asks for it.
+    advantages: Vec<f32>,
+    rows: usize,
+    observation_dim: usize,
+    action_dim: usize,
+    clip_coef: f32,
+    ent_coef: f32,
+    device: Device,
+}
+
+/// What [`ActorPass::run`] returns.
+struct ActorResult {
+    grads: GradientsParams,
+    policy_loss: f32,
+    entropy: f32,
+    /// Probability ratios new/old, `[rows]`.
+    ratios: Vec<f32>,
+    /// Their logarithms, `[rows]`.
+    log_ratios: Vec<f32>,
+}
+
+impl ActorPass {
+    fn run(self) -> ActorResult {
+        let d = &self.device;
+        let obs = tensor2(self.obs, self.rows, self.observation_dim, d);
+        let actions = tensor2(self.actions, self.rows, self.action_dim, d);
+        let (new_log_probs, entropy) = self.model.log_prob_and_entropy(obs, actions);
+        let log_ratio = new_log_probs - tensor1(self.old_log_probs, d);
+        let ratio = log_ratio.clone().exp();
+        let policy_loss =
+            clipped_surrogate_loss(ratio.clone(), tensor1(self.advantages, d), self.clip_coef);
+        let loss = policy_loss.clone() - entropy.clone().mul_scalar(self.ent_coef);
+        let ratios = to_vec1(ratio.detach());
+        let log_ratios = to_vec1(log_ratio.detach());
+        let policy_loss: f32 = policy_loss.into_scalar();
+        let entropy: f32 = entropy.into_scalar();
+        let grads = GradientsParams::from_grads(loss.backward(), &self.model);
+        ActorResult {
+            grads,
+            policy_loss,
+            entropy,
+            ratios,
+            log_ratios,
+        }
+    }
+}
+
+/// The critic's share of a minibatch step: `vf_coef` times the value loss, and its gradients.
+struct CriticPass {
+    critic: Mlp,
+    /// `[rows, observation_dim]`, row-major.
+    obs: Vec<f32>,
+    /// `[rows]`.
+    old_values: Vec<f32>,
+    /// `[rows]`.
+    returns: Vec<f32>,
+    rows: usize,
+    observation_dim: usize,
+    clip_coef: Option<f32>,
+    vf_coef: f32,
+    device: Device,
+}
+
+/// What [`CriticPass::run`] returns.
+struct CriticResult {
+    grads: GradientsParams,
+    value_loss: f32,
+}
+
+impl CriticPass {
+    fn run(self) -> CriticResult {
+        let d = &self.device;
+        let obs = tensor2(self.obs, self.rows, self.observation_dim, d);
+        let new_values = self.critic.forward(obs).squeeze_dim::<1>(1);
+        let loss = value_loss(
+            new_values,
+            tensor1(self.old_values, d),
+            tensor1(self.returns, d),
+            self.clip_coef,
+        );
+        let value_loss_value: f32 = loss.clone().into_scalar();
+        let grads =
+            GradientsParams::from_grads(loss.mul_scalar(self.vf_coef).backward(), &self.critic);
+        CriticResult {
+            grads,
+            value_loss: value_loss_value,
+        }
+    }
+}
+
+/// A long-lived thread for the critic's passes, so that they overlap the actor's. Spawning a
+/// thread per minibatch step costs more than a channel round trip, and a rayon pool's sleeping
+/// workers did not pick the job up in time (measured: no overlap at 256 rows).
+struct CriticWorker {
+    jobs: Option<mpsc::Sender<CriticPass>>,
+    results: mpsc::Receiver<CriticResult>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl CriticWorker {
+    fn spawn() -> Self {
+        let (jobs, inbox) = mpsc::channel::<CriticPass>();
+        let (outbox, results) = mpsc::channel();
+        let thread = std::thread::Builder::new()
+            .name("ppo-critic".into())
+            .spawn(move || {
+                while let Some(job) = spin_then_recv(&inbox) {
+                    if outbox.send(job.run()).is_err() {
+                        break;
+                    }
+                }
+            })
+            .expect("the OS can start one more thread");
+        CriticWorker {
+            jobs: Some(jobs),
+            results,
+            thread: Some(thread),
+        }
+    }
+
+    fn submit(&self, pass: CriticPass) -> Result<()> {
+        self.jobs
+            .as_ref()
+            .and_then(|jobs| jobs.send(pass).ok())
+            .ok_or_else(|| Error::Learner("the PPO critic thread has stopped".into()))
+    }
+
+    fn collect(&self) -> Result<CriticResult> {
+        spin_then_recv(&self.results)
+            .ok_or_else(|| Error::Learner("the PPO critic thread has stopped".into()))
+    }
+}
+
+/// Waits for the next message, busy for up to [`SPIN_SECONDS`] before blocking; `None` once the
+/// sender is gone. Blocking between minibatch steps let the scheduler wake the worker on the
+/// core of the thread that woke it, where it waited for that thread's time slice instead of
+/// running beside it (measured: no speed-up at 256 rows while blocking, 1.3x while spinning).
+/// Between updates the wait blocks, so physics gets both cores.
+fn spin_then_recv<T>(channel: &mpsc::Receiver<T>) -> Option<T> {
+    let started = std::time::Instant::now();
+    loop {
+        for _ in 0..64 {
+            match channel.try_recv() {
+                Ok(message) => return Some(message),
+                Err(mpsc::TryRecvError::Disconnected) => return None,
+                Err(mpsc::TryRecvError::Empty) => std::hint::spin_loop(),
+            }
+        }
+        if started.elapsed().as_secs_f64() > SPIN_SECONDS {
+            return channel.recv().ok();
+        }
+    }
+}
+
+/// How long a learner thread busy-waits for its counterpart: a few minibatch steps.
+const SPIN_SECONDS: f64 = 0.001;
+
+impl Drop for CriticWorker {
+    fn drop(&mut self) {
+        // Closing the job channel ends the thread's loop.
+        self.jobs = None;
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// Moves every gradient of `module`'s parameters from `from` into `into`.
+fn merge_gradients<M: Module>(module: &M, mut from: GradientsParams, into: &mut GradientsParams) {
+    struct Move<'a> {
+        from: &'a mut GradientsParams,
+        into: &'a mut GradientsParams,
+    }
+    impl ModuleVisitor for Move<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(g) = self.from.remove::<D>(param.id) {
+                self.into.register(param.id, g);
+            }
+        }
+    }
+    module.visit(&mut Move {
+        from: &mut from,
+        into,
+    });
 }
 
 /// `1 - Var(returns - values) / Var(returns)`; NaN-free (0 when the returns are constant).
@@ -361,6 +575,72 @@ mod tests {
         assert!((clipped.into_scalar::<f32>() - 0.5 * 2.25).abs() < 1e-6);
         let plain = value_loss(t(&[1.0, 3.0]), t(&[0.0, 0.0]), t(&[2.0, 2.0]), None);
         assert!((plain.into_scalar::<f32>() - 0.5).abs() < 1e-6);
+    }
+
+    /// Every parameter of `model`, flattened in visiting order.
+    fn parameters(model: &ActorCritic) -> Vec<f32> {
+        struct Collect(Vec<f32>);
+        impl ModuleVisitor for Collect {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let data = param.val().into_data();
+                self.0.extend(data.iter::<f32>());
+            }
+        }
+        let mut collect = Collect(Vec::new());
+        model.visit(&mut collect);
+        collect.0
+    }
+
+    #[test]
+    fn two_learner_threads_give_the_same_update_bit_for_bit() {
+        use crate::policy::PolicyShape;
+        use rand::rngs::Xoshiro256PlusPlus;
+        use rand::{RngExt, SeedableRng};
+        let shape = PolicyShape {
+            observation_dim: 4,
+            action_dim: 2,
+            hidden: vec![8, 8],
+            activation: "tanh".into(),
+        };
+        let mut data_rng = Xoshiro256PlusPlus::seed_from_u64(7);
+        let n = 32;
+        let mut uniform =
+            |k: usize| -> Vec<f32> { (0..k).map(|_| data_rng.random_range(-1.0..1.0)).collect() };
+        let batch = Batch {
+            obs: uniform(n * 4),
+            actions: uniform(n * 2),
+            log_probs: uniform(n).iter().map(|x| x - 2.0).collect(),
+            values: uniform(n),
+            advantages: uniform(n),
+            returns: uniform(n),
+        };
+        let mut config = crate::config::Config::default().ppo;
+        config.n_epochs = 3;
+        config.n_minibatches = 4;
+        let run = |threads: usize| {
+            let device = Device::flex().autodiff();
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+            let model = ActorCritic::new(&shape, -0.5, &mut rng, &device);
+            let before = parameters(&model);
+            let mut learner = PpoLearner::new(model, &config, device, 4, 2);
+            let mut config = config.clone();
+            config.learner_threads = threads;
+            let stats = learner
+                .update(&batch, &config, 1e-2, &mut rng)
+                .expect("update");
+            (before, parameters(&learner.model), stats)
+        };
+        let (before, one, one_stats) = run(1);
+        let (_, two, two_stats) = run(2);
+        assert_eq!(one_stats.minibatch_steps, 12);
+        assert!(
+            before.iter().zip(&one).filter(|(a, b)| a != b).count() > before.len() / 2,
+            "the update barely changed the parameters"
+        );
+        let one_bits: Vec<u32> = one.iter().map(|x| x.to_bits()).collect();
+        let two_bits: Vec<u32> = two.iter().map(|x| x.to_bits()).collect();
+        assert_eq!(one_bits, two_bits);
+        assert_eq!(one_stats, two_stats);
     }
 
     #[test]

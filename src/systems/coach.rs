@@ -45,8 +45,35 @@ pub struct CoachSettings {
     pub phi_scale: f64,
     /// Store finished episodes in the dataset.
     pub collect: bool,
-    /// Fine-tune this predictor every `finetune_every` steps.
-    pub finetune: Option<(CoachKind, u64, usize)>,
+    /// When to fine-tune the predictor that scores prefixes; `None`: never.
+    pub finetune: Option<FinetuneSchedule>,
+}
+
+/// CoachNet's fine-tuning during stage 2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinetuneSchedule {
+    /// The predictor to fine-tune.
+    pub kind: CoachKind,
+    /// Every this many environment steps (`M`).
+    pub every: u64,
+    /// Optimiser steps per pass.
+    pub steps: usize,
+    /// The run's step budget: a pass that falls due at or after it is skipped, because the run
+    /// ends at that step and nothing it samples would use the new predictor.
+    pub budget: u64,
+}
+
+impl FinetuneSchedule {
+    /// Whether a pass runs at `env_steps_total`, with `next_due` the step of the next pass
+    /// (advanced by `every` once reached). Steps come in jumps of `n_envs`, so a pass runs at
+    /// the first step at or past its due step.
+    pub fn is_due(&self, env_steps_total: u64, next_due: &mut u64) -> bool {
+        if env_steps_total < *next_due {
+            return false;
+        }
+        *next_due += self.every;
+        env_steps_total < self.budget
+    }
 }
 
 /// Per-instance trace of the current episode.
@@ -186,19 +213,41 @@ pub fn finetune(
     mut fault: ResMut<LearnerFault>,
     mut next: Local<Option<u64>>,
 ) {
-    let Some((kind, every, steps)) = settings.finetune else {
+    let Some(schedule) = settings.finetune else {
         return;
     };
-    let due = next.get_or_insert(every);
-    if counters.env_steps_total < *due {
+    let due = next.get_or_insert(schedule.every);
+    if !schedule.is_due(counters.env_steps_total, due) {
         return;
     }
-    *due += every;
     let started = std::time::Instant::now();
-    let result = coach.coach().train(kind, steps);
+    let result = coach.coach().train(schedule.kind, schedule.steps);
     log.finetune_seconds += started.elapsed().as_secs_f64();
     match result {
         Ok(stats) => log.finetunes.push((counters.env_steps_total, stats)),
         Err(error) => fault.0 = Some(format!("CoachNet fine-tuning: {error}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finetuning_runs_every_m_steps_but_not_at_the_last_step() {
+        let schedule = FinetuneSchedule {
+            kind: CoachKind::Wsp,
+            every: 1000,
+            steps: 5,
+            budget: 3000,
+        };
+        let mut next = schedule.every;
+        let ran: Vec<u64> = (0..=3000u64)
+            .step_by(7)
+            .chain([3000])
+            .filter(|&step| schedule.is_due(step, &mut next))
+            .collect();
+        // 1000 and 2000 are not multiples of 7: the first steps past them.
+        assert_eq!(ran, vec![1001, 2002]);
     }
 }
