@@ -403,19 +403,22 @@ impl CriticWorker {
         self.jobs
             .as_ref()
             .and_then(|jobs| jobs.send(pass).ok())
-            .ok_or_else(|| Error::Learner("the PPO critic thread has stopped".into()))
+            .ok_or_else(Self::stopped)
     }
 
     fn collect(&self) -> Result<CriticResult> {
-        spin_then_recv(&self.results)
-            .ok_or_else(|| Error::Learner("the PPO critic thread has stopped".into()))
+        spin_then_recv(&self.results).ok_or_else(Self::stopped)
+    }
+
+    fn stopped() -> Error {
+        Error::Learner("the PPO critic thread has stopped".into())
     }
 }
 
 /// Waits for the next message, busy for up to [`SPIN_SECONDS`] before blocking; `None` once the
 /// sender is gone. Blocking between minibatch steps let the scheduler wake the worker on the
 /// core of the thread that woke it, where it waited for that thread's time slice instead of
-/// running beside it (measured: no speed-up at 256 rows while blocking, 1.3x while spinning).
+/// running beside it (measured: no speed-up at 256 rows while blocking, 1.4x while spinning).
 /// Between updates the wait blocks, so physics gets both cores.
 fn spin_then_recv<T>(channel: &mpsc::Receiver<T>) -> Option<T> {
     let started = std::time::Instant::now();
