@@ -127,6 +127,11 @@ pub struct ExperimentConfig {
     pub stage1_max_steps: u64,
     /// Stage-2 step budget of each of VMC and ADV (rejected prefixes included).
     pub stage2_steps: u64,
+    /// PPO's learning rate in stage 2 (both VMC and ADV), annealed to 0 over `stage2_steps`
+    /// when `ppo.anneal_lr` is set. Stage 1 ends with its rate annealed to about 0 and a
+    /// low-entropy policy; starting stage 2 at stage 1's peak rate makes the KL limit stop each
+    /// update after a few minibatches.
+    pub stage2_learning_rate: f64,
     /// Checkpoint (and evaluate) every this many stage-2 steps.
     pub checkpoint_every: u64,
     /// Held-out evaluation episodes per checkpoint.
@@ -332,6 +337,7 @@ impl Default for Config {
             experiment: ExperimentConfig {
                 stage1_max_steps: 1_000_000,
                 stage2_steps: 500_000,
+                stage2_learning_rate: 3e-4,
                 checkpoint_every: 50_000,
                 eval_episodes: 50,
                 coach_eval_episodes: 100,
@@ -526,6 +532,12 @@ impl Config {
             e.stage2_steps,
             1,
             1_000_000_000_000,
+        )?;
+        float_range_open_low(
+            "experiment.stage2_learning_rate",
+            e.stage2_learning_rate,
+            0.0,
+            1.0,
         )?;
         int_range(
             "experiment.checkpoint_every",

@@ -226,6 +226,7 @@ pub fn run_experiment(
         let mut stage2 = config.clone();
         stage2.seed = seed;
         stage2.total_steps = config.experiment.stage2_steps;
+        stage2.ppo.learning_rate = config.experiment.stage2_learning_rate;
         stage2.checkpoint.every_steps = config.experiment.checkpoint_every;
         let mut vmc = stage2.clone();
         vmc.sampler.rule = "vmc".into();

@@ -248,7 +248,8 @@ pub struct RunSetup<'a> {
     pub run_dir: &'a Path,
     /// Progress bar and such.
     pub options: TrainOptions,
-    /// Continue this agent (weights, optimiser, normalisers, random generators, age).
+    /// Continue this agent (weights, optimiser, normalisers, random generators, age) under this
+    /// run's PPO settings and step budget.
     pub resume: Option<&'a checkpoint::Checkpoint>,
     /// CoachNet, if in the loop.
     pub coach: Option<CoachSetup>,
@@ -352,7 +353,14 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let mut app = build_app(env, pipeline, |app, spec| {
         spec_out = Some(spec.clone());
         let agent = match resume {
-            Some(checkpoint) => checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?,
+            Some(checkpoint) => {
+                // The weights, optimiser state, normalisers and generators continue; the
+                // hyperparameters and the step budget (for annealing) are this run's.
+                let mut agent = checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?;
+                agent.ppo = config.ppo.clone();
+                agent.total_steps = config.total_steps;
+                agent
+            }
             None => AgentState::new(config, spec, AgentMode::Train)?,
         };
         app.add_plugins(AgentPlugin::new(agent));

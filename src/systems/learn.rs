@@ -43,6 +43,16 @@ pub fn learn(
     }
 }
 
+/// The learning rate after `env_steps` of a run with a budget of `budget` steps: `base`, falling
+/// linearly to 0 at the budget when `anneal` is set (CleanRL's schedule). A run that continues a
+/// checkpoint counts its own steps against its own budget.
+pub fn annealed_learning_rate(base: f64, anneal: bool, env_steps: u64, budget: u64) -> f64 {
+    if !anneal {
+        return base;
+    }
+    base * (1.0 - env_steps as f64 / budget.max(1) as f64).max(0.0)
+}
+
 /// GAE over the rollout, then the PPO epochs; clears the rollout and refreshes the acting model.
 fn update(
     agent: &mut AgentState,
@@ -50,12 +60,12 @@ fn update(
     current_obs: &[Vec<f32>],
 ) -> Result<UpdateRecord> {
     let batch = build_batch(agent, current_obs);
-    let frac = if agent.ppo.anneal_lr {
-        (1.0 - counters.env_steps_total as f64 / agent.total_steps as f64).max(0.0)
-    } else {
-        1.0
-    };
-    let lr = agent.ppo.learning_rate * frac;
+    let lr = annealed_learning_rate(
+        agent.ppo.learning_rate,
+        agent.ppo.anneal_lr,
+        counters.env_steps_total,
+        agent.total_steps,
+    );
     let learner = agent
         .learner
         .as_mut()
@@ -152,4 +162,19 @@ pub fn build_batch(agent: &AgentState, current_obs: &[Vec<f32>]) -> Batch {
         batch.returns.extend(returns);
     }
     batch
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_learning_rate_falls_linearly_to_zero_at_the_budget() {
+        assert_eq!(annealed_learning_rate(3e-4, true, 0, 1000), 3e-4);
+        assert!((annealed_learning_rate(3e-4, true, 250, 1000) - 2.25e-4).abs() < 1e-15);
+        assert_eq!(annealed_learning_rate(3e-4, true, 1000, 1000), 0.0);
+        // Past the budget (steps come in jumps of n_envs) it stays at 0.
+        assert_eq!(annealed_learning_rate(3e-4, true, 1200, 1000), 0.0);
+        assert_eq!(annealed_learning_rate(3e-4, false, 900, 1000), 3e-4);
+    }
 }

@@ -305,6 +305,26 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
             let steps: Vec<u64> = evals.iter().map(|e| e.env_steps).collect();
             assert_eq!(steps, vec![0, 1500, 3000], "checkpoint grid of {run}");
         }
+        // Stage 2 continues the stage-1 agent at its own learning rate, annealed over its own
+        // budget (the smoke preset's stage 1 runs at 1e-3, its stage 2 at the default 3e-4).
+        for run in ["vmc", "adv"] {
+            let first_update: Value = serde_json::from_str(
+                std::fs::read_to_string(out.join(format!("seed-{seed}/{run}/metrics.jsonl")))
+                    .unwrap()
+                    .lines()
+                    .next()
+                    .unwrap(),
+            )
+            .unwrap();
+            let step = first_update["global_step"].as_f64().unwrap();
+            let expected = config.experiment.stage2_learning_rate
+                * (1.0 - step / config.experiment.stage2_steps as f64);
+            let logged = first_update["charts/learning_rate"].as_f64().unwrap();
+            assert!(
+                (logged - expected).abs() < 1e-12,
+                "{run}: learning rate {logged} at step {step}, expected {expected}"
+            );
+        }
         // Stage 1 stopped once 30 episodes were stored, and the stage-1 checkpoint holds CoachNet.
         let stage1 = checkpoint::load(&out.join(format!("seed-{seed}/stage1"))).unwrap();
         assert!(stage1.to_coach(seed).unwrap().dataset.len() >= 30);
