@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use coachnet::agent::AgentMode;
 use coachnet::bench;
 use coachnet::checkpoint;
+use coachnet::coach::predictability::measure_predictability;
 use coachnet::coach::quality::{coach_eval, to_markdown};
 use coachnet::config::{Config, DEFAULT_EXPERIMENT, DEFAULT_PRESET, PRESETS};
 use coachnet::env;
@@ -44,6 +45,9 @@ enum Command {
     CoachEval(CoachEvalArgs),
     /// Re-run evaluation episodes from their seeds and log them to Rerun.
     Replay(ReplayArgs),
+    /// How much of an agent's failure within H its scenario decides: the bound on what any
+    /// predictor of the prefix, CoachNet included, can rank. Prints JSON.
+    Predictability(PredictabilityArgs),
 }
 
 #[derive(Args)]
@@ -85,6 +89,22 @@ struct CoachEvalArgs {
     /// Take CoachNet from this checkpoint instead (to score an earlier agent version).
     #[arg(long)]
     coach: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct PredictabilityArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Scenario seeds, e.g. `5000000..5000030`.
+    #[arg(long, default_value = "5000000..5000030")]
+    seeds: String,
+    /// Episodes per scenario seed (each with its own action noise).
+    #[arg(long, default_value_t = 8)]
+    repeats: usize,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10)]
+    n_envs: usize,
 }
 
 #[derive(Args)]
@@ -203,6 +223,7 @@ fn main() -> Result<()> {
         Some(Command::Experiment(args)) => run_experiment(args),
         Some(Command::CoachEval(args)) => run_coach_eval(args),
         Some(Command::Replay(args)) => run_replay(args),
+        Some(Command::Predictability(args)) => run_predictability(args),
     }
 }
 
@@ -323,6 +344,33 @@ fn run_coach_eval(args: CoachEvalArgs) -> Result<()> {
     if let Some(path) = args.markdown {
         std::fs::write(&path, &markdown).with_context(|| format!("writing {}", path.display()))?;
     }
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+fn run_predictability(args: PredictabilityArgs) -> Result<()> {
+    let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let env = env::builtin(&checkpoint.manifest.env.name)?;
+    let seeds = parse_seeds(&args.seeds)?;
+    let report = measure_predictability(
+        &env,
+        &checkpoint,
+        &seeds,
+        args.repeats,
+        args.n_envs,
+        checkpoint.config.physics_settings(),
+    )?;
+    eprintln!(
+        "{} scenarios x {} episodes: failure rate within H = {} of {:.3}; dispersion {:.2} \
+         (about 1 when the scenario does not matter); scenario share of the failure variance \
+         {:.3}",
+        report.scenarios.len(),
+        args.repeats,
+        report.horizon,
+        report.failure_rate,
+        report.dispersion,
+        report.scenario_share
+    );
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }

@@ -12,6 +12,7 @@
 pub mod dataset;
 pub mod model;
 pub mod plugin;
+pub mod predictability;
 pub mod quality;
 
 use burn::module::Module;

@@ -94,4 +94,28 @@ fn train_then_eval_prints_the_eval_object() {
     for key in ["failures", "mean_return", "std_return", "mean_length"] {
         assert!(eval.get(key).is_some(), "eval lacks {key}");
     }
+    // The predictability diagnostic prints its JSON, and refuses one episode per scenario.
+    let res = coachnet(&[
+        "predictability",
+        "--checkpoint",
+        o,
+        "--seeds",
+        "1..4",
+        "--repeats",
+        "2",
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&res.stdout).expect("JSON on stdout");
+    assert_eq!(report["scenarios"].as_array().unwrap().len(), 3);
+    let res = coachnet(&["predictability", "--checkpoint", o, "--repeats", "1"]);
+    assert!(!res.status.success());
+    assert!(
+        String::from_utf8_lossy(&res.stderr).contains("--repeats"),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
 }

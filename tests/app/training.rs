@@ -367,6 +367,28 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
             .all(|w| w[1]["sampler/mu"].as_f64() >= w[0]["sampler/mu"].as_f64())
     );
 
+    // How much the scenario decides the stage-1 agent's failures: every seed run `repeats`
+    // times, the same figures on a second call.
+    let stage1 = checkpoint::load(&out.join("seed-1/stage1")).unwrap();
+    let measure = || {
+        coachnet::coach::predictability::measure_predictability(
+            &builtin("cartpole").unwrap(),
+            &stage1,
+            &[7, 8, 9, 10],
+            3,
+            4,
+            stage1.config.physics_settings(),
+        )
+        .unwrap()
+    };
+    let predictability = measure();
+    assert_eq!(predictability.scenarios.len(), 4);
+    assert!(predictability.scenarios.iter().all(|s| s.episodes == 3));
+    let failures: usize = predictability.scenarios.iter().map(|s| s.failures).sum();
+    assert_eq!(predictability.failure_rate, failures as f64 / 12.0);
+    assert!((0.0..=1.0).contains(&predictability.scenario_share));
+    assert_eq!(measure(), predictability);
+
     // Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
     // each the same episode when replayed on its own.
     let adv_checkpoint = checkpoint::load(&out.join("seed-1/adv")).unwrap();
