@@ -105,6 +105,10 @@ struct PredictabilityArgs {
     /// Instances run in parallel.
     #[arg(long, default_value_t = 10)]
     n_envs: usize,
+    /// Act with the mean action (as at test time) instead of sampling: every repeat is then the
+    /// same episode.
+    #[arg(long)]
+    mean_actions: bool,
 }
 
 #[derive(Args)]
@@ -359,6 +363,11 @@ fn run_predictability(args: PredictabilityArgs) -> Result<()> {
         args.repeats,
         args.n_envs,
         checkpoint.config.physics_settings(),
+        if args.mean_actions {
+            AgentMode::Evaluate
+        } else {
+            AgentMode::Explore
+        },
     )?;
     eprintln!(
         "{} scenarios x {} episodes: failure rate within H = {} of {:.3}; dispersion {:.2} \

@@ -102,8 +102,11 @@ pub fn scenario_predictability(
     })
 }
 
-/// Runs the agent of `checkpoint` `repeats` times on each seed (sampling actions, learning
-/// nothing) and measures how much of its failure within `coach.horizon` the scenario decides.
+/// Runs the agent of `checkpoint` `repeats` times on each seed, learning nothing, and measures
+/// how much of its failure within `coach.horizon` the scenario decides. `mode` is
+/// [`AgentMode::Explore`] (sampled actions: the episodes CoachNet learns from) or
+/// [`AgentMode::Evaluate`] (mean actions: every repeat is the same episode, so the share is 1
+/// whenever some scenarios fail and others do not; a check of the measurement itself).
 pub fn measure_predictability(
     env: &EnvFactory,
     checkpoint: &Checkpoint,
@@ -111,14 +114,14 @@ pub fn measure_predictability(
     repeats: usize,
     n_envs: usize,
     physics: PhysicsSettings,
+    mode: AgentMode,
 ) -> Result<ScenarioPredictability> {
     let horizon = checkpoint.config.coach.horizon;
     let runs: Vec<u64> = seeds
         .iter()
         .flat_map(|&seed| std::iter::repeat_n(seed, repeats))
         .collect();
-    let (_, finished) =
-        collect_episodes(env, checkpoint, &runs, n_envs, physics, AgentMode::Explore)?;
+    let (_, finished) = collect_episodes(env, checkpoint, &runs, n_envs, physics, mode)?;
     let mut scenarios: Vec<ScenarioOutcomes> = seeds
         .iter()
         .map(|&seed| ScenarioOutcomes {

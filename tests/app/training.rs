@@ -378,6 +378,7 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
             3,
             4,
             stage1.config.physics_settings(),
+            coachnet::agent::AgentMode::Explore,
         )
         .unwrap()
     };
@@ -388,6 +389,24 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
     assert_eq!(predictability.failure_rate, failures as f64 / 12.0);
     assert!((0.0..=1.0).contains(&predictability.scenario_share));
     assert_eq!(measure(), predictability);
+    // With mean actions every repeat is the same episode: each scenario always or never fails.
+    let deterministic = coachnet::coach::predictability::measure_predictability(
+        &builtin("cartpole").unwrap(),
+        &stage1,
+        &[7, 8, 9, 10],
+        3,
+        4,
+        stage1.config.physics_settings(),
+        coachnet::agent::AgentMode::Evaluate,
+    )
+    .unwrap();
+    assert!(
+        deterministic
+            .scenarios
+            .iter()
+            .all(|s| s.failures == 0 || s.failures == s.episodes),
+        "{deterministic:?}"
+    );
 
     // Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
     // each the same episode when replayed on its own.
