@@ -11,6 +11,15 @@ fn coachnet(args: &[&str]) -> std::process::Output {
         .expect("run coachnet")
 }
 
+/// Fails with the command's stderr unless it exited with status 0.
+fn assert_succeeded(res: &std::process::Output) {
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+}
+
 #[test]
 fn bad_config_keys_and_values_fail_before_writing() {
     let out = temp_dir("cli-bad");
@@ -70,11 +79,7 @@ fn train_then_eval_prints_the_eval_object() {
         "--set",
         "total_steps=1024",
     ]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    assert_succeeded(&res);
     let res = coachnet(&[
         "eval",
         "--checkpoint",
@@ -84,11 +89,7 @@ fn train_then_eval_prints_the_eval_object() {
         "--seed-start",
         "10",
     ]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    assert_succeeded(&res);
     let eval: serde_json::Value = serde_json::from_slice(&res.stdout).expect("JSON on stdout");
     assert_eq!(eval["episodes"], 4);
     for key in ["failures", "mean_return", "std_return", "mean_length"] {
@@ -104,11 +105,7 @@ fn train_then_eval_prints_the_eval_object() {
         "--repeats",
         "2",
     ]);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    assert_succeeded(&res);
     let report: serde_json::Value = serde_json::from_slice(&res.stdout).expect("JSON on stdout");
     assert_eq!(report["scenarios"].as_array().unwrap().len(), 3);
     let res = coachnet(&["predictability", "--checkpoint", o, "--repeats", "1"]);
