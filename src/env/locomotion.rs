@@ -28,7 +28,10 @@
 //!
 //! Reset: the root at its nominal pose with zero velocity, every actuated joint at a seeded
 //! uniform offset in +/- 0.1 rad (clipped to its range) with zero velocity, as Roboschool's
-//! `robot_specific_reset`.
+//! `robot_specific_reset`. A robot alone in its world (`physics.worlds = "separate"`) first gets
+//! its world back as it was after its first step ([`PristineWorld`]), so that no contact state
+//! survives the reset and a scenario seed always gives the same episode for the same actions. In
+//! a shared world the other robots keep running, so only the robot's own coordinates are reset.
 
 use bevy::prelude::*;
 use bevy_rapier3d::plugin::context::{
@@ -42,12 +45,13 @@ use rand::RngExt;
 use std::sync::Arc;
 
 use crate::env::articulation::{ContextSetsMut, JointState, read_joint, write_articulation};
+use crate::env::pristine::PristineWorld;
 use crate::env::robot::RobotDescription;
 use crate::env::{
     Action, EnvInstance, EnvSpec, ForwardDistance, Observation, ResetRequest, StepOutcome,
     scenario_rng,
 };
-use crate::physics::InstanceWorld;
+use crate::physics::{InstanceWorld, PhysicsSettings, WorldLayout};
 use crate::plugin::Stage;
 use crate::telemetry::{BodyShape, Visual};
 
@@ -203,6 +207,12 @@ impl Plugin for LocomotionPlugin {
         app.insert_resource(self.model.spec())
             .insert_resource(self.model.clone())
             .add_systems(Startup, spawn_robots)
+            .add_systems(
+                Update,
+                capture_pristine_worlds
+                    .after(PhysicsSet::StepSimulation)
+                    .in_set(Stage::Physics),
+            )
             .add_systems(Update, apply_torques.in_set(Stage::Actuate))
             .add_systems(Update, observe_robots.in_set(Stage::Observe))
             .add_systems(Update, reset_robots.in_set(Stage::Reset));
@@ -745,6 +755,40 @@ fn place_robot(
     .is_ok()
 }
 
+/// Captures, once, each separate world (it holds exactly one robot), right after rapier's first
+/// step, which the spawned robot takes before any episode starts.
+fn capture_pristine_worlds(
+    mut commands: Commands,
+    settings: Res<PhysicsSettings>,
+    instances: Query<&RobotParts>,
+    joint_handles: Query<&RapierMultibodyJointHandle>,
+    worlds: Query<
+        (
+            Entity,
+            &RapierContextSimulation,
+            &RapierContextColliders,
+            &RapierContextJoints,
+            &RapierRigidBodySet,
+        ),
+        Without<PristineWorld>,
+    >,
+) {
+    if settings.layout != WorldLayout::Separate {
+        return;
+    }
+    for (world, simulation, colliders, joints, bodies) in &worlds {
+        let mut robots = instances.iter().filter(|parts| parts.world == world);
+        let (Some(parts), None) = (robots.next(), robots.next()) else {
+            continue;
+        };
+        if parts.bodies.iter().all(|&b| joint_handles.contains(b)) {
+            commands.entity(world).insert(PristineWorld::capture(
+                simulation, colliders, joints, bodies,
+            ));
+        }
+    }
+}
+
 #[allow(clippy::type_complexity)]
 fn reset_robots(
     model: Res<RobotModel>,
@@ -762,6 +806,8 @@ fn reset_robots(
         &mut RapierRigidBodySet,
         &mut RapierContextJoints,
         &mut RapierContextColliders,
+        &mut RapierContextSimulation,
+        Option<&PristineWorld>,
     )>,
 ) {
     for (parts, mut request, mut obs, mut progress, mut distance) in &mut instances {
@@ -769,13 +815,24 @@ fn reset_robots(
             continue;
         };
         let pose = reset_pose(&model, seed);
-        let Ok(world) = worlds.get_mut(parts.world) else {
+        let Ok((mut bodies, mut joints, mut collider_set, mut simulation, pristine)) =
+            worlds.get_mut(parts.world)
+        else {
             continue;
         };
-        if !place_robot(&model, parts, &pose, &joint_handles, world) {
+        if let Some(pristine) = pristine {
+            pristine.restore(&mut simulation, &mut collider_set, &mut joints, &mut bodies);
+        }
+        if !place_robot(
+            &model,
+            parts,
+            &pose,
+            &joint_handles,
+            (bodies, joints, collider_set),
+        ) {
             continue;
         }
-        let Ok((bodies, joints, _)) = worlds.get(parts.world) else {
+        let Ok((bodies, joints, _, _, _)) = worlds.get(parts.world) else {
             continue;
         };
         let view = WorldView {

@@ -24,6 +24,7 @@
 pub mod articulation;
 pub mod cartpole;
 pub mod locomotion;
+pub mod pristine;
 pub mod robot;
 
 use bevy::prelude::*;

@@ -248,6 +248,55 @@ fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
     );
 }
 
+/// A reset forgets the episode before it: a scenario seed run with the same actions gives the
+/// same episode, bit for bit, whether it is a world's first episode or follows another one. The
+/// episode in between leaves rapier with contact manifolds, warm-start impulses and a broad-phase
+/// tree of its own; without the restore of the pristine world they change the replay.
+#[test]
+fn a_reset_forgets_the_episode_before_it() {
+    use coachnet::pipeline::{Episode, FinishedEpisode};
+    use std::collections::VecDeque;
+    let physics = PhysicsSettings {
+        layout: WorldLayout::Separate,
+        threads: 1,
+        counters: false,
+    };
+    for robot in ROBOTS {
+        let seeds = VecDeque::from([21, 22, 21]);
+        let mut app = build_app(
+            &builtin(robot).unwrap(),
+            pipeline_with(1, ScenarioSource::Seeds(seeds), physics),
+            |_, _| Ok(()),
+        )
+        .unwrap();
+        app.update();
+        let e = instances(&mut app)[0];
+        for _ in 0..3000 {
+            let episode = app.world().get::<Episode>(e).unwrap().clone();
+            if !episode.active {
+                break;
+            }
+            // Actions depend only on (scenario, step), and stay mild so that episodes last.
+            let mut rng =
+                Xoshiro256PlusPlus::seed_from_u64(episode.seed * 10_000 + episode.step as u64);
+            for a in app.world_mut().get_mut::<Action>(e).unwrap().0.iter_mut() {
+                *a = rng.random_range(-0.5..=0.5);
+            }
+            app.update();
+        }
+        let log: Vec<FinishedEpisode> = app.world().resource::<EpisodeLog>().finished.clone();
+        assert_eq!(log.len(), 3, "{robot}: {log:?}");
+        assert_eq!(log[0].seed, log[2].seed);
+        assert!(log[0].length > 10, "{robot}: {log:?}");
+        assert_eq!(
+            (log[0].length, log[0].episode_return.to_bits()),
+            (log[2].length, log[2].episode_return.to_bits()),
+            "{robot}: {log:?}"
+        );
+        assert_ne!(log[0].episode_return, log[1].episode_return, "{robot}");
+    }
+}
+
 /// A pose set in the simulation reads back, index by index, as the observation says it should.
 #[test]
 fn observation_layout_of_a_hand_built_pose() {
