@@ -353,6 +353,16 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
         assert_eq!(scope["failure_ratio"].as_array().unwrap().len(), 3);
         assert_eq!(scope["return_difference"].as_array().unwrap().len(), 3);
     }
+    // ADV's own CoachNet time is reported beside the wall times: it scored every prefix.
+    let coach_seconds = &summary["average"]["adv_coach_seconds"];
+    assert!(
+        coach_seconds["score"].as_f64().unwrap() > 0.0,
+        "{coach_seconds}"
+    );
+    assert!(
+        coach_seconds["finetune"].as_f64().unwrap() >= 0.0,
+        "{coach_seconds}"
+    );
     let svg = std::fs::read_to_string(out.join("report/test_failures.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("VMC") && svg.contains("ADV"));
     // The ADV run scored prefixes and the sampler logged its schedule.
