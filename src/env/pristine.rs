@@ -1,4 +1,4 @@
-//! A physics world as it was before its first step, kept so that every reset starts from it.
+//! A physics world as it was after its first step, kept so that every reset starts from it.
 //!
 //! Writing joint coordinates, velocities and poses is not all of a reset: rapier also carries
 //! narrow-phase state from one step to the next (contact manifolds with their warm-start
@@ -24,7 +24,6 @@ use bevy_rapier3d::rapier::dynamics::{
     CCDSolver, ImpulseJointSet, IslandManager, MultibodyJointSet, RigidBodySet,
 };
 use bevy_rapier3d::rapier::geometry::{ColliderSet, DefaultBroadPhase, NarrowPhase};
-use bevy_rapier3d::rapier::pipeline::PhysicsPipeline;
 
 /// The rapier state of one world after its first step. Kept on the world entity.
 #[derive(Component, Clone)]
@@ -76,12 +75,8 @@ impl PristineWorld {
         simulation.broad_phase.clone_from(&self.broad_phase);
         simulation.narrow_phase.clone_from(&self.narrow_phase);
         simulation.ccd_solver.clone_from(&self.ccd_solver);
-        let counting = simulation.pipeline.counters.enabled();
-        simulation.pipeline = PhysicsPipeline::new();
-        if counting {
-            simulation.pipeline.counters.enable();
-        } else {
-            simulation.pipeline.counters.disable();
-        }
+        // A fresh pipeline, keeping the counters (and whether they are on).
+        let counters = std::mem::take(&mut simulation.pipeline).counters;
+        simulation.pipeline.counters = counters;
     }
 }

@@ -380,7 +380,7 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
     // How much the scenario decides the stage-1 agent's failures: every seed run `repeats`
     // times, the same figures on a second call.
     let stage1 = checkpoint::load(&out.join("seed-1/stage1")).unwrap();
-    let measure = || {
+    let measure = |mode| {
         coachnet::coach::predictability::measure_predictability(
             &builtin("cartpole").unwrap(),
             &stage1,
@@ -388,28 +388,19 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
             3,
             4,
             stage1.config.physics_settings(),
-            coachnet::agent::AgentMode::Explore,
+            mode,
         )
         .unwrap()
     };
-    let predictability = measure();
+    let predictability = measure(coachnet::agent::AgentMode::Explore);
     assert_eq!(predictability.scenarios.len(), 4);
     assert!(predictability.scenarios.iter().all(|s| s.episodes == 3));
     let failures: usize = predictability.scenarios.iter().map(|s| s.failures).sum();
     assert_eq!(predictability.failure_rate, failures as f64 / 12.0);
     assert!((0.0..=1.0).contains(&predictability.scenario_share));
-    assert_eq!(measure(), predictability);
+    assert_eq!(measure(coachnet::agent::AgentMode::Explore), predictability);
     // With mean actions every repeat is the same episode: each scenario always or never fails.
-    let deterministic = coachnet::coach::predictability::measure_predictability(
-        &builtin("cartpole").unwrap(),
-        &stage1,
-        &[7, 8, 9, 10],
-        3,
-        4,
-        stage1.config.physics_settings(),
-        coachnet::agent::AgentMode::Evaluate,
-    )
-    .unwrap();
+    let deterministic = measure(coachnet::agent::AgentMode::Evaluate);
     assert!(
         deterministic
             .scenarios
