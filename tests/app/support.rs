@@ -7,7 +7,7 @@ use coachnet::physics::PhysicsSettings;
 use coachnet::pipeline::{PipelineSettings, ScenarioSource};
 use coachnet::plugin::CoachNetPlugin;
 use coachnet::sampler::AcceptanceRule;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A CoachNetPlugin with always-accept sampling.
 pub fn pipeline(n_envs: usize, scenarios: ScenarioSource) -> CoachNetPlugin {
@@ -37,15 +37,37 @@ pub fn cartpole(substeps: usize) -> EnvFactory {
     EnvFactory::new("cartpole", CartPolePlugin { substeps })
 }
 
-/// A fresh empty directory under the system temp dir.
-pub fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "coachnet-test-{tag}-{}-{:?}",
-        std::process::id(),
-        std::thread::current().id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+/// A path that does not exist yet, inside a private temporary directory that is deleted (with
+/// whatever the test wrote there) when this value is dropped, pass or fail.
+///
+/// The path itself is left for the code under test to create, because runs refuse to write
+/// into an existing directory.
+pub struct Scratch {
+    _root: tempfile::TempDir,
+    path: PathBuf,
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// A fresh, not yet existing path named `tag` (see [`Scratch`]).
+pub fn temp_dir(tag: &str) -> Scratch {
+    let root = tempfile::Builder::new()
+        .prefix(&format!("coachnet-test-{tag}-"))
+        .tempdir()
+        .expect("a temporary directory");
+    let path = root.path().join(tag);
+    Scratch { _root: root, path }
 }
 
 /// Instance entities sorted by index.

@@ -53,7 +53,8 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
     )
     .unwrap();
     let dir = temp_dir("rrd-run");
-    let rrd = temp_dir("rrd-file").with_extension("rrd");
+    let rrd_dir = temp_dir("rrd-file");
+    let rrd = rrd_dir.with_extension("rrd");
     let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
         .unwrap()
         .unwrap();

@@ -15,13 +15,13 @@ use rand::{RngExt, SeedableRng};
 use serde_json::Value;
 use std::path::Path;
 
-use crate::support::{cartpole, instances, pipeline, temp_dir};
+use crate::support::{Scratch, cartpole, instances, pipeline, temp_dir};
 
 fn smoke() -> Config {
     Config::resolve("smoke", &[]).unwrap()
 }
 
-fn train_smoke(tag: &str, config: &Config) -> std::path::PathBuf {
+fn train_smoke(tag: &str, config: &Config) -> Scratch {
     let dir = temp_dir(tag);
     train(
         config,
