@@ -358,6 +358,8 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
     let wall_adv: f64 = adv_summaries.iter().map(|s| s.wall_seconds).sum();
     let coach_score: f64 = adv_summaries.iter().map(|s| s.coach_score_seconds).sum();
     let coach_finetune: f64 = adv_summaries.iter().map(|s| s.coach_finetune_seconds).sum();
+    // The denominator of every share of VMC's time, kept off zero.
+    let vmc_time = wall_vmc.max(1e-9);
     let mean_of = |f: &dyn Fn(&SeedRuns) -> Option<f64>| -> Option<f64> {
         let v: Vec<f64> = runs.iter().filter_map(f).collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -389,7 +391,7 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
             "adv_failures": adv_fail_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
             "vmc_return": vmc_ret_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
             "adv_return": adv_ret_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "wall_seconds": {"vmc": wall_vmc, "adv": wall_adv, "adv_over_vmc": wall_adv / wall_vmc.max(1e-9)},
+            "wall_seconds": {"vmc": wall_vmc, "adv": wall_adv, "adv_over_vmc": wall_adv / vmc_time},
             "adv_coach_seconds": {"score": coach_score, "finetune": coach_finetune},
             "coach_eval": table1,
         },
@@ -501,10 +503,10 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
         "\nWall time of stage 2 over all seeds (training only, evaluations excluded): VMC {:.1} s, ADV {:.1} s, ratio {:.3}. Of ADV's, CoachNet's scoring took {:.2} s and its fine-tuning {:.2} s ({:.1} % of VMC's time); the same run timed twice on a shared machine can differ by 10 % or more.\n",
         wall_vmc,
         wall_adv,
-        wall_adv / wall_vmc.max(1e-9),
+        wall_adv / vmc_time,
         coach_score,
         coach_finetune,
-        100.0 * (coach_score + coach_finetune) / wall_vmc.max(1e-9)
+        100.0 * (coach_score + coach_finetune) / vmc_time
     ));
     write_atomic(&dir.join("report.md"), md.as_bytes())?;
     Ok(())

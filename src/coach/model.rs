@@ -83,23 +83,36 @@ impl LstmLayer {
         }
     }
 
-    /// One step: `x [B, in]`, state `(h, c)` each `[B, hidden]`.
-    ///
-    /// All four gates go through one sigmoid, with `tanh(z) = 2 sigmoid(2z) - 1` for `g`: the
-    /// pre-activations are multiplied by `-[1, 1, 2, 1]` (per gate block) and then
-    /// `1 / (1 + exp(.))` runs once over `[B, 4h]`: 11 tensor operations per step instead of
-    /// 22 for two sigmoids and a tanh, in each of the `l + P - 1` steps of each layer. At the
-    /// CPU defaults a WSP training step took 27 to 29 ms against 30 to 32 ms before
-    /// (`cargo bench --bench coach`, both binaries run in turn).
-    pub fn step(&self, x: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+    /// The factors `-[1, 1, 2, 1]` (one per gate block, `[1, 4h]`) that [`Self::step`] multiplies
+    /// the gate pre-activations by. Built once per forward pass, on the pass's device.
+    pub fn gate_scale(&self, device: &Device) -> Tensor<2> {
         let n = self.hidden;
-        let gates = self.input.forward(x) + self.recurrent.forward(h);
         let scale: Vec<f32> = [-1.0, -1.0, -2.0, -1.0]
             .into_iter()
             .flat_map(|v| std::iter::repeat_n(v, n))
             .collect();
-        let scale = Tensor::<2>::from_data(TensorData::new(scale, [1, 4 * n]), &gates.device());
-        let activated = (gates * scale)
+        Tensor::from_data(TensorData::new(scale, [1, 4 * n]), device)
+    }
+
+    /// One step: `x [B, in]`, state `(h, c)` each `[B, hidden]`, `gate_scale` from
+    /// [`Self::gate_scale`].
+    ///
+    /// All four gates go through one sigmoid, with `tanh(z) = 2 sigmoid(2z) - 1` for `g`: the
+    /// pre-activations are multiplied by `gate_scale` and then `1 / (1 + exp(.))` runs once over
+    /// `[B, 4h]`: 11 tensor operations per step instead of 22 for two sigmoids and a tanh, in
+    /// each of the `l + P - 1` steps of each layer. At the CPU defaults a WSP training step
+    /// took 27 to 29 ms against 30 to 32 ms before (`cargo bench --bench coach`, both binaries
+    /// run in turn).
+    pub fn step(
+        &self,
+        x: Tensor<2>,
+        h: Tensor<2>,
+        c: Tensor<2>,
+        gate_scale: &Tensor<2>,
+    ) -> (Tensor<2>, Tensor<2>) {
+        let n = self.hidden;
+        let gates = self.input.forward(x) + self.recurrent.forward(h);
+        let activated = (gates * gate_scale.clone())
             .clamp(-30.0, 30.0)
             .exp()
             .add_scalar(1.0)
@@ -293,11 +306,17 @@ impl CoachModel {
                     .map(|layer| Tensor::zeros([batch, layer.hidden()], &device))
                     .collect();
                 let mut c = h.clone();
+                let scales: Vec<Tensor<2>> = m
+                    .layers
+                    .iter()
+                    .map(|layer| layer.gate_scale(&device))
+                    .collect();
                 let run =
                     |x: Tensor<2>, h: &mut Vec<Tensor<2>>, c: &mut Vec<Tensor<2>>| -> Tensor<2> {
                         let mut input = x;
                         for (k, layer) in m.layers.iter().enumerate() {
-                            let (hk, ck) = layer.step(input, h[k].clone(), c[k].clone());
+                            let (hk, ck) =
+                                layer.step(input, h[k].clone(), c[k].clone(), &scales[k]);
                             h[k] = hk.clone();
                             c[k] = ck;
                             input = hk;
@@ -414,7 +433,12 @@ mod tests {
             let v: Vec<f32> = v.iter().map(|&x| x as f32).collect();
             Tensor::<2>::from_data(TensorData::new(v, [batch, cols]), &device)
         };
-        let (h_new, c_new) = layer.step(to_tensor(&x, d_in), to_tensor(&h, n), to_tensor(&c, n));
+        let (h_new, c_new) = layer.step(
+            to_tensor(&x, d_in),
+            to_tensor(&h, n),
+            to_tensor(&c, n),
+            &layer.gate_scale(&device),
+        );
         let (h_new, c_new) = (values(h_new), values(c_new));
         let sig = |z: f64| 1.0 / (1.0 + (-z).exp());
         for r in 0..batch {
