@@ -7,7 +7,7 @@
 //! to choose others (`cargo bench --bench cartpole_learning -- 4 5 6`).
 
 use coachnet::config::Config;
-use coachnet::env::builtin;
+use coachnet::registry::builtin;
 use coachnet::train::{TrainOptions, train};
 
 fn main() -> coachnet::error::Result<()> {

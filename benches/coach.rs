@@ -4,10 +4,9 @@
 //!
 //! Run with `cargo bench --bench coach`.
 
-use coachnet::coach::Coach;
 use coachnet::coach::dataset::EpisodeRecorder;
-use coachnet::coach::model::CoachKind;
-use coachnet::config::Config;
+use coachnet::coach::predictor::Coach;
+use coachnet::config::{CoachKind, Config};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use std::time::Instant;

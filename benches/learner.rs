@@ -8,8 +8,9 @@
 
 use burn::tensor::Device;
 use coachnet::config::Config;
-use coachnet::policy::{ActorCritic, PolicyShape};
-use coachnet::ppo::{Batch, PpoLearner};
+use coachnet::rl::policy::{ActorCritic, PolicyShape};
+use coachnet::rl::ppo::learner::PpoLearner;
+use coachnet::rl::rollout::Batch;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use std::time::Instant;
@@ -28,7 +29,7 @@ fn main() {
         observation_dim: obs_dim,
         action_dim: act_dim,
         hidden: config.policy.hidden.clone(),
-        activation: config.policy.activation.clone(),
+        activation: config.policy.activation,
     };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
     println!(

@@ -7,8 +7,8 @@
 //! (default `hopper`), env steps per run (default 200000), pairs (default 3).
 
 use coachnet::config::Config;
-use coachnet::env::builtin;
-use coachnet::telemetry::{RerunMode, TelemetrySink, open};
+use coachnet::registry::builtin;
+use coachnet::telemetry::stream::{RerunMode, TelemetrySink, open};
 use coachnet::train::{RunSetup, TrainOptions, run};
 use std::time::Instant;
 

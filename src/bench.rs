@@ -12,13 +12,14 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use crate::app::build_app;
-use crate::env::{Action, EnvFactory, EnvSpec, ResetRequest};
+use crate::env::{Action, EnvSpec, PhysicsSettings, ResetRequest};
+use crate::envs::factory::EnvFactory;
+use crate::episode::{Episode, PipelineSettings, ScenarioSource, StepCounters, is_running};
 use crate::error::Result;
-use crate::physics::{PhysicsSettings, RapierTimers};
-use crate::pipeline::{Episode, PipelineSettings, ScenarioSource, StepCounters};
-use crate::plugin::{CoachNetPlugin, Stage};
+use crate::physics::worlds::RapierTimers;
+use crate::pipeline::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
-use crate::systems::episodes::is_running;
+use crate::schedule::Stage;
 
 /// What the benchmark measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -21,16 +21,15 @@ use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use crate::agent::{AgentMode, AgentState};
-use crate::coach::Coach;
-use crate::coach::model::CoachKind;
-use crate::config::{CoachConfig, Config};
+use crate::agent::state::{AgentMode, AgentState};
+use crate::coach::predictor::Coach;
+use crate::config::{CoachConfig, CoachKind, Config};
 use crate::env::EnvSpec;
+use crate::episode::StepCounters;
 use crate::error::{Error, Result};
-use crate::normalize::{RewardScaler, RunningMeanStd};
-use crate::pipeline::StepCounters;
-use crate::policy::{ActorCritic, PolicyShape};
-use crate::ppo::PpoLearner;
+use crate::rl::normalize::{RewardScaler, RunningMeanStd};
+use crate::rl::policy::{ActorCritic, PolicyShape};
+use crate::rl::ppo::learner::PpoLearner;
 
 /// Version of the checkpoint layout.
 pub const FORMAT_VERSION: u32 = 1;

@@ -38,7 +38,10 @@ pub enum Error {
         presets: String,
     },
     /// An environment name that no registered environment answers to.
-    #[error("unknown environment `{name}`; known environments are: {known}")]
+    #[error(
+        "unknown environment `{name}`: this binary registers {known}; a binary of your own \
+         registers its environments with `coachnet::cli::main(EnvRegistry::builtin().with(..))`"
+    )]
     UnknownEnv {
         /// The name given.
         name: String,
@@ -72,6 +75,10 @@ pub enum Error {
     /// The learner could not run (a helper thread that stopped, say).
     #[error("learner: {0}")]
     Learner(String),
+    /// A body or joint that the instance's physics world does not hold (yet), or a joint write
+    /// that rapier cannot take.
+    #[error("physics: {0}")]
+    Physics(String),
     /// A NaN or infinity appeared where it must not (physics state, loss, gradient).
     #[error("non-finite value in {0}")]
     NonFinite(String),

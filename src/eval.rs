@@ -4,21 +4,21 @@
 //! instances run in parallel, because instances never interact and every initial state is a
 //! function of its seed alone.
 
+use bevy::app::App;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-use bevy::app::App;
-
-use crate::agent::{AgentMode, AgentPlugin, AgentState};
-use crate::app::build_app;
+use crate::agent::state::{AgentMode, AgentState};
+use crate::app::{add_agent, build_app};
 use crate::checkpoint::Checkpoint;
-use crate::env::{EnvFactory, EnvSpec};
+use crate::env::{EnvSpec, PhysicsSettings};
+use crate::envs::factory::EnvFactory;
+use crate::episode::{EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource};
 use crate::error::{Error, Result};
-use crate::physics::PhysicsSettings;
-use crate::pipeline::{EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource};
-use crate::plugin::CoachNetPlugin;
+use crate::pipeline::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
-use crate::telemetry::{Telemetry, TelemetryPlugin};
+use crate::telemetry::log::Telemetry;
+use crate::telemetry::plugin::TelemetryPlugin;
 
 /// The `eval` object of `summary.json` and of `coachnet eval`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -102,11 +102,9 @@ pub fn evaluate(
         let mut agent = make_agent(spec, n_envs)?;
         agent.mode = AgentMode::Evaluate;
         agent.learner = None;
-        app.add_plugins(AgentPlugin::new(agent));
+        add_agent(app, agent);
         if let Some(telemetry) = telemetry {
-            app.add_plugins(TelemetryPlugin {
-                telemetry: std::sync::Mutex::new(Some(telemetry)),
-            });
+            app.add_plugins(TelemetryPlugin { telemetry });
         }
         Ok(())
     })?;

@@ -15,15 +15,19 @@
 use std::path::{Path, PathBuf};
 
 use crate::checkpoint;
-use crate::coach::Coach;
-use crate::coach::model::CoachKind;
-use crate::coach::quality::{CoachEvalReport, score_episodes, to_markdown};
-use crate::config::Config;
-use crate::env::{EnvFactory, EnvSpec};
+use crate::coach::metrics::to_markdown;
+use crate::coach::predictor::Coach;
+use crate::coach_ecs::state::{CoachSettings, FinetuneSchedule, ScoreSource};
+use crate::coach_eval::score_episodes;
+use crate::config::{Config, SamplerRule};
+use crate::env::{EnvSpec, PhysicsSettings};
+use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
-use crate::systems::coach::{CoachSettings, FinetuneSchedule, ScoreSource};
-use crate::telemetry::{TelemetrySink, log_coach_quality};
-use crate::train::{CoachSetup, RunSetup, TrainOptions, create_run_dir, run, write_atomic};
+use crate::report::SeedRuns;
+use crate::run_dir::{create_run_dir, write_atomic};
+use crate::telemetry::log::log_coach_quality;
+use crate::telemetry::stream::TelemetrySink;
+use crate::train::{CoachSetup, RunSetup, TrainOptions, run};
 
 /// The spec of an environment (built in a throw-away App).
 pub fn env_spec(env: &EnvFactory) -> Result<EnvSpec> {
@@ -68,20 +72,6 @@ fn collection_checkpoints(stage1: &Path, started: Option<u64>) -> Result<Vec<Pat
         .collect())
 }
 
-/// The three runs of one training seed.
-pub struct SeedRuns {
-    /// The seed.
-    pub seed: u64,
-    /// Stage 1.
-    pub stage1: PathBuf,
-    /// Vanilla Monte Carlo stage 2.
-    pub vmc: PathBuf,
-    /// Adversarial stage 2.
-    pub adv: PathBuf,
-    /// CoachNet's quality after stage 1.
-    pub coach_eval: CoachEvalReport,
-}
-
 /// The entity-path prefix of one run of an experiment in its Rerun recording.
 pub fn telemetry_root(seed: u64, stage: &str) -> String {
     format!("seed-{seed}/{stage}/")
@@ -113,11 +103,7 @@ pub fn run_experiment(
     create_run_dir(out)?;
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     let spec = env_spec(env)?;
-    let kind = if config.coach.model == "mlp" {
-        CoachKind::Mlp
-    } else {
-        CoachKind::Wsp
-    };
+    let kind = config.coach.model;
     let mut results = Vec::new();
     for &seed in seeds {
         let dir = out.join(format!("seed-{seed}"));
@@ -133,7 +119,7 @@ pub fn run_experiment(
         let mut stage1 = config.clone();
         stage1.seed = seed;
         stage1.total_steps = config.experiment.stage1_max_steps;
-        stage1.sampler.rule = "vmc".into();
+        stage1.sampler.rule = SamplerRule::Vmc;
         stage1.checkpoint.every_steps = config.experiment.checkpoint_every;
         let stage1_dir = dir.join("stage1");
         let coach = Coach::new(
@@ -188,7 +174,7 @@ pub fn run_experiment(
         let versions = collection_checkpoints(&stage1_dir, outcome.summary.collection_started_at)?;
         let seeds_all = coach_eval_seeds(config);
         let share = seeds_all.len().div_ceil(versions.len());
-        let mut pooled = crate::coach::quality::ScoredEpisodes::default();
+        let mut pooled = crate::coach::metrics::ScoredEpisodes::default();
         let mut per_version = Vec::new();
         for (version, seeds) in versions.iter().zip(seeds_all.chunks(share)) {
             let agent = checkpoint::load(version)?;
@@ -198,7 +184,7 @@ pub fn run_experiment(
                 &stage1_checkpoint,
                 seeds,
                 config.eval.n_envs,
-                config.physics_settings(),
+                PhysicsSettings::from_config(&config.physics),
             )?;
             per_version.push(serde_json::json!({
                 "checkpoint": version.display().to_string(),
@@ -229,7 +215,7 @@ pub fn run_experiment(
         stage2.ppo.learning_rate = config.experiment.stage2_learning_rate;
         stage2.checkpoint.every_steps = config.experiment.checkpoint_every;
         let mut vmc = stage2.clone();
-        vmc.sampler.rule = "vmc".into();
+        vmc.sampler.rule = SamplerRule::Vmc;
         let vmc_dir = dir.join("vmc");
         run(RunSetup {
             config: &vmc,
@@ -242,7 +228,7 @@ pub fn run_experiment(
             telemetry: sink("vmc"),
         })?;
         let mut adv = stage2;
-        adv.sampler.rule = "coachnet".into();
+        adv.sampler.rule = SamplerRule::Coachnet;
         let adv_dir = dir.join("adv");
         run(RunSetup {
             config: &adv,

@@ -3,7 +3,7 @@
 //! CoachNet adversarial sampling for reinforcement learning, as a headless Bevy ECS pipeline.
 //!
 //! One `app.update()` is one control step of `n_envs` environment instances, run through ordered
-//! stages ([`plugin::Stage`]): the policy acts on all observations as one batch, the environment
+//! stages ([`schedule::Stage`]): the policy acts on all observations as one batch, the environment
 //! applies forces, bevy_rapier steps the physics with a fixed timestep, the environment observes,
 //! a failure predictor scores episode prefixes, the acceptance rule judges them, transitions are
 //! recorded (rejected prefixes never reach the learner), ended episodes are reset from seeded
@@ -16,41 +16,69 @@
 //! [`config::Config`].
 #![warn(missing_docs)]
 
+// Foundation: errors, seeds, and the config as pure data.
+pub mod config;
+pub mod error;
+pub mod seed;
+
+// Maths, with no Bevy: the PPO learner, CoachNet's predictors and data, the acceptance rules.
+pub mod coach;
+pub mod rl;
+pub mod sampler;
+
+// The ECS contract, types and sets only: stages, environment components, episodes.
+pub mod env;
+pub mod episode;
+pub mod schedule;
+
+// Feature plugins: each a folder with its types, its systems and a plugin that only wires.
 pub mod agent;
+pub mod coach_ecs;
+pub mod envs;
+pub mod physics;
+pub mod pipeline;
+pub mod telemetry;
+
+// Drivers: building Apps, the environment registry, run directories and every job.
 pub mod app;
 pub mod bench;
 pub mod checkpoint;
-pub mod coach;
-pub mod config;
-pub mod env;
-pub mod error;
+pub mod coach_eval;
 pub mod eval;
 pub mod experiment;
-pub mod normalize;
-pub mod physics;
-pub mod pipeline;
-pub mod plugin;
-pub mod policy;
-pub mod ppo;
+pub mod predictability;
+pub mod registry;
 pub mod replay;
 pub mod report;
-pub mod rollout;
-pub mod sampler;
-pub mod systems;
-pub mod telemetry;
+pub mod run_dir;
 pub mod train;
 
-/// The types most users need.
+// The command line, for the `coachnet` binary and for binaries of your own.
+pub mod cli;
+
+/// Everything an environment and a training script need, in one import: Bevy's and
+/// bevy_rapier's preludes, and coachnet's own types (which take precedence where names meet,
+/// so `Result` is coachnet's).
 pub mod prelude {
-    pub use crate::agent::{AgentMode, AgentPlugin, AgentState};
+    pub use bevy::prelude::*;
+    pub use bevy_rapier3d::prelude::*;
+    // Both preludes name a `Real`; an environment means rapier's scalar.
+    pub use bevy_rapier3d::prelude::Real;
+
+    pub use crate::agent::state::{AgentMode, AgentState};
     pub use crate::app::build_app;
     pub use crate::config::Config;
+    pub use crate::env::articulation::JointState;
     pub use crate::env::{
-        Action, EnvFactory, EnvInstance, EnvSpec, ForwardDistance, Observation, ResetRequest,
-        StepOutcome, scenario_rng,
+        Action, BodyShape, BodyState, EnvInstance, EnvSpec, Environment, ForwardDistance,
+        InstanceBuilder, Observation, Outcome, PhysicsView, ResetRequest, StepOutcome, Visual,
     };
+    pub use crate::envs::factory::EnvFactory;
     pub use crate::error::{Error, Result};
     pub use crate::eval::{EvalReport, evaluate_checkpoint};
-    pub use crate::plugin::{CoachNetPlugin, Stage, Telemetry};
+    pub use crate::pipeline::plugin::CoachNetPlugin;
+    pub use crate::registry::EnvRegistry;
+    pub use crate::schedule::{Stage, Telemetry};
+    pub use crate::seed::{Scenario, scenario_rng};
     pub use crate::train::{Summary, TrainOptions, train};
 }

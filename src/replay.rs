@@ -3,15 +3,17 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::agent::AgentMode;
+use crate::agent::state::AgentMode;
 use crate::checkpoint::Checkpoint;
-use crate::coach::model::CoachKind;
-use crate::coach::quality::collect_episodes;
-use crate::env::EnvFactory;
+use crate::coach_eval::collect_episodes;
+use crate::config::TelemetryConfig;
+use crate::env::PhysicsSettings;
+use crate::envs::factory::EnvFactory;
+use crate::episode::{EpisodeEnd, FinishedEpisode};
 use crate::error::{Error, Result};
 use crate::eval::evaluate;
-use crate::pipeline::{EpisodeEnd, FinishedEpisode};
-use crate::telemetry::{Telemetry, TelemetryConfig, TelemetrySink};
+use crate::telemetry::log::Telemetry;
+use crate::telemetry::stream::TelemetrySink;
 
 /// One replayed scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -47,7 +49,7 @@ pub fn replay(
     n_envs: usize,
     sink: Option<TelemetrySink>,
 ) -> Result<Vec<ReplayedEpisode>> {
-    let physics = checkpoint.config.physics_settings();
+    let physics = PhysicsSettings::from_config(&checkpoint.config.physics);
     let mut predicted: Vec<(u64, Option<f32>)> = seeds.iter().map(|&s| (s, None)).collect();
     if let Some(k) = hardest {
         if !checkpoint.has_coach() {
@@ -57,11 +59,7 @@ pub fn replay(
             ));
         }
         let coach = checkpoint.to_coach(checkpoint.config.seed)?;
-        let kind = if checkpoint.config.coach.model == "mlp" {
-            CoachKind::Mlp
-        } else {
-            CoachKind::Wsp
-        };
+        let kind = checkpoint.config.coach.model;
         let (records, _) =
             collect_episodes(env, checkpoint, seeds, n_envs, physics, AgentMode::Evaluate)?;
         let scores = coach.predict_records(kind, &records);

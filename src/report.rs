@@ -4,10 +4,26 @@ use plotters::prelude::*;
 use serde_json::{Map, Value, json};
 use std::path::Path;
 
+use crate::coach::metrics::CoachEvalReport;
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::experiment::SeedRuns;
-use crate::train::{CheckpointEvaluation, Summary, read_evaluations, read_jsonl, write_atomic};
+use crate::run_dir::{read_jsonl, write_atomic};
+use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
+use std::path::PathBuf;
+
+/// The three runs of one training seed.
+pub struct SeedRuns {
+    /// The seed.
+    pub seed: u64,
+    /// Stage 1.
+    pub stage1: PathBuf,
+    /// Vanilla Monte Carlo stage 2.
+    pub vmc: PathBuf,
+    /// Adversarial stage 2.
+    pub adv: PathBuf,
+    /// CoachNet's quality after stage 1.
+    pub coach_eval: CoachEvalReport,
+}
 
 /// One curve: a name, points, and an optional (lower, upper) spread per point.
 struct Curve {
@@ -426,8 +442,8 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
         config.experiment.stage2_steps,
         config.sampler.alpha,
         config.sampler.mu0,
-        config.sampler.mu_schedule,
-        config.coach.model.to_uppercase(),
+        config.sampler.mu_schedule.name(),
+        config.coach.model.name().to_uppercase(),
         config.coach.finetune_every,
         config.experiment.checkpoint_every,
         eval_episodes

@@ -1,12 +1,11 @@
-//! Episode acceptance: the rule, and the verdict message that the Judge stage sends.
+//! Episode acceptance rules, as pure functions of the predicted failure probability.
 //!
 //! Every episode is judged once, after its first `prefix_len` steps (or earlier, if it ends
 //! before that: an episode that has already ended cannot be rejected). Vanilla Monte Carlo is
 //! the rule "always accept"; it goes through exactly the same message and bookkeeping as the
 //! CoachNet rule, so the two sampling schemes differ only in the acceptance probability.
 
-use bevy::prelude::*;
-use serde::{Deserialize, Serialize};
+use crate::config::{MuScheduleKind, SamplerConfig, SamplerRule};
 
 /// CoachNet's acceptance probability `p = min(f^alpha + mu, 1)`, with `f` clamped to [0, 1].
 /// `alpha = 0` gives `p = 1` (f^0 = 1, even for f = 0); `mu = 1` gives `p = 1`.
@@ -45,7 +44,7 @@ impl MuSchedule {
 }
 
 /// The acceptance rule applied by the Judge stage.
-#[derive(Resource, Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum AcceptanceRule {
     /// Vanilla Monte Carlo: every episode is accepted (p = 1).
     AlwaysAccept,
@@ -62,33 +61,28 @@ pub enum AcceptanceRule {
 
 impl AcceptanceRule {
     /// The rule of a sampler config; `total_steps` is the default ramp length.
-    pub fn from_config(
-        config: &crate::config::SamplerConfig,
-        total_steps: u64,
-    ) -> Option<AcceptanceRule> {
-        match config.rule.as_str() {
-            "vmc" => Some(AcceptanceRule::AlwaysAccept),
-            "coachnet" => {
+    pub fn from_config(config: &SamplerConfig, total_steps: u64) -> AcceptanceRule {
+        match config.rule {
+            SamplerRule::Vmc => AcceptanceRule::AlwaysAccept,
+            SamplerRule::Coachnet => {
                 let ramp_steps = if config.mu_ramp_steps == 0 {
                     total_steps
                 } else {
                     config.mu_ramp_steps
                 };
-                let schedule = match config.mu_schedule.as_str() {
-                    "constant" => MuSchedule::Constant { mu0: config.mu0 },
-                    "linear" => MuSchedule::Linear {
+                let schedule = match config.mu_schedule {
+                    MuScheduleKind::Constant => MuSchedule::Constant { mu0: config.mu0 },
+                    MuScheduleKind::Linear => MuSchedule::Linear {
                         mu0: config.mu0,
                         ramp_steps,
                     },
-                    _ => return None,
                 };
-                Some(AcceptanceRule::CoachNet {
+                AcceptanceRule::CoachNet {
                     alpha: config.alpha,
                     schedule,
                     mu: schedule.mu(0),
-                })
+                }
             }
-            _ => None,
         }
     }
 
@@ -132,57 +126,27 @@ impl AcceptanceRule {
     }
 }
 
-/// Why an episode got its verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum VerdictReason {
-    /// Judged by the rule after `prefix_len` steps.
-    Prefix,
-    /// The episode ended before its prefix was complete, so it is kept as it is.
-    EndedBeforePrefix,
-}
-
-/// The Judge stage's decision on one episode, sent once per episode.
-#[derive(Message, Debug, Clone, PartialEq)]
-pub struct EpisodeVerdict {
-    /// The instance entity.
-    pub entity: Entity,
-    /// The instance index.
-    pub instance: usize,
-    /// The episode's scenario seed.
-    pub scenario_seed: u64,
-    /// Steps taken when the verdict was given.
-    pub episode_step: u32,
-    /// Predicted failure probability, if a predictor scored the episode.
-    pub failure_probability: Option<f32>,
-    /// Acceptance probability given to the episode.
-    pub acceptance_probability: f32,
-    /// The outcome of the draw.
-    pub accepted: bool,
-    /// Why.
-    pub reason: VerdictReason,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn sampler(rule: &str, schedule: &str) -> crate::config::SamplerConfig {
-        crate::config::SamplerConfig {
-            rule: rule.into(),
+    fn sampler(rule: SamplerRule, schedule: MuScheduleKind) -> SamplerConfig {
+        SamplerConfig {
+            rule,
             prefix_len: 5,
             alpha: 2.0,
             mu0: 0.2,
-            mu_schedule: schedule.into(),
+            mu_schedule: schedule,
             mu_ramp_steps: 0,
         }
     }
 
     #[test]
     fn vmc_accepts_with_probability_one() {
-        let rule = AcceptanceRule::from_config(&sampler("vmc", "linear"), 100).unwrap();
+        let rule =
+            AcceptanceRule::from_config(&sampler(SamplerRule::Vmc, MuScheduleKind::Linear), 100);
         assert_eq!(rule.acceptance_probability(None), 1.0);
         assert_eq!(rule.acceptance_probability(Some(0.0)), 1.0);
-        assert!(AcceptanceRule::from_config(&sampler("bogus", "linear"), 100).is_none());
     }
 
     #[test]
@@ -225,7 +189,10 @@ mod tests {
 
     #[test]
     fn the_coachnet_rule_follows_its_schedule() {
-        let mut rule = AcceptanceRule::from_config(&sampler("coachnet", "linear"), 100).unwrap();
+        let mut rule = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Coachnet, MuScheduleKind::Linear),
+            100,
+        );
         assert_eq!(rule.mu(), 0.2);
         assert!((rule.acceptance_probability(Some(0.5)) - 0.45).abs() < 1e-6);
         assert_eq!(

@@ -15,7 +15,7 @@
 //!
 //! The LSTM cell is written here rather than taken from `burn::nn::Lstm`: one fused gate matrix
 //! per input instead of eight separate projections, the exp-based activations of
-//! [`crate::policy::tanh`], and initialisation from the run's own random generator (uniform in
+//! [`crate::rl::policy::tanh`], and initialisation from the run's own random generator (uniform in
 //! +/- 1/sqrt(hidden), forget-gate bias 1), so runs are reproducible.
 
 use burn::module::{Module, Param};
@@ -24,7 +24,8 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand::RngExt;
 
-use crate::policy::{Activation, Mlp, tanh};
+use crate::config::{Activation, CoachKind};
+use crate::rl::policy::{Mlp, tanh};
 
 /// `sigmoid(x) = 1 / (1 + exp(-x))`, with `x` clamped to +/- 30 to keep `exp` finite.
 pub fn sigmoid<const D: usize>(x: Tensor<D>) -> Tensor<D> {
@@ -99,10 +100,8 @@ impl LstmLayer {
     ///
     /// All four gates go through one sigmoid, with `tanh(z) = 2 sigmoid(2z) - 1` for `g`: the
     /// pre-activations are multiplied by `gate_scale` and then `1 / (1 + exp(.))` runs once over
-    /// `[B, 4h]`: 11 tensor operations per step instead of 22 for two sigmoids and a tanh, in
-    /// each of the `l + P - 1` steps of each layer. At the CPU defaults a WSP training step
-    /// took 27 to 29 ms against 30 to 32 ms before (`cargo bench --bench coach`, both binaries
-    /// run in turn).
+    /// `[B, 4h]`: half the tensor operations of two sigmoids and a tanh, in each of the
+    /// `l + P - 1` steps of each layer (`cargo bench --bench coach` measures a training step).
     pub fn step(
         &self,
         x: Tensor<2>,
@@ -182,26 +181,6 @@ impl CoachDims {
     }
 }
 
-/// Which predictor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CoachKind {
-    /// With the LSTM state predictor.
-    Wsp,
-    /// Feed-forward only.
-    Mlp,
-}
-
-impl CoachKind {
-    /// The config and report name.
-    pub fn name(self) -> &'static str {
-        match self {
-            CoachKind::Wsp => "wsp",
-            CoachKind::Mlp => "mlp",
-        }
-    }
-}
-
 /// Both predictors behind one interface.
 #[derive(Module, Debug)]
 pub enum CoachModel {
@@ -253,7 +232,7 @@ impl CoachModel {
                     d_in = h;
                 }
                 let state_head =
-                    crate::policy::linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
+                    crate::rl::policy::linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
                 let input = 1 + (dims.prefix_len + dims.predicted_steps().len()) * dims.state_dim;
                 let classifier = classifier_net(input, rng);
                 CoachModel::Wsp(WspNet {
@@ -385,7 +364,7 @@ pub fn coach_loss(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{tensor1, to_vec1};
+    use crate::rl::policy::{tensor1, to_vec1};
 
     #[test]
     fn bce_with_logits_by_hand() {

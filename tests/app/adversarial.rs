@@ -1,18 +1,17 @@
 //! Adversarial sampling with a stub predictor: rejection, accounting, and equality with VMC.
 
 use bevy::prelude::*;
-use coachnet::agent::{Agent, AgentMode, AgentPlugin, AgentState};
-use coachnet::app::build_app;
-use coachnet::coach::Coach;
-use coachnet::coach::plugin::CoachPlugin;
+use coachnet::agent::state::{Agent, AgentMode, AgentState};
+use coachnet::app::{add_agent, add_coach, build_app};
+use coachnet::coach::predictor::Coach;
+use coachnet::coach_ecs::state::{CoachSettings, ScoreSource};
 use coachnet::config::Config;
-use coachnet::env::builtin;
-use coachnet::pipeline::{
-    Episode, EpisodeEnd, EpisodeLog, PipelineSettings, ScenarioSource, StepCounters,
+use coachnet::episode::{
+    Episode, EpisodeEnd, EpisodeLog, EpisodeVerdict, PipelineSettings, ScenarioSource, StepCounters,
 };
-use coachnet::plugin::CoachNetPlugin;
-use coachnet::sampler::{AcceptanceRule, EpisodeVerdict};
-use coachnet::systems::coach::{CoachSettings, ScoreSource};
+use coachnet::pipeline::plugin::CoachNetPlugin;
+use coachnet::registry::builtin;
+use coachnet::sampler::AcceptanceRule;
 use coachnet::train::{CoachSetup, RunSetup, TrainOptions, WALL_CLOCK_KEYS, run};
 use serde_json::Value;
 
@@ -45,33 +44,25 @@ fn coach_settings() -> CoachSettings {
 #[test]
 fn a_predictor_that_says_never_fails_rejects_nearly_everything() {
     let config = adversarial_config(0.02);
-    let rule = AcceptanceRule::from_config(&config.sampler, config.total_steps).unwrap();
+    let rule = AcceptanceRule::from_config(&config.sampler, config.total_steps);
     let pipeline = CoachNetPlugin {
         settings: PipelineSettings {
             n_envs: config.n_envs,
             prefix_len: config.sampler.prefix_len as u32,
             judge_seed: 5,
-            physics: config.physics_settings(),
+            physics: coachnet::env::PhysicsSettings::from_config(&config.physics),
         },
         scenarios: ScenarioSource::Training { run_seed: 5 },
         rule,
     };
     let mut app = build_app(&builtin("cartpole").unwrap(), pipeline, |app, spec| {
-        app.add_plugins(AgentPlugin::new(AgentState::new(
-            &config,
-            spec,
-            AgentMode::Train,
-        )?));
-        app.add_plugins(CoachPlugin {
-            coach: std::sync::Mutex::new(Some(Coach::new(
-                &config.coach,
-                spec.observation_dim,
-                5,
-                1,
-            )?)),
-            settings: coach_settings(),
-            scores: Some(ScoreSource::Constant(0.0)),
-        });
+        add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
+        add_coach(
+            app,
+            Coach::new(&config.coach, spec.observation_dim, 5, 1)?,
+            coach_settings(),
+            Some(ScoreSource::Constant(0.0)),
+        );
         Ok(())
     })
     .unwrap();

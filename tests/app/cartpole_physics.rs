@@ -1,13 +1,12 @@
 //! CartPole in rapier against the analytic cart-pole equations of motion.
 
+use crate::support::{cartpole, instances, pipeline};
 use coachnet::app::build_app;
 use coachnet::env::Action;
-use coachnet::env::cartpole::{
+use coachnet::envs::cartpole::{
     CART_MASS, CONTROL_DT, FORCE_MAG, GRAVITY, POLE_HALF_LENGTH, POLE_MASS, force_state, state_of,
 };
-use coachnet::pipeline::ScenarioSource;
-
-use crate::support::{cartpole, instances, pipeline};
+use coachnet::episode::ScenarioSource;
 
 /// Time derivative of `[x, x_dot, theta, theta_dot]` for a cart of mass M and a uniform pole of
 /// mass m and half-length l on a frictionless pivot (the equations Gymnasium's CartPole uses):

@@ -116,3 +116,56 @@ fn train_then_eval_prints_the_eval_object() {
         String::from_utf8_lossy(&res.stderr)
     );
 }
+
+/// A binary of one's own: `coachnet::cli` with a registry that holds only the user's
+/// environment (here CartPole at 8 substeps, registered under its own name).
+#[test]
+fn a_binary_of_ones_own_gets_every_subcommand_for_its_environments() {
+    use coachnet::envs::cartpole::CartPole;
+    use coachnet::prelude::{EnvFactory, EnvRegistry};
+    let own = EnvRegistry::empty().with(EnvFactory::environment(CartPole { substeps: 8 }));
+    let out = temp_dir("cli-own");
+    let o = out.to_str().unwrap();
+    let run = |registry: &EnvRegistry, args: &[&str]| {
+        coachnet::cli::run_args(
+            std::iter::once("my-binary").chain(args.iter().copied()),
+            registry,
+        )
+    };
+    run(
+        &own,
+        &[
+            "train",
+            "--config",
+            "smoke",
+            "--quiet",
+            "--out",
+            o,
+            "--set",
+            "total_steps=1024",
+        ],
+    )
+    .expect("train on the registered environment");
+    run(&own, &["eval", "--checkpoint", o, "--episodes", "2"]).expect("eval its checkpoint");
+    run(
+        &own,
+        &[
+            "bench", "--env", "cartpole", "--n-envs", "2", "--steps", "200",
+        ],
+    )
+    .expect("bench it");
+    // A registry without it: the checkpoint names an environment nobody registered.
+    let err = run(
+        &EnvRegistry::empty(),
+        &["eval", "--checkpoint", o, "--episodes", "2"],
+    )
+    .expect_err("an unregistered environment");
+    let text = format!("{err:#}");
+    assert!(text.contains("cartpole"), "{text}");
+    let err = run(
+        &own,
+        &["train", "--config", "hopper", "--out", &format!("{o}-2")],
+    )
+    .expect_err("hopper is not registered in this binary");
+    assert!(format!("{err:#}").contains("hopper"), "{err:#}");
+}

@@ -4,17 +4,29 @@ use bevy::ecs::system::RunSystemOnce;
 use bevy::prelude::*;
 use bevy_rapier3d::plugin::context::RapierContextJoints;
 use bevy_rapier3d::prelude::RapierMultibodyJointHandle;
-use coachnet::agent::{Agent, AgentMode, AgentPlugin, AgentState};
-use coachnet::app::build_app;
-use coachnet::config::Config;
-use coachnet::env::locomotion::{RobotModel, RobotParts, force_pose, observation, state_of};
-use coachnet::env::{Action, Observation, StepOutcome, builtin};
-use coachnet::physics::{PhysicsSettings, WorldLayout};
-use coachnet::pipeline::{EpisodeEnd, EpisodeLog, ScenarioSource};
+use coachnet::agent::state::{Agent, AgentMode, AgentState};
+use coachnet::app::{add_agent, build_app};
+use coachnet::config::{Config, WorldLayout};
+use coachnet::env::{Action, InstanceWorld, Observation, PhysicsSettings, StepOutcome};
+use coachnet::envs::locomotion::env::{Locomotion, Robot, force_pose, state_of};
+use coachnet::envs::locomotion::measure::observation;
+use coachnet::envs::locomotion::model::RobotModel;
+use coachnet::envs::systems::{EnvironmentResource, InstanceState};
+use coachnet::episode::{EpisodeEnd, EpisodeLog, ScenarioSource};
+use coachnet::registry::builtin;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
 use crate::support::{instances, pipeline_with};
+
+/// The robot model of the App's locomotion environment.
+fn model(app: &App) -> RobotModel {
+    app.world()
+        .resource::<EnvironmentResource<Locomotion>>()
+        .0
+        .model
+        .clone()
+}
 
 const ROBOTS: [&str; 3] = ["hopper", "walker2d", "halfcheetah"];
 
@@ -53,7 +65,7 @@ fn with_zero_action_every_robot_falls_and_fails() {
     for robot in ROBOTS {
         let mut app = app(robot, 1, 1, WorldLayout::Separate);
         let e = instances(&mut app)[0];
-        let n = app.world().resource::<RobotModel>().actuated.len();
+        let n = model(&app).actuated.len();
         assert!(force_pose(app.world_mut(), e, vec![0.0; n]));
         let mut failed_at = None;
         for step in 1..=150 {
@@ -81,7 +93,7 @@ fn random_actions_respect_joint_limits_and_stay_finite() {
     for robot in ROBOTS {
         let mut app = app(robot, 8, 2, WorldLayout::Separate);
         let entities = instances(&mut app);
-        let model = app.world().resource::<RobotModel>().clone();
+        let model = model(&app);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
         let mut worst = 0.0f32;
         let mut episodes = 0;
@@ -131,11 +143,7 @@ fn a_non_finite_state_ends_the_episode_and_is_marked() {
         &builtin("hopper").unwrap(),
         pipeline_with(2, ScenarioSource::Training { run_seed: 4 }, physics),
         |app, spec| {
-            app.add_plugins(AgentPlugin::new(AgentState::new(
-                &config,
-                spec,
-                AgentMode::Train,
-            )?));
+            add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
             Ok(())
         },
     )
@@ -146,12 +154,12 @@ fn a_non_finite_state_ends_the_episode_and_is_marked() {
     let poisoned = entities[1];
     let ok = app.world_mut().run_system_once_with(
         |In(instance): In<Entity>,
-         parts: Query<&RobotParts>,
+         robots: Query<(&InstanceState<Robot>, &InstanceWorld)>,
          handles: Query<&RapierMultibodyJointHandle>,
          mut worlds: Query<&mut RapierContextJoints>| {
-            let parts = parts.get(instance).unwrap();
-            let handle = handles.get(parts.bodies[1]).unwrap().0;
-            let mut joints = worlds.get_mut(parts.world).unwrap();
+            let (robot, world) = robots.get(instance).unwrap();
+            let handle = handles.get(robot.0.bodies[1]).unwrap().0;
+            let mut joints = worlds.get_mut(world.0).unwrap();
             let (mb, _) = joints.multibody_joints.get_mut(handle).unwrap();
             mb.generalized_velocity_mut()[3] = f32::NAN;
         },
@@ -254,7 +262,7 @@ fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
 /// tree of its own; without the restore of the pristine world they change the replay.
 #[test]
 fn a_reset_forgets_the_episode_before_it() {
-    use coachnet::pipeline::{Episode, FinishedEpisode};
+    use coachnet::episode::{Episode, FinishedEpisode};
     use std::collections::VecDeque;
     let physics = PhysicsSettings {
         layout: WorldLayout::Separate,
@@ -302,7 +310,7 @@ fn a_reset_forgets_the_episode_before_it() {
 fn observation_layout_of_a_hand_built_pose() {
     let mut app = app("walker2d", 1, 1, WorldLayout::Separate);
     let e = instances(&mut app)[0];
-    let model = app.world().resource::<RobotModel>().clone();
+    let model = model(&app);
     // thigh -75 deg (mid-range), leg -150 deg (lower limit), foot 22.5 deg (3/4 of its range),
     // and the left leg: thigh -30, leg 0 (upper limit), foot -45 (lower limit).
     let pose = [-75.0f32, -150.0, 22.5, -30.0, 0.0, -45.0]

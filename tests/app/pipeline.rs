@@ -2,13 +2,13 @@
 
 use bevy::ecs::schedule::{ScheduleLabel, SystemSet};
 use bevy::prelude::*;
-use coachnet::agent::{AgentMode, AgentPlugin, AgentState};
-use coachnet::app::build_app;
+use coachnet::agent::state::{AgentMode, AgentState};
+use coachnet::app::{add_agent, build_app};
 use coachnet::config::Config;
-use coachnet::env::{Action, Observation, ResetRequest, training_scenario_seed};
-use coachnet::pipeline::{Episode, EpisodeLog, ScenarioSource, StepCounters};
-use coachnet::plugin::{Stage, Telemetry};
-use coachnet::sampler::EpisodeVerdict;
+use coachnet::env::{Action, Observation, ResetRequest};
+use coachnet::episode::{Episode, EpisodeLog, EpisodeVerdict, ScenarioSource, StepCounters};
+use coachnet::schedule::{Stage, Telemetry};
+use coachnet::seed::training_scenario_seed;
 use std::collections::HashSet;
 
 use crate::support::{cartpole, instances, pipeline};
@@ -30,11 +30,7 @@ fn training_app(config: &Config) -> App {
             },
         ),
         |app, spec| {
-            app.add_plugins(AgentPlugin::new(AgentState::new(
-                config,
-                spec,
-                AgentMode::Train,
-            )?));
+            add_agent(app, AgentState::new(config, spec, AgentMode::Train)?);
             Ok(())
         },
     )
@@ -241,4 +237,34 @@ fn vmc_sends_one_accepting_verdict_per_episode_after_the_prefix() {
     assert_eq!(counters.episodes_rejected, 0);
     assert!(counters.env_steps_accepted <= counters.env_steps_total);
     assert!(counters.env_steps_total - counters.env_steps_accepted <= 5 * 2);
+}
+
+/// An environment plugin whose spec names another environment than the one it is registered
+/// as is refused when the App is built, naming both.
+#[test]
+fn an_environment_must_call_itself_what_it_is_registered_as() {
+    use coachnet::env::Environment;
+    use coachnet::envs::cartpole::CartPole;
+    use coachnet::envs::plugin::EnvironmentPlugin;
+    use coachnet::prelude::EnvFactory;
+    let misnamed = EnvFactory::new(
+        "my-cartpole",
+        EnvironmentPlugin {
+            env: CartPole::default(),
+        },
+    );
+    assert_eq!(CartPole::default().spec().name, "cartpole");
+    let built = build_app(
+        &misnamed,
+        pipeline(1, ScenarioSource::Training { run_seed: 1 }),
+        |_, _| Ok(()),
+    );
+    let Err(err) = built else {
+        panic!("a misnamed environment is an error");
+    };
+    let text = err.to_string();
+    assert!(
+        text.contains("my-cartpole") && text.contains("`cartpole`"),
+        "{text}"
+    );
 }

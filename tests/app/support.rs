@@ -1,11 +1,11 @@
 //! Helpers shared by the integration tests.
 
 use bevy::prelude::*;
-use coachnet::env::EnvFactory;
-use coachnet::env::cartpole::CartPolePlugin;
-use coachnet::physics::PhysicsSettings;
-use coachnet::pipeline::{PipelineSettings, ScenarioSource};
-use coachnet::plugin::CoachNetPlugin;
+use coachnet::env::PhysicsSettings;
+use coachnet::envs::cartpole::CartPole;
+use coachnet::envs::factory::EnvFactory;
+use coachnet::episode::{PipelineSettings, ScenarioSource};
+use coachnet::pipeline::plugin::CoachNetPlugin;
 use coachnet::sampler::AcceptanceRule;
 use std::path::{Path, PathBuf};
 
@@ -34,7 +34,7 @@ pub fn pipeline_with(
 
 /// The CartPole factory with a given substep count.
 pub fn cartpole(substeps: usize) -> EnvFactory {
-    EnvFactory::new("cartpole", CartPolePlugin { substeps })
+    EnvFactory::environment(CartPole { substeps })
 }
 
 /// A path that does not exist yet, inside a private temporary directory that is deleted (with

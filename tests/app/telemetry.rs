@@ -1,10 +1,11 @@
 //! Rerun telemetry through the training code path, decoded back with Rerun's own decoder.
 
-use coachnet::coach::Coach;
+use coachnet::coach::predictor::Coach;
+use coachnet::coach_ecs::state::{CoachSettings, ScoreSource};
 use coachnet::config::Config;
-use coachnet::env::builtin;
-use coachnet::systems::coach::{CoachSettings, ScoreSource};
-use coachnet::telemetry::{RerunMode, TelemetrySink, open, send_layout};
+use coachnet::registry::builtin;
+use coachnet::telemetry::layout::send_layout;
+use coachnet::telemetry::stream::{RerunMode, TelemetrySink, open};
 use coachnet::train::{CoachSetup, RunSetup, TrainOptions, run};
 use rerun::external::re_log_encoding::DecoderApp;
 use std::collections::HashMap;

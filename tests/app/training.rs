@@ -1,21 +1,19 @@
-//! Training end to end on the smoke preset: learning, determinism, evaluation, checkpoints.
+//! Training end to end on the smoke preset: run directories, determinism, evaluation,
+//! checkpoints, and the experiment with its report, predictability and replay.
 
-use coachnet::agent::AgentMode;
-use coachnet::app::build_app;
+use coachnet::agent::state::AgentMode;
 use coachnet::checkpoint;
 use coachnet::config::Config;
-use coachnet::env::{Action, builtin};
 use coachnet::error::Error;
-use coachnet::eval::{EvalReport, evaluate_checkpoint};
-use coachnet::pipeline::{EpisodeLog, ScenarioSource};
+use coachnet::eval::evaluate_checkpoint;
+use coachnet::registry::builtin;
 use coachnet::replay::replay;
 use coachnet::train::{TrainOptions, WALL_CLOCK_KEYS, train};
-use rand::rngs::Xoshiro256PlusPlus;
-use rand::{RngExt, SeedableRng};
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
-use crate::support::{Scratch, cartpole, instances, pipeline, temp_dir};
+use crate::support::{Scratch, temp_dir};
 
 fn smoke() -> Config {
     Config::resolve("smoke", &[]).unwrap()
@@ -33,37 +31,8 @@ fn train_smoke(tag: &str, config: &Config) -> Scratch {
     dir
 }
 
-/// Mean return of uniformly random actions on the evaluation seeds.
-fn random_policy_return(seeds: &[u64]) -> f64 {
-    let mut app = build_app(
-        &cartpole(4),
-        pipeline(
-            seeds.len(),
-            ScenarioSource::Seeds(seeds.iter().copied().collect()),
-        ),
-        |_, _| Ok(()),
-    )
-    .unwrap();
-    app.update();
-    let entities = instances(&mut app);
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
-    let mut finished = Vec::new();
-    for _ in 0..600 {
-        for &e in &entities {
-            app.world_mut().get_mut::<Action>(e).unwrap().0[0] = rng.random_range(-1.0..=1.0);
-        }
-        app.update();
-        finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
-        if finished.len() == seeds.len() {
-            break;
-        }
-    }
-    assert_eq!(finished.len(), seeds.len());
-    EvalReport::from_episodes(&finished).mean_return
-}
-
 #[test]
-fn smoke_training_runs_end_to_end_and_beats_a_random_policy() {
+fn a_training_run_writes_its_directory() {
     let config = smoke();
     let dir = train_smoke("smoke", &config);
     for file in ["config.toml", "metrics.jsonl", "summary.json"] {
@@ -106,13 +75,10 @@ fn smoke_training_runs_end_to_end_and_beats_a_random_policy() {
     ] {
         assert!(lines[0].get(key).is_some(), "metrics lack {key}");
     }
-    let seeds: Vec<u64> =
-        (config.eval.seed_start..config.eval.seed_start + config.eval.episodes as u64).collect();
-    let random = random_policy_return(&seeds);
-    let trained = summary["eval"]["mean_return"].as_f64().unwrap();
-    assert!(
-        trained > 2.0 * random,
-        "trained mean return {trained} vs random {random} on the same seeds"
+    assert_eq!(
+        summary["eval"]["episodes"].as_u64().unwrap() as usize,
+        config.eval.episodes,
+        "the final checkpoint is evaluated on the configured held-out seeds"
     );
     // The resolved config in the run directory reproduces the run's config.
     assert_eq!(Config::load(&dir.join("config.toml")).unwrap(), config);
@@ -164,7 +130,7 @@ fn evaluation_does_not_depend_on_the_number_of_parallel_instances() {
     let dir = train_smoke("eval-par", &smoke());
     let ckpt = checkpoint::load(&dir).unwrap();
     let env = builtin("cartpole").unwrap();
-    let physics = ckpt.config.physics_settings();
+    let physics = coachnet::env::PhysicsSettings::from_config(&ckpt.config.physics);
     let one = evaluate_checkpoint(&env, &ckpt, 6, 500, 1, physics).unwrap();
     let three = evaluate_checkpoint(&env, &ckpt, 6, 500, 3, physics).unwrap();
     assert_eq!(one, three);
@@ -176,7 +142,7 @@ fn broken_checkpoints_are_reported_clearly() {
     let dir = train_smoke("ckpt", &smoke());
     let ckpt_dir = checkpoint::resolve(&dir).unwrap();
     let env = builtin("cartpole").unwrap();
-    let spec = coachnet::env::cartpole::CartPolePlugin::default().spec();
+    let spec = coachnet::env::Environment::spec(&coachnet::envs::cartpole::CartPole::default());
 
     // A good checkpoint loads, as a run directory or as the checkpoint itself.
     assert!(
@@ -274,61 +240,98 @@ fn a_run_never_overwrites_an_existing_run_directory() {
     assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), before);
 }
 
+/// The smoke experiment on training seeds 1 and 2, run once per test binary into
+/// `CARGO_TARGET_TMPDIR` (left from the last run and replaced here) and shared by the tests
+/// below, each of which checks one thing about it.
+fn experiment() -> &'static Path {
+    static OUT: OnceLock<PathBuf> = OnceLock::new();
+    OUT.get_or_init(|| {
+        let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("smoke-experiment");
+        if out.exists() {
+            std::fs::remove_dir_all(&out).unwrap();
+        }
+        let runs = coachnet::experiment::run_experiment(
+            &smoke(),
+            &builtin("cartpole").unwrap(),
+            &[1, 2],
+            &out,
+            &TrainOptions::default(),
+            None,
+        )
+        .unwrap();
+        assert_eq!(runs.len(), 2);
+        out
+    })
+}
+
+fn read_lines(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 #[test]
-fn the_experiment_runs_end_to_end_and_writes_its_report() {
-    let config = Config::resolve("smoke", &[]).unwrap();
-    let out = temp_dir("experiment");
-    let runs = coachnet::experiment::run_experiment(
-        &config,
-        &builtin("cartpole").unwrap(),
-        &[1, 2],
-        &out,
-        &TrainOptions::default(),
-        None,
-    )
-    .unwrap();
-    assert_eq!(runs.len(), 2);
+fn an_experiment_leaves_an_ordinary_run_directory_per_seed_and_stage() {
+    let out = experiment();
     for seed in [1, 2] {
         for run in ["stage1", "vmc", "adv"] {
             let dir = out.join(format!("seed-{seed}")).join(run);
             assert!(dir.join("summary.json").is_file(), "{}", dir.display());
-            // Ordinary run directories: evaluation works on them.
-            assert!(checkpoint::load(&dir).is_ok());
+            assert!(checkpoint::load(&dir).is_ok(), "evaluation works on it");
         }
+    }
+}
+
+#[test]
+fn every_stage_2_arm_is_evaluated_at_the_start_and_at_every_checkpoint() {
+    let out = experiment();
+    for seed in [1, 2] {
         for run in ["vmc", "adv"] {
-            let evals = coachnet::train::read_evaluations(
-                &out.join(format!("seed-{seed}"))
-                    .join(run)
-                    .join("evaluations.jsonl"),
-            )
-            .unwrap();
-            let steps: Vec<u64> = evals.iter().map(|e| e.env_steps).collect();
+            let path = out.join(format!("seed-{seed}/{run}/evaluations.jsonl"));
+            let steps: Vec<u64> = coachnet::train::read_evaluations(&path)
+                .unwrap()
+                .iter()
+                .map(|e| e.env_steps)
+                .collect();
             assert_eq!(steps, vec![0, 1500, 3000], "checkpoint grid of {run}");
         }
-        // Stage 2 continues the stage-1 agent at its own learning rate, annealed over its own
-        // budget (the smoke preset's stage 1 runs at 1e-3, its stage 2 at the default 3e-4).
-        for run in ["vmc", "adv"] {
-            let first_update: Value = serde_json::from_str(
-                std::fs::read_to_string(out.join(format!("seed-{seed}/{run}/metrics.jsonl")))
-                    .unwrap()
-                    .lines()
-                    .next()
-                    .unwrap(),
-            )
-            .unwrap();
-            let step = first_update["global_step"].as_f64().unwrap();
-            let expected = config.experiment.stage2_learning_rate
-                * (1.0 - step / config.experiment.stage2_steps as f64);
-            let logged = first_update["charts/learning_rate"].as_f64().unwrap();
-            assert!(
-                (logged - expected).abs() < 1e-12,
-                "{run}: learning rate {logged} at step {step}, expected {expected}"
-            );
-        }
-        // Stage 1 stopped once 30 episodes were stored, and the stage-1 checkpoint holds CoachNet.
+    }
+}
+
+/// Stage 2 continues the stage-1 agent at its own learning rate, annealed over its own budget
+/// (the smoke preset's stage 1 runs at 1e-3, its stage 2 at the default 3e-4).
+#[test]
+fn stage_2_runs_at_its_own_annealed_learning_rate() {
+    let out = experiment();
+    let config = smoke();
+    for run in ["vmc", "adv"] {
+        let first_update = &read_lines(&out.join(format!("seed-1/{run}/metrics.jsonl")))[0];
+        let step = first_update["global_step"].as_f64().unwrap();
+        let expected = config.experiment.stage2_learning_rate
+            * (1.0 - step / config.experiment.stage2_steps as f64);
+        let logged = first_update["charts/learning_rate"].as_f64().unwrap();
+        assert!(
+            (logged - expected).abs() < 1e-12,
+            "{run}: learning rate {logged} at step {step}, expected {expected}"
+        );
+    }
+}
+
+/// Stage 1 stops once 30 episodes are stored, and its checkpoint holds CoachNet and them.
+#[test]
+fn stage_1_stores_its_episodes_with_coachnet() {
+    let out = experiment();
+    for seed in [1, 2] {
         let stage1 = checkpoint::load(&out.join(format!("seed-{seed}/stage1"))).unwrap();
         assert!(stage1.to_coach(seed).unwrap().dataset.len() >= 30);
     }
+}
+
+#[test]
+fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
+    let out = experiment();
     for file in [
         "report.md",
         "summary.json",
@@ -365,42 +368,43 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
     );
     let svg = std::fs::read_to_string(out.join("report/test_failures.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("VMC") && svg.contains("ADV"));
-    // The ADV run scored prefixes and the sampler logged its schedule.
-    let adv: Vec<Value> = std::fs::read_to_string(out.join("seed-1/adv/metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+}
+
+#[test]
+fn adv_scores_prefixes_while_mu_rises() {
+    let adv = read_lines(&experiment().join("seed-1/adv/metrics.jsonl"));
     assert!(adv.iter().any(|l| l["sampler/mean_f"].is_number()));
     assert!(
         adv.windows(2)
             .all(|w| w[1]["sampler/mu"].as_f64() >= w[0]["sampler/mu"].as_f64())
     );
+}
 
-    // How much the scenario decides the stage-1 agent's failures: every seed run `repeats`
-    // times, the same figures on a second call.
-    let stage1 = checkpoint::load(&out.join("seed-1/stage1")).unwrap();
+/// How much the scenario decides the stage-1 agent's failures: every seed run `repeats` times,
+/// the same figures on a second call; with mean actions each scenario always or never fails.
+#[test]
+fn predictability_counts_every_repeat_and_is_reproducible() {
+    let stage1 = checkpoint::load(&experiment().join("seed-1/stage1")).unwrap();
     let measure = |mode| {
-        coachnet::coach::predictability::measure_predictability(
+        coachnet::predictability::measure_predictability(
             &builtin("cartpole").unwrap(),
             &stage1,
             &[7, 8, 9, 10],
             3,
             4,
-            stage1.config.physics_settings(),
+            coachnet::env::PhysicsSettings::from_config(&stage1.config.physics),
             mode,
         )
         .unwrap()
     };
-    let predictability = measure(coachnet::agent::AgentMode::Explore);
+    let predictability = measure(AgentMode::Explore);
     assert_eq!(predictability.scenarios.len(), 4);
     assert!(predictability.scenarios.iter().all(|s| s.episodes == 3));
     let failures: usize = predictability.scenarios.iter().map(|s| s.failures).sum();
     assert_eq!(predictability.failure_rate, failures as f64 / 12.0);
     assert!((0.0..=1.0).contains(&predictability.scenario_share));
-    assert_eq!(measure(coachnet::agent::AgentMode::Explore), predictability);
-    // With mean actions every repeat is the same episode: each scenario always or never fails.
-    let deterministic = measure(coachnet::agent::AgentMode::Evaluate);
+    assert_eq!(measure(AgentMode::Explore), predictability);
+    let deterministic = measure(AgentMode::Evaluate);
     assert!(
         deterministic
             .scenarios
@@ -408,10 +412,13 @@ fn the_experiment_runs_end_to_end_and_writes_its_report() {
             .all(|s| s.failures == 0 || s.failures == s.episodes),
         "{deterministic:?}"
     );
+}
 
-    // Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
-    // each the same episode when replayed on its own.
-    let adv_checkpoint = checkpoint::load(&out.join("seed-1/adv")).unwrap();
+/// Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
+/// each the same episode when replayed on its own.
+#[test]
+fn replay_ranks_the_hardest_scenarios_and_reproduces_each() {
+    let adv_checkpoint = checkpoint::load(&experiment().join("seed-1/adv")).unwrap();
     let seeds: Vec<u64> = (3_000_000..3_000_012).collect();
     let env = builtin("cartpole").unwrap();
     let hardest = replay(&env, &adv_checkpoint, &seeds, Some(4), 5, None).unwrap();

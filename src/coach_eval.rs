@@ -1,0 +1,103 @@
+//! Predictor quality on held-out episodes (`coachnet coach-eval`, the paper's Table 1 and
+//! more): the agent runs one episode per seed (sampling its actions, as when CoachNet's data
+//! were collected; learning nothing), every episode is labelled (failed within `H` or not), and
+//! both predictors score its prefix. The measures are in [`crate::coach::metrics`].
+
+use crate::agent::state::AgentMode;
+use crate::app::{add_agent, add_coach, build_app};
+use crate::checkpoint::Checkpoint;
+use crate::coach::dataset::EpisodeRecord;
+use crate::coach::metrics::{CoachEvalReport, ScoredEpisodes};
+use crate::coach_ecs::state::{CoachResource, CoachSettings};
+use crate::config::CoachKind;
+use crate::env::PhysicsSettings;
+use crate::envs::factory::EnvFactory;
+use crate::error::Result;
+use crate::eval::{run_seed_list, seed_list_pipeline};
+
+/// Runs one episode per seed with the checkpoint's agent (in `mode`: [`AgentMode::Explore`]
+/// samples its actions, [`AgentMode::Evaluate`] takes their mean; it learns nothing) and returns
+/// the labelled CoachNet records and the finished episodes, each in finishing order.
+pub fn collect_episodes(
+    env: &EnvFactory,
+    checkpoint: &Checkpoint,
+    seeds: &[u64],
+    n_envs: usize,
+    physics: PhysicsSettings,
+    mode: AgentMode,
+) -> Result<(Vec<EpisodeRecord>, Vec<crate::episode::FinishedEpisode>)> {
+    let n_envs = n_envs.clamp(1, seeds.len().max(1));
+    // Only the trace recording is used: sizes from the config, no trained weights needed.
+    let config = &checkpoint.config;
+    let mut coach = crate::coach::predictor::Coach::new(
+        &config.coach,
+        checkpoint.manifest.shape.observation_dim,
+        config.sampler.prefix_len,
+        config.seed,
+    )?;
+    coach.dataset = crate::coach::dataset::CoachDataset::new(
+        seeds.len().max(1),
+        coach.dims.horizon,
+        coach.dims.state_dim,
+    );
+    let pipeline = seed_list_pipeline(seeds, n_envs, coach.dims.prefix_len as u32, physics);
+    let mut max_steps = 0u64;
+    let mut app = build_app(env, pipeline, |app, spec| {
+        max_steps = spec.max_episode_steps as u64;
+        let agent = checkpoint.to_agent(spec, n_envs, mode)?;
+        add_agent(app, agent);
+        add_coach(
+            app,
+            coach,
+            CoachSettings {
+                age_offset: checkpoint.manifest.age,
+                age_frozen: true,
+                phi_scale: checkpoint.config.coach.phi_scale,
+                collect: true,
+                finetune: None,
+            },
+            None,
+        );
+        Ok(())
+    })?;
+    let finished = run_seed_list(&mut app, seeds.len(), n_envs, max_steps)?;
+    let mut coach_res = app
+        .world_mut()
+        .remove_resource::<CoachResource>()
+        .expect("coach resource");
+    let records: Vec<EpisodeRecord> = coach_res.coach().dataset.records.iter().cloned().collect();
+    Ok((records, finished))
+}
+
+/// Runs the agent of `agent` on one episode per seed (sampling its actions, as when CoachNet's
+/// data were collected) and scores every prefix with the predictors of `coach`.
+pub fn score_episodes(
+    env: &EnvFactory,
+    agent: &Checkpoint,
+    coach: &Checkpoint,
+    seeds: &[u64],
+    n_envs: usize,
+    physics: PhysicsSettings,
+) -> Result<ScoredEpisodes> {
+    let (records, _) = collect_episodes(env, agent, seeds, n_envs, physics, AgentMode::Explore)?;
+    let coach = coach.to_coach(coach.config.seed)?;
+    Ok(ScoredEpisodes {
+        wsp: coach.predict_records(CoachKind::Wsp, &records),
+        mlp: coach.predict_records(CoachKind::Mlp, &records),
+        labels: records.iter().map(|r| r.failed).collect(),
+    })
+}
+
+/// Table 1: the predictors of `coach` on one episode per seed of the agent of `agent` (the same
+/// checkpoint, or an earlier agent version of the same run).
+pub fn coach_eval(
+    env: &EnvFactory,
+    agent: &Checkpoint,
+    coach: &Checkpoint,
+    seeds: &[u64],
+    n_envs: usize,
+    physics: PhysicsSettings,
+) -> Result<CoachEvalReport> {
+    let scored = score_episodes(env, agent, coach, seeds, n_envs, physics)?;
+    Ok(scored.report(coach.config.coach.horizon))
+}

@@ -1,0 +1,251 @@
+//! Resolving a config from its layers: [`Config::default`], then a preset or a file, then
+//! `--set key=value` overrides with dotted paths. Unknown keys are rejected with their full path
+//! and the keys that exist at that level.
+
+use std::path::Path;
+
+use crate::config::schema::Config;
+use crate::error::{Error, Result};
+
+/// Presets compiled into the binary, by name. The files live in `assets/experiments/`.
+pub const PRESETS: &[(&str, &str)] = &[
+    (
+        "cartpole",
+        include_str!("../../assets/experiments/cartpole.toml"),
+    ),
+    ("smoke", include_str!("../../assets/experiments/smoke.toml")),
+    (
+        "hopper",
+        include_str!("../../assets/experiments/hopper.toml"),
+    ),
+    (
+        "walker2d",
+        include_str!("../../assets/experiments/walker2d.toml"),
+    ),
+    (
+        "halfcheetah",
+        include_str!("../../assets/experiments/halfcheetah.toml"),
+    ),
+    (
+        "experiment",
+        include_str!("../../assets/experiments/experiment.toml"),
+    ),
+];
+
+/// The training preset of `coachnet train` without `--config`.
+pub const DEFAULT_PRESET: &str = "cartpole";
+
+/// The experiment that `coachnet` runs when it is given no arguments.
+pub const DEFAULT_EXPERIMENT: &str = "experiment";
+
+impl Config {
+    /// Resolves `--config` (a preset name or a TOML file) and the `--set` overrides into a
+    /// validated config.
+    pub fn resolve(source: &str, overrides: &[String]) -> Result<Config> {
+        let text = preset_or_file(source)?;
+        Config::from_layers(&text, overrides)
+    }
+
+    /// Parses a TOML document over the defaults, applies `key=value` overrides and validates.
+    pub fn from_layers(text: &str, overrides: &[String]) -> Result<Config> {
+        let mut tree = toml::Value::try_from(Config::default())
+            .map_err(|e| Error::InvalidConfig(e.to_string()))?;
+        let layer: toml::Table =
+            toml::from_str(text).map_err(|e| Error::InvalidConfig(e.to_string()))?;
+        merge_checked(&mut tree, toml::Value::Table(layer), "")?;
+        for item in overrides {
+            apply_override(&mut tree, item)?;
+        }
+        // Deserialising the merged tree directly (not a re-printed document) lets an error name
+        // the key it is about, with its dotted path.
+        let config: Config = serde_path_to_error::deserialize(tree).map_err(|e| {
+            let key = e.path().to_string();
+            Error::InvalidConfig(format!("`{key}`: {}", e.into_inner()))
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads a resolved config file (as written into a run directory).
+    pub fn load(path: &Path) -> Result<Config> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Config::from_layers(&text, &[])
+    }
+
+    /// The config as TOML, every key written out.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a Config always serialises to TOML")
+    }
+}
+
+/// The text of a preset, or of a file if `source` is not a preset name.
+pub fn preset_or_file(source: &str) -> Result<String> {
+    if let Some((_, text)) = PRESETS.iter().find(|(name, _)| *name == source) {
+        return Ok((*text).to_string());
+    }
+    let path = Path::new(source);
+    if path.is_file() {
+        return std::fs::read_to_string(path).map_err(|e| Error::io(path, e));
+    }
+    Err(Error::UnknownPreset {
+        name: source.to_string(),
+        presets: PRESETS
+            .iter()
+            .map(|(n, _)| *n)
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
+}
+
+/// Overlays `layer` onto `base`, rejecting any key that `base` (the defaults) does not have.
+fn merge_checked(base: &mut toml::Value, layer: toml::Value, prefix: &str) -> Result<()> {
+    match (base, layer) {
+        (toml::Value::Table(base), toml::Value::Table(layer)) => {
+            for (key, value) in layer {
+                let path = join(prefix, &key);
+                match base.get_mut(&key) {
+                    Some(slot) if slot.is_table() => merge_checked(slot, value, &path)?,
+                    Some(slot) => *slot = value,
+                    None => return Err(unknown_key(&path, base)),
+                }
+            }
+            Ok(())
+        }
+        (base, layer) => {
+            *base = layer;
+            Ok(())
+        }
+    }
+}
+
+/// Applies one `key=value` override. The value is parsed as a TOML value, and taken as a plain
+/// string if it does not parse (so `env.name=cartpole` needs no quotes).
+fn apply_override(tree: &mut toml::Value, item: &str) -> Result<()> {
+    let (key, raw) = item.split_once('=').ok_or_else(|| {
+        Error::InvalidConfig(format!("override `{item}` must have the form key=value"))
+    })?;
+    let key = key.trim();
+    let raw = raw.trim();
+    let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let mut slot = &mut *tree;
+    let mut walked = String::new();
+    for part in key.split('.') {
+        let table = match slot {
+            toml::Value::Table(table) => table,
+            _ => {
+                return Err(Error::UnknownKey {
+                    key: key.to_string(),
+                    hint: format!(" (`{walked}` is a value, not a table)"),
+                });
+            }
+        };
+        walked = join(&walked, part);
+        if !table.contains_key(part) {
+            let hint_table = toml::Value::Table(table.clone());
+            return Err(unknown_key(&walked, hint_table.as_table().expect("table")));
+        }
+        slot = table.get_mut(part).expect("checked above");
+    }
+    if slot.is_table() {
+        return Err(Error::InvalidConfig(format!(
+            "`{key}` is a table; set one of its keys instead"
+        )));
+    }
+    *slot = value;
+    Ok(())
+}
+
+fn join(prefix: &str, key: &str) -> String {
+    if prefix.is_empty() {
+        key.to_string()
+    } else {
+        format!("{prefix}.{key}")
+    }
+}
+
+fn unknown_key(path: &str, level: &toml::Table) -> Error {
+    let known: Vec<&str> = level.keys().map(String::as_str).collect();
+    Error::UnknownKey {
+        key: path.to_string(),
+        hint: format!("; known keys here: {}", known.join(", ")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_resolves_and_validates() {
+        for (name, _) in PRESETS {
+            Config::resolve(name, &[]).unwrap_or_else(|e| panic!("preset {name}: {e}"));
+        }
+    }
+
+    #[test]
+    fn overrides_reach_top_level_and_nested_keys() {
+        let config = Config::resolve(
+            "smoke",
+            &[
+                "seed=7".into(),
+                "ppo.gamma=0.9".into(),
+                "policy.hidden=[32, 16]".into(),
+                "env.name=cartpole".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(config.seed, 7);
+        assert_eq!(config.ppo.gamma, 0.9);
+        assert_eq!(config.policy.hidden, vec![32, 16]);
+    }
+
+    #[test]
+    fn unknown_keys_are_named_with_their_path() {
+        let err = Config::resolve("smoke", &["ppo.learning_rte=0.1".into()]).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("ppo.learning_rte"), "{text}");
+        assert!(
+            text.contains("learning_rate"),
+            "hint lists known keys: {text}"
+        );
+
+        let err = Config::from_layers("[ppo]\nfoo = 1\n", &[]).unwrap_err();
+        assert!(err.to_string().contains("ppo.foo"), "{err}");
+        let err = Config::from_layers("bogus = 1\n", &[]).unwrap_err();
+        assert!(err.to_string().contains("`bogus`"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_key_and_range() {
+        let err = Config::resolve("smoke", &["ppo.gamma=1.5".into()]).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("ppo.gamma") && text.contains("[0, 1]"),
+            "{text}"
+        );
+        let err = Config::resolve("smoke", &["n_envs=0".into()]).unwrap_err();
+        assert!(err.to_string().contains("n_envs") && err.to_string().contains("1..=4096"));
+        let err = Config::resolve("smoke", &["policy.activation=gelu".into()]).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("policy.activation") && text.contains("`tanh` or `relu`"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn type_errors_are_reported() {
+        let err = Config::resolve("smoke", &["ppo.gamma=fast".into()]).unwrap_err();
+        assert!(err.to_string().contains("gamma"), "{err}");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let config = Config::resolve("cartpole", &["seed=3".into()]).unwrap();
+        let again = Config::from_layers(&config.to_toml(), &[]).unwrap();
+        assert_eq!(config, again);
+    }
+}

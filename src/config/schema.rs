@@ -1,0 +1,436 @@
+//! The config's schema: every section and key, with its meaning and units, and the defaults.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole run: environment, learner, sampler, evaluation and checkpoints.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Master seed. Scenario seeds, action noise, weight initialisation and minibatch order all
+    /// derive from it, so one seed gives one run.
+    pub seed: u64,
+    /// Number of environment instances stepped in lock-step.
+    pub n_envs: usize,
+    /// Environment-step budget, counting every step taken (rejected prefixes included).
+    pub total_steps: u64,
+    /// Which environment to train on.
+    pub env: EnvConfig,
+    /// Actor-critic network shape.
+    pub policy: PolicyConfig,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+    /// Episode acceptance rule.
+    pub sampler: SamplerConfig,
+    /// Held-out evaluation at the end of training.
+    pub eval: EvalConfig,
+    /// Checkpoint cadence.
+    pub checkpoint: CheckpointConfig,
+    /// Physics world layout.
+    pub physics: PhysicsConfig,
+    /// The failure predictor.
+    pub coach: CoachConfig,
+    /// The VMC-versus-ADV experiment.
+    pub experiment: ExperimentConfig,
+    /// Rerun logging (when a `--rerun` sink is given).
+    pub telemetry: TelemetryConfig,
+}
+
+/// CoachNet: data, architectures and training.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CoachConfig {
+    /// Predictor that adversarial sampling uses: `wsp` or `mlp` (both are trained in stage 1).
+    pub model: CoachKind,
+    /// Horizon `H`: an episode fails if it terminates within its first `H` steps.
+    pub horizon: usize,
+    /// WSP predicts the state every `predict_stride` steps from the prefix up to `H` (1: every
+    /// step, as in the paper).
+    pub predict_stride: usize,
+    /// Largest number of episodes kept.
+    pub capacity: usize,
+    /// Stage 1 collects data once the mean training return (last 100 episodes) reaches this.
+    pub collect_after_return: f64,
+    /// Episodes to collect in stage 1 before training CoachNet.
+    pub stage1_episodes: usize,
+    /// phi = agent age in environment steps / `phi_scale`.
+    pub phi_scale: f64,
+    /// WSP: LSTM widths (paper: [1024, 512]).
+    pub wsp_lstm: Vec<usize>,
+    /// WSP: classifier hidden widths (paper: [1024, 512]).
+    pub wsp_classifier: Vec<usize>,
+    /// MLP: hidden widths (paper: [1024, 512, 256, 128]).
+    pub mlp_hidden: Vec<usize>,
+    /// Weight of the state-prediction MSE.
+    pub k1: f32,
+    /// Weight of the classification BCE.
+    pub k2: f32,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Episodes per minibatch.
+    pub batch_size: usize,
+    /// Minibatch steps of the initial training (each predictor).
+    pub train_steps: usize,
+    /// Fine-tune every this many environment steps in stage 2 (`M`); a pass due at the run's
+    /// last step is skipped.
+    pub finetune_every: u64,
+    /// Minibatch steps per fine-tuning.
+    pub finetune_steps: usize,
+    /// Recency weighting: a record's weight halves this many records back from the newest.
+    pub recency_half_life: f64,
+    /// Smallest failure share in a batch.
+    pub min_failure_share: f64,
+    /// Largest failure share in a batch.
+    pub max_failure_share: f64,
+}
+
+/// The experiment: stage 1 to the threshold, then VMC and ADV with equal step budgets.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Stage-1 step budget (the run stops earlier once the data is collected).
+    pub stage1_max_steps: u64,
+    /// Stage-2 step budget of each of VMC and ADV (rejected prefixes included).
+    pub stage2_steps: u64,
+    /// PPO's learning rate in stage 2 (both VMC and ADV), annealed to 0 over `stage2_steps`
+    /// when `ppo.anneal_lr` is set. Stage 2 continues an agent whose stage-1 rate has annealed
+    /// to about 0, so it gets a rate of its own.
+    pub stage2_learning_rate: f64,
+    /// Checkpoint (and evaluate) every this many stage-2 steps.
+    pub checkpoint_every: u64,
+    /// Held-out evaluation episodes per checkpoint.
+    pub eval_episodes: usize,
+    /// Held-out seeds for CoachNet's predictor-quality table.
+    pub coach_eval_episodes: usize,
+}
+
+/// How the physics of the instances is laid out and stepped.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// `separate` (one rapier world per instance, stepped in parallel) or `shared` (one world,
+    /// robots isolated by collision groups).
+    pub worlds: WorldLayout,
+    /// Threads stepping separate worlds.
+    pub threads: usize,
+}
+
+/// Which environment to build.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Registered environment name, e.g. `cartpole`.
+    pub name: String,
+}
+
+/// Gaussian MLP actor-critic. Actor and critic are separate networks of the same shape.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// Hidden layer widths, e.g. `[64, 64]`.
+    pub hidden: Vec<usize>,
+    /// Hidden activation: `tanh` or `relu`.
+    pub activation: Activation,
+    /// Initial log standard deviation of the action distribution (state-independent).
+    pub init_log_std: f32,
+}
+
+/// PPO hyperparameters, named as in CleanRL's `ppo_continuous_action.py`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Accepted transitions per environment instance per rollout; the batch is `n_steps * n_envs`.
+    pub n_steps: usize,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to zero over `total_steps`.
+    pub anneal_lr: bool,
+    /// Discount factor.
+    pub gamma: f32,
+    /// GAE lambda.
+    pub gae_lambda: f32,
+    /// Passes over each rollout.
+    pub n_epochs: usize,
+    /// Minibatches per epoch.
+    pub n_minibatches: usize,
+    /// Surrogate clipping coefficient (epsilon).
+    pub clip_coef: f32,
+    /// Clip the value loss around the old value estimate, with the same coefficient.
+    pub clip_value_loss: bool,
+    /// Entropy bonus coefficient.
+    pub ent_coef: f32,
+    /// Value loss coefficient.
+    pub vf_coef: f32,
+    /// Global gradient-norm clipping threshold.
+    pub max_grad_norm: f32,
+    /// Stop the epoch loop early once the approximate KL exceeds this; 0 disables it.
+    pub target_kl: f32,
+    /// Normalise advantages per minibatch.
+    pub normalize_advantages: bool,
+    /// Normalise observations with running mean and variance (frozen in evaluation).
+    pub normalize_observations: bool,
+    /// Scale rewards by the running standard deviation of the discounted return.
+    pub normalize_rewards: bool,
+    /// Clip normalised observations to +/- this value.
+    pub observation_clip: f32,
+    /// Clip scaled rewards to +/- this value.
+    pub reward_clip: f32,
+    /// Adam epsilon.
+    pub adam_epsilon: f32,
+    /// Threads for the PPO update (1 or 2): with 2, the actor's and the critic's losses and
+    /// gradients (which share no parameter) are computed side by side; with 1, one after the
+    /// other. Both give the same update bit for bit.
+    pub learner_threads: usize,
+}
+
+/// How episodes are accepted after their prefix.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SamplerConfig {
+    /// `vmc` (vanilla Monte Carlo: accept every episode) or `coachnet` (adversarial sampling).
+    pub rule: SamplerRule,
+    /// Prefix length `l`: the verdict is given after this many steps of an episode.
+    pub prefix_len: usize,
+    /// Exponent on the predicted failure probability: `p = min(f^alpha + mu, 1)`.
+    pub alpha: f32,
+    /// Initial `mu`.
+    pub mu0: f32,
+    /// `constant` or `linear` (from `mu0` to 1 over `mu_ramp_steps`).
+    pub mu_schedule: MuScheduleKind,
+    /// Steps of the linear ramp; 0 means the whole run (`total_steps`).
+    pub mu_ramp_steps: u64,
+}
+
+/// Held-out evaluation.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Number of evaluation episodes, with seeds `seed_start .. seed_start + episodes`.
+    pub episodes: usize,
+    /// First evaluation scenario seed. Training scenario seeds never fall in this range.
+    pub seed_start: u64,
+    /// Instances stepped in parallel during evaluation.
+    pub n_envs: usize,
+}
+
+/// Checkpoint cadence.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointConfig {
+    /// Save a checkpoint every this many environment steps; 0 keeps only the final one.
+    pub every_steps: u64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            seed: 1,
+            n_envs: 8,
+            total_steps: 100_000,
+            env: EnvConfig {
+                name: "cartpole".into(),
+            },
+            policy: PolicyConfig {
+                hidden: vec![64, 64],
+                activation: Activation::Tanh,
+                init_log_std: 0.0,
+            },
+            ppo: PpoConfig {
+                n_steps: 256,
+                learning_rate: 3e-4,
+                anneal_lr: true,
+                gamma: 0.99,
+                gae_lambda: 0.95,
+                n_epochs: 10,
+                n_minibatches: 32,
+                clip_coef: 0.2,
+                clip_value_loss: true,
+                ent_coef: 0.0,
+                vf_coef: 0.5,
+                max_grad_norm: 0.5,
+                target_kl: 0.0,
+                normalize_advantages: true,
+                normalize_observations: true,
+                normalize_rewards: true,
+                observation_clip: 10.0,
+                reward_clip: 10.0,
+                adam_epsilon: 1e-5,
+                learner_threads: 2,
+            },
+            sampler: SamplerConfig {
+                rule: SamplerRule::Vmc,
+                prefix_len: 5,
+                alpha: 1.0,
+                mu0: 0.1,
+                mu_schedule: MuScheduleKind::Linear,
+                mu_ramp_steps: 0,
+            },
+            eval: EvalConfig {
+                episodes: 50,
+                seed_start: 1_000_000,
+                n_envs: 10,
+            },
+            checkpoint: CheckpointConfig { every_steps: 0 },
+            physics: PhysicsConfig {
+                worlds: WorldLayout::Separate,
+                threads: 2,
+            },
+            coach: CoachConfig {
+                model: CoachKind::Wsp,
+                horizon: 50,
+                predict_stride: 1,
+                capacity: 20_000,
+                collect_after_return: 500.0,
+                stage1_episodes: 1000,
+                phi_scale: 1e6,
+                wsp_lstm: vec![64, 64],
+                wsp_classifier: vec![128, 64],
+                mlp_hidden: vec![128, 64, 32, 16],
+                k1: 1.0,
+                k2: 1.0,
+                learning_rate: 1e-3,
+                batch_size: 64,
+                train_steps: 1000,
+                finetune_every: 100_000,
+                finetune_steps: 100,
+                recency_half_life: 2000.0,
+                min_failure_share: 0.3,
+                max_failure_share: 0.7,
+            },
+            experiment: ExperimentConfig {
+                stage1_max_steps: 1_000_000,
+                stage2_steps: 500_000,
+                stage2_learning_rate: 3e-4,
+                checkpoint_every: 50_000,
+                eval_episodes: 50,
+                coach_eval_episodes: 100,
+            },
+            telemetry: TelemetryConfig::default(),
+        }
+    }
+}
+
+/// Rerun telemetry throttling: which instances and steps are logged when a `--rerun` sink is
+/// open.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelemetryConfig {
+    /// Bodies are logged for instances `0 .. instances`.
+    pub instances: usize,
+    /// ... every this many episodes of each of them (1: every episode).
+    pub every_episodes: u64,
+    /// ... every this many control steps.
+    pub every_steps: u32,
+}
+
+impl Default for TelemetryConfig {
+    fn default() -> Self {
+        TelemetryConfig {
+            instances: 1,
+            every_episodes: 10,
+            every_steps: 2,
+        }
+    }
+}
+
+/// Hidden-layer activation of the actor and the critic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// Hyperbolic tangent (the PPO default for continuous control).
+    Tanh,
+    /// Rectified linear unit.
+    Relu,
+}
+
+/// Which failure predictor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CoachKind {
+    /// CoachNet-WSP: an LSTM state predictor rolls the prefix out, then a classifier.
+    Wsp,
+    /// CoachNet-MLP: a classifier on the prefix alone.
+    Mlp,
+}
+
+impl CoachKind {
+    /// The config and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            CoachKind::Wsp => "wsp",
+            CoachKind::Mlp => "mlp",
+        }
+    }
+}
+
+/// The acceptance rule of stage 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SamplerRule {
+    /// Vanilla Monte Carlo: accept every episode.
+    Vmc,
+    /// Adversarial sampling: keep an episode with `p = min(f^alpha + mu, 1)`.
+    Coachnet,
+}
+
+impl SamplerRule {
+    /// The config and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerRule::Vmc => "vmc",
+            SamplerRule::Coachnet => "coachnet",
+        }
+    }
+}
+
+/// How `mu` moves over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MuScheduleKind {
+    /// `mu = mu0` throughout.
+    Constant,
+    /// From `mu0` to 1 over `mu_ramp_steps`.
+    Linear,
+}
+
+impl MuScheduleKind {
+    /// The config and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            MuScheduleKind::Constant => "constant",
+            MuScheduleKind::Linear => "linear",
+        }
+    }
+}
+
+/// How instances are spread over rapier contexts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WorldLayout {
+    /// One context per instance, stepped in parallel.
+    Separate,
+    /// One context for all instances, isolated by collision groups.
+    Shared,
+}
+
+impl WorldLayout {
+    /// Parses the config spelling.
+    pub fn parse(name: &str) -> Option<WorldLayout> {
+        match name {
+            "separate" => Some(WorldLayout::Separate),
+            "shared" => Some(WorldLayout::Shared),
+            _ => None,
+        }
+    }
+}
+
+impl Config {
+    /// The PPO batch size: accepted transitions per update.
+    pub fn batch_size(&self) -> usize {
+        self.ppo.n_steps * self.n_envs
+    }
+
+    /// The minibatch size: the batch split into `ppo.n_minibatches` parts.
+    pub fn minibatch_size(&self) -> usize {
+        self.batch_size() / self.ppo.n_minibatches
+    }
+}

@@ -1,0 +1,196 @@
+//! Range checks of every config value, each naming its key and the allowed range.
+
+use crate::config::schema::Config;
+use crate::error::{Error, Result};
+use crate::seed::MAX_EVAL_SEED;
+
+impl Config {
+    /// Checks every value against its allowed range, naming the key on failure.
+    pub fn validate(&self) -> Result<()> {
+        int_range("n_envs", self.n_envs as u64, 1, 4096)?;
+        int_range("total_steps", self.total_steps, 1, 1_000_000_000_000)?;
+        if self.env.name.trim().is_empty() {
+            return Err(out_of_range(
+                "env.name",
+                "\"\"",
+                "a registered environment name",
+            ));
+        }
+        if self.policy.hidden.is_empty() || self.policy.hidden.iter().any(|&w| w == 0 || w > 8192) {
+            return Err(out_of_range(
+                "policy.hidden",
+                &format!("{:?}", self.policy.hidden),
+                "one or more layer widths in 1..=8192",
+            ));
+        }
+        float_range(
+            "policy.init_log_std",
+            self.policy.init_log_std as f64,
+            -5.0,
+            2.0,
+        )?;
+        let p = &self.ppo;
+        int_range("ppo.n_steps", p.n_steps as u64, 1, 1_000_000)?;
+        float_range_open_low("ppo.learning_rate", p.learning_rate, 0.0, 1.0)?;
+        float_range("ppo.gamma", p.gamma as f64, 0.0, 1.0)?;
+        float_range("ppo.gae_lambda", p.gae_lambda as f64, 0.0, 1.0)?;
+        int_range("ppo.n_epochs", p.n_epochs as u64, 1, 1000)?;
+        int_range(
+            "ppo.n_minibatches",
+            p.n_minibatches as u64,
+            1,
+            self.batch_size() as u64,
+        )?;
+        float_range("ppo.clip_coef", p.clip_coef as f64, 0.0, 1.0)?;
+        float_range("ppo.ent_coef", p.ent_coef as f64, 0.0, 1.0)?;
+        float_range("ppo.vf_coef", p.vf_coef as f64, 0.0, 100.0)?;
+        float_range_open_low("ppo.max_grad_norm", p.max_grad_norm as f64, 0.0, 1e6)?;
+        float_range("ppo.target_kl", p.target_kl as f64, 0.0, 10.0)?;
+        float_range_open_low("ppo.observation_clip", p.observation_clip as f64, 0.0, 1e6)?;
+        float_range_open_low("ppo.reward_clip", p.reward_clip as f64, 0.0, 1e6)?;
+        float_range_open_low("ppo.adam_epsilon", p.adam_epsilon as f64, 0.0, 1.0)?;
+        int_range("ppo.learner_threads", p.learner_threads as u64, 1, 2)?;
+        int_range(
+            "sampler.prefix_len",
+            self.sampler.prefix_len as u64,
+            1,
+            10_000,
+        )?;
+        float_range("sampler.alpha", self.sampler.alpha as f64, 0.0, 100.0)?;
+        float_range_open_low("sampler.mu0", self.sampler.mu0 as f64, 0.0, 1.0)?;
+        let c = &self.coach;
+        int_range("coach.horizon", c.horizon as u64, 2, 10_000)?;
+        if self.sampler.prefix_len >= c.horizon {
+            return Err(out_of_range(
+                "sampler.prefix_len",
+                &self.sampler.prefix_len.to_string(),
+                &format!(
+                    "allowed 1..{} (below coach.horizon = {})",
+                    c.horizon, c.horizon
+                ),
+            ));
+        }
+        int_range(
+            "coach.predict_stride",
+            c.predict_stride as u64,
+            1,
+            c.horizon as u64,
+        )?;
+        int_range("coach.capacity", c.capacity as u64, 1, 10_000_000)?;
+        int_range(
+            "coach.stage1_episodes",
+            c.stage1_episodes as u64,
+            1,
+            10_000_000,
+        )?;
+        float_range_open_low("coach.phi_scale", c.phi_scale, 0.0, 1e15)?;
+        for (key, widths) in [
+            ("coach.wsp_lstm", &c.wsp_lstm),
+            ("coach.wsp_classifier", &c.wsp_classifier),
+            ("coach.mlp_hidden", &c.mlp_hidden),
+        ] {
+            if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 8192) {
+                return Err(out_of_range(
+                    key,
+                    &format!("{widths:?}"),
+                    "one or more widths in 1..=8192",
+                ));
+            }
+        }
+        float_range("coach.k1", c.k1 as f64, 0.0, 1e6)?;
+        float_range("coach.k2", c.k2 as f64, 0.0, 1e6)?;
+        float_range_open_low("coach.learning_rate", c.learning_rate, 0.0, 1.0)?;
+        int_range("coach.batch_size", c.batch_size as u64, 1, 1_000_000)?;
+        int_range("coach.finetune_every", c.finetune_every, 1, u64::MAX / 2)?;
+        float_range_open_low("coach.recency_half_life", c.recency_half_life, 0.0, 1e12)?;
+        float_range("coach.min_failure_share", c.min_failure_share, 0.0, 1.0)?;
+        float_range(
+            "coach.max_failure_share",
+            c.max_failure_share,
+            c.min_failure_share,
+            1.0,
+        )?;
+        let e = &self.experiment;
+        int_range(
+            "experiment.stage1_max_steps",
+            e.stage1_max_steps,
+            1,
+            1_000_000_000_000,
+        )?;
+        int_range(
+            "experiment.stage2_steps",
+            e.stage2_steps,
+            1,
+            1_000_000_000_000,
+        )?;
+        float_range_open_low(
+            "experiment.stage2_learning_rate",
+            e.stage2_learning_rate,
+            0.0,
+            1.0,
+        )?;
+        int_range(
+            "experiment.checkpoint_every",
+            e.checkpoint_every,
+            1,
+            1_000_000_000_000,
+        )?;
+        int_range(
+            "experiment.eval_episodes",
+            e.eval_episodes as u64,
+            1,
+            1_000_000,
+        )?;
+        int_range(
+            "experiment.coach_eval_episodes",
+            e.coach_eval_episodes as u64,
+            2,
+            1_000_000,
+        )?;
+        int_range("eval.episodes", self.eval.episodes as u64, 1, 1_000_000)?;
+        int_range("eval.seed_start", self.eval.seed_start, 0, MAX_EVAL_SEED)?;
+        int_range("eval.n_envs", self.eval.n_envs as u64, 1, 4096)?;
+        int_range("physics.threads", self.physics.threads as u64, 1, 64)?;
+        Ok(())
+    }
+}
+fn out_of_range(key: &str, value: &str, allowed: &str) -> Error {
+    Error::OutOfRange {
+        key: key.to_string(),
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
+}
+
+fn int_range(key: &str, value: u64, lo: u64, hi: u64) -> Result<()> {
+    if value < lo || value > hi {
+        return Err(out_of_range(
+            key,
+            &value.to_string(),
+            &format!("allowed {lo}..={hi}"),
+        ));
+    }
+    Ok(())
+}
+
+fn float_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if !value.is_finite() || value < lo || value > hi {
+        return Err(out_of_range(
+            key,
+            &value.to_string(),
+            &format!("allowed [{lo}, {hi}]"),
+        ));
+    }
+    Ok(())
+}
+
+fn float_range_open_low(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if !value.is_finite() || value <= lo || value > hi {
+        return Err(out_of_range(
+            key,
+            &value.to_string(),
+            &format!("allowed ({lo}, {hi}]"),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,90 @@
+//! The [`Environment`] trait: an environment in five methods, run by
+//! [`EnvironmentPlugin`](crate::envs::plugin::EnvironmentPlugin).
+
+use crate::env::spec::{EnvSpec, Visual};
+use crate::env::view::{InstanceBuilder, PhysicsView};
+use crate::error::Result;
+use crate::seed::Scenario;
+
+/// What one control step gave, as the environment measures it after the physics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Outcome {
+    /// Reward for the step just taken.
+    pub reward: f32,
+    /// The episode failed: a terminal state was reached. Never set for the step limit, which
+    /// the pipeline enforces from [`EnvSpec::max_episode_steps`].
+    pub terminated: bool,
+}
+
+/// An environment: its spec, and what happens to one instance of it at spawn, at every control
+/// step (actuate, then observe after the physics) and at every reset.
+///
+/// The framework does everything else. It spawns the instances and their physics worlds, links
+/// every body to its instance's world, puts colliders in collision groups so that no contact
+/// crosses instances in a shared world, clears forces and torques before each Actuate (so what
+/// `actuate` adds holds for exactly one control step, all its substeps), calls `actuate` and
+/// `observe` only for running instances, marks a step non-finite when `observe` says so or
+/// writes a NaN or infinity, and resets an instance only when its [`ResetRequest`] is pending,
+/// first putting its world back as it was after its first step (when
+/// [`restores_world`](Environment::restores_world) is on and the instance has its own world),
+/// then clearing the request once `reset` succeeds.
+///
+/// [`ResetRequest`]: crate::env::spec::ResetRequest
+pub trait Environment: Send + Sync + 'static {
+    /// What the environment keeps per instance: the entities of its bodies, and any state carried
+    /// from one step to the next (a potential, a distance).
+    type Instance: Send + Sync + 'static;
+
+    /// Observation and action sizes, control period, substeps, step limit, gravity and solver
+    /// iterations.
+    fn spec(&self) -> EnvSpec;
+
+    /// Spawns the bodies of one instance with `builder`, which links them to the instance's
+    /// physics world, and returns what the instance keeps.
+    fn spawn(&self, builder: &mut InstanceBuilder<'_, '_, '_>) -> Self::Instance;
+
+    /// Turns `action` (each component in [-1, 1]) into forces and torques for this control step.
+    fn actuate(&self, instance: &Self::Instance, action: &[f32], physics: &mut PhysicsView<'_>);
+
+    /// Writes the observation after the physics step (`observation` has
+    /// [`EnvSpec::observation_dim`] entries) and returns the step's reward and failure, or
+    /// `None` when the state is not finite.
+    fn observe(
+        &self,
+        instance: &mut Self::Instance,
+        action: &[f32],
+        physics: &PhysicsView<'_>,
+        observation: &mut [f32],
+    ) -> Option<Outcome>;
+
+    /// Sets the instance up for `scenario`, drawing everything random from it, and writes the
+    /// first observation. An error leaves the reset pending, to be tried again next step.
+    fn reset(
+        &self,
+        instance: &mut Self::Instance,
+        scenario: &mut Scenario,
+        physics: &mut PhysicsView<'_>,
+        observation: &mut [f32],
+    ) -> Result<()>;
+
+    /// Whether a reset first puts a world that holds only this instance back as it was after
+    /// its first step, so that no contact manifold or broad-phase state of the last episode
+    /// survives into the next and a scenario seed always gives the same episode. On by default;
+    /// an environment without colliders has nothing to forget and may turn it off.
+    fn restores_world(&self) -> bool {
+        true
+    }
+
+    /// What telemetry draws of an instance; `None` draws only its verdicts and outcomes.
+    fn visual(&self, instance: &Self::Instance) -> Option<Visual> {
+        let _ = instance;
+        None
+    }
+
+    /// Forward progress along the task direction, in metres, for locomotion-like tasks; `None`
+    /// for tasks without a notion of distance.
+    fn forward_distance(&self, instance: &Self::Instance) -> Option<f32> {
+        let _ = instance;
+        None
+    }
+}

@@ -1,0 +1,269 @@
+//! What an [`Environment`](crate::env::environment::Environment) sees of the physics: an
+//! [`InstanceBuilder`] at spawn, and a [`PhysicsView`] of the instance's own world at every
+//! step and reset. Both speak in Bevy entities (the bodies the builder spawned); the rapier
+//! handles, context sets and world links stay inside.
+
+use bevy::prelude::*;
+use bevy_rapier3d::plugin::context::{
+    RapierContextColliders, RapierContextEntityLink, RapierContextJoints, RapierContextSimulation,
+    RapierRigidBodySet,
+};
+use bevy_rapier3d::prelude::{CollisionGroups, Group};
+use bevy_rapier3d::rapier::prelude::MultibodyJointHandle;
+
+use crate::env::articulation::{ContextSetsMut, JointState, read_joint, write_articulation};
+use crate::error::{Error, Result};
+
+/// Collision group of an instance's bodies: they collide with scenery only, never with each
+/// other or with another instance's bodies.
+pub const INSTANCE_GROUP: Group = Group::GROUP_1;
+/// Collision group of a world's scenery (the ground): it collides with every instance's bodies.
+pub const SCENERY_GROUP: Group = Group::GROUP_2;
+
+/// Spawns the bodies of one instance into its own physics world.
+///
+/// Every entity spawned through it gets the instance's world link and its collision groups, so
+/// no body can land in another instance's world and no contact crosses instances. Do not add
+/// `RapierContextEntityLink` or `CollisionGroups` yourself.
+pub struct InstanceBuilder<'a, 'w, 's> {
+    commands: &'a mut Commands<'w, 's>,
+    index: usize,
+    world: Entity,
+    scenery: &'a mut Vec<(Entity, Entity)>,
+    bodies: Vec<Entity>,
+}
+
+impl<'a, 'w, 's> InstanceBuilder<'a, 'w, 's> {
+    /// A builder for instance `index` in `world`; `scenery` remembers each world's scenery
+    /// entity across the instances of one App.
+    pub(crate) fn new(
+        commands: &'a mut Commands<'w, 's>,
+        index: usize,
+        world: Entity,
+        scenery: &'a mut Vec<(Entity, Entity)>,
+    ) -> Self {
+        InstanceBuilder {
+            commands,
+            index,
+            world,
+            scenery,
+            bodies: Vec::new(),
+        }
+    }
+
+    /// The instance's index, `0..n_envs` (to lay instances out side by side for viewing, say).
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    /// Spawns one body of the instance (a rigid body with its colliders, joint and mass
+    /// properties, as bevy_rapier components) and returns its entity.
+    pub fn body(&mut self, bundle: impl Bundle) -> Entity {
+        let entity = self
+            .commands
+            .spawn((
+                bundle,
+                RapierContextEntityLink(self.world),
+                CollisionGroups::new(INSTANCE_GROUP, SCENERY_GROUP),
+            ))
+            .id();
+        self.bodies.push(entity);
+        entity
+    }
+
+    /// The scenery of the instance's world (the ground): spawned from `bundle` by the first
+    /// instance of each world and shared by the others in a shared world. Returns its entity.
+    pub fn scenery<B: Bundle>(&mut self, bundle: impl FnOnce() -> B) -> Entity {
+        if let Some(&(_, entity)) = self.scenery.iter().find(|(w, _)| *w == self.world) {
+            return entity;
+        }
+        let entity = self
+            .commands
+            .spawn((
+                bundle(),
+                RapierContextEntityLink(self.world),
+                CollisionGroups::new(SCENERY_GROUP, INSTANCE_GROUP),
+            ))
+            .id();
+        self.scenery.push((self.world, entity));
+        entity
+    }
+
+    /// The bodies spawned so far, in spawn order.
+    pub(crate) fn into_bodies(self) -> Vec<Entity> {
+        self.bodies
+    }
+}
+
+/// The pose and velocity of a free rigid body, in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyState {
+    /// Position, m.
+    pub translation: Vec3,
+    /// Orientation.
+    pub rotation: Quat,
+    /// Linear velocity, m/s.
+    pub linear_velocity: Vec3,
+    /// Angular velocity, rad/s.
+    pub angular_velocity: Vec3,
+}
+
+/// One instance's physics world, seen through the entities of its bodies.
+pub struct PhysicsView<'a> {
+    bodies: &'a mut RapierRigidBodySet,
+    joints: &'a mut RapierContextJoints,
+    colliders: &'a mut RapierContextColliders,
+    simulation: Option<&'a RapierContextSimulation>,
+}
+
+impl<'a> PhysicsView<'a> {
+    /// A view of one world; `simulation` is `None` where contacts are not those of the current
+    /// state (right after a reset moved the bodies).
+    pub(crate) fn new(
+        bodies: &'a mut RapierRigidBodySet,
+        joints: &'a mut RapierContextJoints,
+        colliders: &'a mut RapierContextColliders,
+        simulation: Option<&'a RapierContextSimulation>,
+    ) -> Self {
+        PhysicsView {
+            bodies,
+            joints,
+            colliders,
+            simulation,
+        }
+    }
+
+    fn joint_handle(&self, body: Entity) -> Option<MultibodyJointHandle> {
+        self.joints.entity2multibody_joint().get(&body).copied()
+    }
+
+    /// Whether rapier holds every one of `bodies` (it does from the first physics step on).
+    pub fn has_bodies(&self, bodies: &[Entity]) -> bool {
+        bodies
+            .iter()
+            .all(|b| self.bodies.entity2body().contains_key(b))
+    }
+
+    /// The state of the multibody joint that attaches `body` to its parent: coordinates and
+    /// velocities of its free degrees of freedom. `None` if `body` has no such joint.
+    pub fn joint(&self, body: Entity) -> Option<JointState> {
+        read_joint(self.joints, self.joint_handle(body)?)
+    }
+
+    /// Sets the joints of one multibody (one articulated robot), as
+    /// [`write_articulation`] does: each `(body, state, damping)` gives the joint attaching
+    /// `body` its coordinates, velocities and per-DoF damping; the multibody's other joints
+    /// keep their coordinates and get zero velocity. Link poses and colliders follow.
+    pub fn set_joints(&mut self, targets: &[(Entity, JointState, f32)]) -> Result<()> {
+        let handles = targets
+            .iter()
+            .map(|&(body, state, damping)| {
+                self.joint_handle(body)
+                    .map(|handle| (handle, state, damping))
+                    .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        write_articulation(
+            ContextSetsMut {
+                bodies: self.bodies,
+                joints: self.joints,
+                colliders: self.colliders,
+            },
+            &handles,
+        )
+    }
+
+    fn body(&self, body: Entity) -> Option<&bevy_rapier3d::rapier::dynamics::RigidBody> {
+        let handle = self.bodies.entity2body().get(&body)?;
+        self.bodies.bodies.get(*handle)
+    }
+
+    fn body_mut(
+        &mut self,
+        body: Entity,
+    ) -> Option<&mut bevy_rapier3d::rapier::dynamics::RigidBody> {
+        let handle = *self.bodies.entity2body().get(&body)?;
+        self.bodies.bodies.get_mut(handle)
+    }
+
+    /// Position of `body`'s frame, m.
+    pub fn translation(&self, body: Entity) -> Option<Vec3> {
+        self.body(body).map(|b| b.translation())
+    }
+
+    /// Orientation of `body`'s frame.
+    pub fn rotation(&self, body: Entity) -> Option<Quat> {
+        self.body(body).map(|b| *b.rotation())
+    }
+
+    /// Linear velocity of `body`, m/s.
+    pub fn linear_velocity(&self, body: Entity) -> Option<Vec3> {
+        self.body(body).map(|b| b.linvel())
+    }
+
+    /// Angular velocity of `body`, rad/s.
+    pub fn angular_velocity(&self, body: Entity) -> Option<Vec3> {
+        self.body(body).map(|b| b.angvel())
+    }
+
+    /// Adds `force` (N, world frame, at the centre of mass) for this control step.
+    pub fn add_force(&mut self, body: Entity, force: Vec3) {
+        if let Some(b) = self.body_mut(body) {
+            b.add_force(force, false);
+        }
+    }
+
+    /// Adds `torque` (N·m, world frame) for this control step.
+    pub fn add_torque(&mut self, body: Entity, torque: Vec3) {
+        if let Some(b) = self.body_mut(body) {
+            b.add_torque(torque, false);
+        }
+    }
+
+    /// Clears the forces and torques added to `body` (the framework does it before Actuate).
+    pub(crate) fn clear_forces(&mut self, body: Entity) {
+        if let Some(b) = self.body_mut(body) {
+            b.reset_forces(false);
+            b.reset_torques(false);
+        }
+    }
+
+    /// Places a free body: its pose and velocities, with its colliders moved along.
+    pub fn set_body_state(&mut self, body: Entity, state: BodyState) -> Result<()> {
+        let b = self
+            .body_mut(body)
+            .ok_or_else(|| Error::Physics(format!("{body} is not a rigid body of this world")))?;
+        b.set_translation(state.translation, false);
+        b.set_rotation(state.rotation, false);
+        b.set_linvel(state.linear_velocity, false);
+        b.set_angvel(state.angular_velocity, false);
+        self.bodies
+            .propagate_modified_body_positions_to_colliders(self.colliders);
+        Ok(())
+    }
+
+    /// The entities whose colliders touch `body`'s collider now (contact pairs with an active
+    /// contact). Empty right after a reset, until the next physics step computes contacts.
+    pub fn contacts(&self, body: Entity) -> impl Iterator<Item = Entity> + '_ {
+        let handle = self
+            .simulation
+            .and_then(|_| self.colliders.entity2collider().get(&body).copied());
+        self.simulation
+            .zip(handle)
+            .into_iter()
+            .flat_map(move |(simulation, handle)| {
+                simulation
+                    .narrow_phase
+                    .contact_pairs_with(handle)
+                    .filter(|pair| pair.has_any_active_contact())
+                    .filter_map(move |pair| {
+                        let other = if pair.collider1 == handle {
+                            pair.collider2
+                        } else {
+                            pair.collider1
+                        };
+                        self.colliders.collider_entity(other)
+                    })
+            })
+    }
+}

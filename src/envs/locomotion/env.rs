@@ -1,0 +1,344 @@
+//! [`Locomotion`]: one robot description as an [`Environment`].
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+use bevy_rapier3d::rapier::dynamics::JointAxesMask;
+
+use crate::env::articulation::JointState;
+use crate::env::{BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Visual};
+use crate::envs::locomotion::measure::{
+    RobotState, is_failure, observation, potential, reset_pose, reward_terms,
+};
+use crate::envs::locomotion::model::{GROUND_FRICTION, RobotModel};
+use crate::envs::locomotion::robot::RobotDescription;
+use crate::envs::systems::with_instance;
+use crate::error::{Error, Result};
+use crate::seed::Scenario;
+
+/// A locomotion environment for one robot description.
+#[derive(Debug, Clone)]
+pub struct Locomotion {
+    /// The robot.
+    pub model: RobotModel,
+}
+
+impl Locomotion {
+    /// The environment for `description`.
+    pub fn new(description: RobotDescription) -> Self {
+        Locomotion {
+            model: RobotModel::new(description),
+        }
+    }
+}
+
+/// One robot instance: the entities of its bodies, and what carries from one step to the next.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    /// Body entities, by description body index.
+    pub bodies: Vec<Entity>,
+    /// The fixed anchor of the planar root joint.
+    pub anchor: Entity,
+    /// The ground collider of the instance's physics world.
+    pub ground: Entity,
+    /// Roboschool's `potential`: `-distance to target / dt` at the last observation.
+    pub potential: f32,
+    /// Forward distance at the last observation, m.
+    pub distance: f32,
+}
+
+/// Reads the state of one robot; contacts are those the view reports (none right after a
+/// reset). `None` before rapier has built the robot.
+pub fn measure(model: &RobotModel, robot: &Robot, physics: &PhysicsView<'_>) -> Option<RobotState> {
+    let root = physics.joint(robot.bodies[model.root])?;
+    let mut joint_positions = Vec::with_capacity(model.actuated.len());
+    let mut joint_speeds = Vec::with_capacity(model.actuated.len());
+    for joint in &model.actuated {
+        let state = physics.joint(robot.bodies[joint.child])?;
+        joint_positions.push(state.position[0]);
+        joint_speeds.push(state.velocity[0]);
+    }
+    let mut sum = [0.0f32; 2];
+    for &e in &robot.bodies {
+        let t = physics.translation(e)?;
+        sum[0] += t.x;
+        sum[1] += t.y;
+    }
+    let n = robot.bodies.len() as f32;
+    // (touches the ground, touches something else)
+    let touches = |body: usize| -> (bool, bool) {
+        let (mut ground, mut other) = (false, false);
+        for partner in physics.contacts(robot.bodies[body]) {
+            if partner == robot.ground {
+                ground = true;
+            } else {
+                other = true;
+            }
+        }
+        (ground, other)
+    };
+    let mut feet_contact = vec![false; model.feet.len()];
+    let mut bad_foot_contacts = 0;
+    for (k, &foot) in model.feet.iter().enumerate() {
+        let (ground, other) = touches(foot);
+        feet_contact[k] = ground;
+        bad_foot_contacts += other as usize;
+    }
+    let forbidden_contact = model.fail_on_ground.iter().any(|&b| touches(b).0);
+    Some(RobotState {
+        root,
+        joint_positions,
+        joint_speeds,
+        parts_xy: [sum[0] / n, sum[1] / n],
+        feet_contact,
+        bad_foot_contacts,
+        forbidden_contact,
+    })
+}
+
+/// Puts one robot in the pose `joint_positions` (actuated joints) with the root at its nominal
+/// pose and every velocity zero.
+pub fn place_robot(
+    model: &RobotModel,
+    robot: &Robot,
+    joint_positions: &[f32],
+    physics: &mut PhysicsView<'_>,
+) -> Result<()> {
+    if joint_positions.len() != model.actuated.len() {
+        return Err(Error::Dimension {
+            what: "robot pose".into(),
+            expected: model.actuated.len(),
+            got: joint_positions.len(),
+        });
+    }
+    let mut targets = vec![(
+        robot.bodies[model.root],
+        JointState {
+            dofs: 3,
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+        },
+        0.0,
+    )];
+    for (k, joint) in model.actuated.iter().enumerate() {
+        targets.push((
+            robot.bodies[joint.child],
+            JointState::single(joint_positions[k], 0.0),
+            model.description.joints[joint.joint].damping,
+        ));
+    }
+    physics.set_joints(&targets)
+}
+
+impl Environment for Locomotion {
+    type Instance = Robot;
+
+    fn spec(&self) -> EnvSpec {
+        self.model.spec()
+    }
+
+    /// A ground box per world, a fixed anchor at the root's nominal origin, and the bodies
+    /// (parents before children), each a capsule or a compound of capsules on its multibody
+    /// joint: a planar root joint (slide x, slide z, hinge y) to the anchor, limited hinges
+    /// below it.
+    fn spawn(&self, builder: &mut InstanceBuilder<'_, '_, '_>) -> Robot {
+        let model = &self.model;
+        let d = &model.description;
+        let ground = builder.scenery(|| {
+            (
+                Name::new("ground"),
+                Transform::from_xyz(0.0, 0.0, -0.5),
+                Collider::cuboid(2000.0, 20.0, 0.5),
+                Friction {
+                    coefficient: GROUND_FRICTION,
+                    combine_rule: CoefficientCombineRule::Max,
+                },
+            )
+        });
+        let root_origin = Vec3::from_array(d.root_origin);
+        let anchor = builder.body((
+            Name::new("anchor"),
+            RigidBody::Fixed,
+            Transform::from_translation(root_origin),
+        ));
+        let mut bodies = vec![Entity::PLACEHOLDER; d.bodies.len()];
+        for &b in &model.order {
+            let body = &d.bodies[b];
+            let origin = model.body_origin[b];
+            let shapes: Vec<(Vec3, Quat, Collider)> = body
+                .capsules
+                .iter()
+                .map(|c| {
+                    (
+                        Vec3::ZERO,
+                        Quat::IDENTITY,
+                        Collider::capsule(
+                            Vec3::from_array(c.from) - origin,
+                            Vec3::from_array(c.to) - origin,
+                            c.radius,
+                        ),
+                    )
+                })
+                .collect();
+            let collider = if shapes.len() == 1 {
+                shapes.into_iter().next().expect("one shape").2
+            } else {
+                Collider::compound(shapes)
+            };
+            let joint = match model.parent_joint[b] {
+                None => MultibodyJoint::new(
+                    anchor,
+                    TypedJoint::GenericJoint(
+                        GenericJointBuilder::new(
+                            JointAxesMask::LIN_Y | JointAxesMask::ANG_X | JointAxesMask::ANG_Z,
+                        )
+                        .build(),
+                    ),
+                ),
+                Some(j) => {
+                    let joint = &d.joints[j];
+                    let parent = d.body_index(&joint.parent).expect("validated");
+                    let anchor_point = Vec3::from_array(joint.anchor);
+                    MultibodyJoint::new(
+                        bodies[parent],
+                        RevoluteJointBuilder::new(Vec3::from_array(joint.axis).normalize())
+                            .local_anchor1(anchor_point - model.body_origin[parent])
+                            .local_anchor2(anchor_point - origin)
+                            .limits([joint.range[0].to_radians(), joint.range[1].to_radians()])
+                            .into(),
+                    )
+                }
+            };
+            bodies[b] = builder.body((
+                Name::new(body.name.clone()),
+                RigidBody::Dynamic,
+                Transform::from_translation(origin),
+                collider,
+                ColliderMassProperties::Density(body.density.unwrap_or(d.density)),
+                Friction {
+                    coefficient: body.friction,
+                    combine_rule: CoefficientCombineRule::Max,
+                },
+                Sleeping::disabled(),
+                joint,
+            ));
+        }
+        Robot {
+            bodies,
+            anchor,
+            ground,
+            potential: 0.0,
+            distance: 0.0,
+        }
+    }
+
+    fn visual(&self, robot: &Robot) -> Option<Visual> {
+        let model = &self.model;
+        let d = &model.description;
+        Some(Visual {
+            bodies: model
+                .order
+                .iter()
+                .map(|&b| {
+                    let origin = model.body_origin[b];
+                    let shapes = d.bodies[b]
+                        .capsules
+                        .iter()
+                        .map(|c| BodyShape::Capsule {
+                            from: Vec3::from_array(c.from) - origin,
+                            to: Vec3::from_array(c.to) - origin,
+                            radius: c.radius,
+                        })
+                        .collect();
+                    (robot.bodies[b], d.bodies[b].name.clone(), shapes)
+                })
+                .collect(),
+            tracked: robot.bodies[model.root],
+        })
+    }
+
+    fn forward_distance(&self, robot: &Robot) -> Option<f32> {
+        Some(robot.distance)
+    }
+
+    /// Adds `+tau * axis` on each actuated joint's child and `-tau * axis` on its parent, with
+    /// the hinge axis turned by the parent's rotation: `tau = power * gear * clip(a, -1, 1)`.
+    fn actuate(&self, robot: &Robot, action: &[f32], physics: &mut PhysicsView<'_>) {
+        for (k, joint) in self.model.actuated.iter().enumerate() {
+            let tau = joint.max_torque * action[k].clamp(-1.0, 1.0);
+            let parent = robot.bodies[joint.parent];
+            let child = robot.bodies[joint.child];
+            let axis = physics
+                .rotation(parent)
+                .map_or(joint.axis, |rotation| rotation * joint.axis);
+            physics.add_torque(child, axis * tau);
+            physics.add_torque(parent, -axis * tau);
+        }
+    }
+
+    fn observe(
+        &self,
+        robot: &mut Robot,
+        action: &[f32],
+        physics: &PhysicsView<'_>,
+        obs: &mut [f32],
+    ) -> Option<Outcome> {
+        let model = &self.model;
+        let state = measure(model, robot, physics)?;
+        if !state.is_finite() {
+            return None;
+        }
+        let failed = is_failure(model, &state);
+        let terms = reward_terms(model, &state, action, robot.potential, failed);
+        robot.potential = potential(&state);
+        robot.distance = state.root.position[0];
+        obs.copy_from_slice(&observation(model, &state));
+        Some(Outcome {
+            reward: terms.iter().sum(),
+            terminated: failed,
+        })
+    }
+
+    /// Roboschool's `robot_specific_reset`: the root at its nominal pose with zero velocity,
+    /// every actuated joint at a uniform offset in +/- 0.1 rad (clipped to its range) with zero
+    /// velocity.
+    fn reset(
+        &self,
+        robot: &mut Robot,
+        scenario: &mut Scenario,
+        physics: &mut PhysicsView<'_>,
+        obs: &mut [f32],
+    ) -> Result<()> {
+        let model = &self.model;
+        let pose = reset_pose(model, scenario);
+        place_robot(model, robot, &pose, physics)?;
+        let state = measure(model, robot, physics)
+            .ok_or_else(|| Error::Physics("robot not built yet".into()))?;
+        robot.potential = potential(&state);
+        robot.distance = 0.0;
+        obs.copy_from_slice(&observation(model, &state));
+        Ok(())
+    }
+}
+
+/// Puts instance `instance` in `joint_positions` with the root at its nominal pose, outside the
+/// schedule (for tests and tools). Returns `false` if the robot does not exist yet.
+pub fn force_pose(world: &mut World, instance: Entity, joint_positions: Vec<f32>) -> bool {
+    with_instance::<Locomotion, bool>(
+        world,
+        instance,
+        Box::new(move |env, robot, physics| {
+            place_robot(&env.model, robot, &joint_positions, physics).is_ok()
+        }),
+    )
+    .unwrap_or(false)
+}
+
+/// Measures instance `instance` outside the schedule, contacts included.
+pub fn state_of(world: &mut World, instance: Entity) -> Option<RobotState> {
+    with_instance::<Locomotion, Option<RobotState>>(
+        world,
+        instance,
+        Box::new(|env, robot, physics| measure(&env.model, robot, physics)),
+    )
+    .flatten()
+}

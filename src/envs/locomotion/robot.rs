@@ -1,0 +1,447 @@
+//! Robot descriptions: planar articulated robots as serde assets (`assets/robots/*.toml`).
+//!
+//! A description lists bodies (capsules with from-to points and radii, density 1000 unless
+//! stated), hinge joints (parent, child, anchor, axis, range in degrees, damping), actuators (a
+//! gear coefficient per joint, scaled by the robot's `power`), contact rules (feet whose ground
+//! contact is observed, bodies whose ground contact is a failure) and termination thresholds.
+//! Coordinates are world coordinates at the nominal pose. [`RobotDescription::parse`] rejects
+//! unknown keys and checks that the description forms one tree of known bodies with positive
+//! radii, sensible ranges and one actuator per joint at most.
+
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, HashSet};
+
+use crate::error::{Error, Result};
+
+/// A capsule, in world coordinates at the nominal pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Capsule {
+    /// One end of the segment, m.
+    pub from: [f32; 3],
+    /// The other end, m.
+    pub to: [f32; 3],
+    /// Radius, m.
+    pub radius: f32,
+}
+
+/// A rigid body made of capsules.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyDescription {
+    /// Unique name.
+    pub name: String,
+    /// Its capsules (at least one).
+    pub capsules: Vec<Capsule>,
+    /// Density in kg/m^3; the robot's `density` if absent.
+    #[serde(default)]
+    pub density: Option<f32>,
+    /// Coulomb friction coefficient against the ground (combined with the ground's by maximum).
+    pub friction: f32,
+}
+
+/// A hinge between two bodies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointDescription {
+    /// Unique name.
+    pub name: String,
+    /// The body closer to the root.
+    pub parent: String,
+    /// The body it carries.
+    pub child: String,
+    /// Hinge point, world coordinates at the nominal pose, m.
+    pub anchor: [f32; 3],
+    /// Hinge axis (world frame); the joint angle is positive by the right-hand rule about it.
+    pub axis: [f32; 3],
+    /// Angle range `[lower, upper]` in degrees; the nominal pose is angle 0.
+    pub range: [f32; 2],
+    /// Viscous joint damping, N·m·s/rad.
+    pub damping: f32,
+}
+
+/// A torque motor on a joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorDescription {
+    /// The joint it drives.
+    pub joint: String,
+    /// Gear coefficient: torque = power * gear * clip(a, -1, 1), N·m.
+    pub gear: f32,
+}
+
+/// Ground-contact rules.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactRules {
+    /// Bodies whose ground contact is a 0/1 flag at the end of the observation, in order.
+    pub feet: Vec<String>,
+    /// Bodies whose ground contact ends the episode as a failure.
+    pub fail_on_ground: Vec<String>,
+}
+
+/// Failure thresholds on the torso.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Termination {
+    /// The episode fails when the torso's reference point is at or below this height, m.
+    pub min_torso_z: f32,
+    /// The episode fails when |pitch| reaches this, rad.
+    pub max_abs_pitch: f32,
+}
+
+/// A whole planar robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotDescription {
+    /// Robot name.
+    pub name: String,
+    /// Default density, kg/m^3.
+    pub density: f32,
+    /// Roboschool's power factor, multiplying every gear.
+    pub power: f32,
+    /// The body attached to the world by the planar root joint.
+    pub root: String,
+    /// Where the planar root joint acts on the root body, m.
+    pub root_origin: [f32; 3],
+    /// Failure thresholds.
+    pub termination: Termination,
+    /// Contact rules.
+    pub contacts: ContactRules,
+    /// Bodies.
+    pub bodies: Vec<BodyDescription>,
+    /// Joints.
+    pub joints: Vec<JointDescription>,
+    /// Actuators, in action order.
+    pub actuators: Vec<ActuatorDescription>,
+}
+
+impl RobotDescription {
+    /// Parses and validates a description; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<RobotDescription> {
+        let robot: RobotDescription = toml::from_str(text).map_err(|e| Error::Robot {
+            file: file.to_string(),
+            reason: e.to_string(),
+        })?;
+        robot.validate().map_err(|reason| Error::Robot {
+            file: file.to_string(),
+            reason,
+        })?;
+        Ok(robot)
+    }
+
+    /// Reads and validates a description file.
+    pub fn load(path: &std::path::Path) -> Result<RobotDescription> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    fn validate(&self) -> std::result::Result<(), String> {
+        let mut names = HashSet::new();
+        if !self.density.is_finite() || self.density <= 0.0 {
+            return Err(format!("density must be positive, got {}", self.density));
+        }
+        if !self.power.is_finite() || self.power <= 0.0 {
+            return Err(format!("power must be positive, got {}", self.power));
+        }
+        for body in &self.bodies {
+            if !names.insert(body.name.as_str()) {
+                return Err(format!("body `{}` is defined twice", body.name));
+            }
+            if body.capsules.is_empty() {
+                return Err(format!("body `{}` has no capsules", body.name));
+            }
+            for capsule in &body.capsules {
+                if !positive(capsule.radius) {
+                    return Err(format!(
+                        "body `{}` has a capsule with non-positive radius {}",
+                        body.name, capsule.radius
+                    ));
+                }
+            }
+            if let Some(density) = body.density
+                && !positive(density)
+            {
+                return Err(format!(
+                    "body `{}` has non-positive density {density}",
+                    body.name
+                ));
+            }
+            if !non_negative(body.friction) {
+                return Err(format!("body `{}` has negative friction", body.name));
+            }
+        }
+        let body = |name: &str, what: &str| -> std::result::Result<(), String> {
+            if names.contains(name) {
+                Ok(())
+            } else {
+                Err(format!("{what} names unknown body `{name}`"))
+            }
+        };
+        body(&self.root, "root")?;
+        let mut joint_names = HashSet::new();
+        let mut parent_of: HashMap<&str, &str> = HashMap::new();
+        for joint in &self.joints {
+            if !joint_names.insert(joint.name.as_str()) {
+                return Err(format!("joint `{}` is defined twice", joint.name));
+            }
+            body(&joint.parent, &format!("joint `{}`", joint.name))?;
+            body(&joint.child, &format!("joint `{}`", joint.name))?;
+            if joint.child == joint.parent {
+                return Err(format!(
+                    "joint `{}` connects body `{}` to itself",
+                    joint.name, joint.child
+                ));
+            }
+            if joint.child == self.root {
+                return Err(format!("joint `{}` has the root as its child", joint.name));
+            }
+            if parent_of.insert(&joint.child, &joint.parent).is_some() {
+                return Err(format!("body `{}` is the child of two joints", joint.child));
+            }
+            let [lo, hi] = joint.range;
+            if !positive(hi - lo) || lo > 0.0 || hi < 0.0 {
+                return Err(format!(
+                    "joint `{}` range [{lo}, {hi}] must satisfy lower < upper and contain 0 (the nominal pose)",
+                    joint.name
+                ));
+            }
+            let norm = joint.axis.iter().map(|v| v * v).sum::<f32>().sqrt();
+            if !positive(norm - 1e-6) {
+                return Err(format!("joint `{}` has a zero axis", joint.name));
+            }
+            if !non_negative(joint.damping) {
+                return Err(format!("joint `{}` has negative damping", joint.name));
+            }
+        }
+        for b in &self.bodies {
+            if b.name == self.root {
+                continue;
+            }
+            // Walk to the root; a missing parent or a loop means the bodies are not one tree.
+            let mut at = b.name.as_str();
+            let mut steps = 0;
+            while at != self.root {
+                at = parent_of.get(at).ok_or_else(|| {
+                    format!("body `{at}` is not connected to the root `{}`", self.root)
+                })?;
+                steps += 1;
+                if steps > self.bodies.len() {
+                    return Err(format!("the joints form a loop through `{}`", b.name));
+                }
+            }
+        }
+        let mut driven = HashSet::new();
+        for actuator in &self.actuators {
+            if !joint_names.contains(actuator.joint.as_str()) {
+                return Err(format!("actuator names unknown joint `{}`", actuator.joint));
+            }
+            if !driven.insert(actuator.joint.as_str()) {
+                return Err(format!("joint `{}` has two actuators", actuator.joint));
+            }
+            if !positive(actuator.gear) {
+                return Err(format!(
+                    "actuator of `{}` has non-positive gear",
+                    actuator.joint
+                ));
+            }
+        }
+        if self.actuators.is_empty() {
+            return Err("the robot has no actuators".into());
+        }
+        for name in self
+            .contacts
+            .feet
+            .iter()
+            .chain(&self.contacts.fail_on_ground)
+        {
+            body(name, "contact rule")?;
+        }
+        if !positive(self.termination.max_abs_pitch) {
+            return Err("termination.max_abs_pitch must be positive".into());
+        }
+        Ok(())
+    }
+
+    /// The body named `name`.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+
+    /// The joint named `name`.
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// Bodies ordered so that every parent comes before its children (root first).
+    pub fn topological_bodies(&self) -> Vec<usize> {
+        let mut order = vec![self.body_index(&self.root).expect("validated root")];
+        let mut k = 0;
+        while k < order.len() {
+            let parent = &self.bodies[order[k]].name;
+            for joint in &self.joints {
+                if &joint.parent == parent {
+                    order.push(self.body_index(&joint.child).expect("validated child"));
+                }
+            }
+            k += 1;
+        }
+        order
+    }
+
+    /// Observation size in Roboschool's layout: 8 torso values, 2 per actuated joint, 1 per foot.
+    pub fn observation_dim(&self) -> usize {
+        8 + 2 * self.actuators.len() + self.contacts.feet.len()
+    }
+
+    /// Mass of a capsule body from its density, kg (cylinder plus two hemispheres per capsule).
+    pub fn body_mass(&self, index: usize) -> f32 {
+        let body = &self.bodies[index];
+        let density = body.density.unwrap_or(self.density);
+        body.capsules
+            .iter()
+            .map(|c| {
+                let len = distance(c.from, c.to);
+                let r = c.radius;
+                density
+                    * (std::f32::consts::PI * r * r * len
+                        + 4.0 / 3.0 * std::f32::consts::PI * r * r * r)
+            })
+            .sum()
+    }
+}
+
+/// `x > 0` and finite (false for NaN).
+fn positive(x: f32) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+/// `x >= 0` and finite (false for NaN).
+fn non_negative(x: f32) -> bool {
+    x.is_finite() && x >= 0.0
+}
+
+/// Euclidean distance.
+pub fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The robot assets shipped in `assets/robots/`, by name.
+pub const ROBOT_ASSETS: &[(&str, &str)] = &[
+    ("hopper", include_str!("../../../assets/robots/hopper.toml")),
+    (
+        "walker2d",
+        include_str!("../../../assets/robots/walker2d.toml"),
+    ),
+    (
+        "halfcheetah",
+        include_str!("../../../assets/robots/halfcheetah.toml"),
+    ),
+];
+
+/// A shipped robot description, parsed and validated.
+pub fn builtin_robot(name: &str) -> Result<RobotDescription> {
+    let (_, text) = ROBOT_ASSETS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .ok_or_else(|| Error::UnknownEnv {
+            name: name.to_string(),
+            known: ROBOT_ASSETS
+                .iter()
+                .map(|(n, _)| *n)
+                .collect::<Vec<_>>()
+                .join(", "),
+        })?;
+    RobotDescription::parse(text, &format!("assets/robots/{name}.toml"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hopper_text() -> &'static str {
+        ROBOT_ASSETS[0].1
+    }
+
+    #[test]
+    fn shipped_robots_parse_with_roboschool_sizes() {
+        for (name, obs, act) in [
+            ("hopper", 15, 3),
+            ("walker2d", 22, 6),
+            ("halfcheetah", 26, 6),
+        ] {
+            let robot = builtin_robot(name).unwrap();
+            assert_eq!(robot.observation_dim(), obs, "{name}");
+            assert_eq!(robot.actuators.len(), act, "{name}");
+            assert_eq!(robot.topological_bodies().len(), robot.bodies.len());
+        }
+    }
+
+    #[test]
+    fn capsule_mass_uses_density() {
+        let robot = builtin_robot("hopper").unwrap();
+        // Torso: r = 0.05, length 0.4: 1000 * (pi r^2 L + 4/3 pi r^3) = 3.665 kg.
+        let torso = robot.body_index("torso").unwrap();
+        assert!((robot.body_mass(torso) - 3.665).abs() < 1e-3);
+    }
+
+    fn expect_error(text: &str, needle: &str) {
+        let err = RobotDescription::parse(text, "test.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("test.toml") && err.contains(needle), "{err}");
+    }
+
+    #[test]
+    fn a_missing_body_is_reported() {
+        expect_error(
+            &hopper_text().replacen("name = \"foot\"\n", "name = \"toe\"\n", 1),
+            "unknown body `foot`",
+        );
+    }
+
+    #[test]
+    fn a_joint_naming_an_unknown_body_is_reported() {
+        expect_error(
+            &hopper_text().replacen("child = \"leg\"", "child = \"shin\"", 1),
+            "joint `leg_joint` names unknown body `shin`",
+        );
+    }
+
+    #[test]
+    fn a_non_positive_radius_is_reported() {
+        expect_error(
+            &hopper_text().replacen("radius = 0.04", "radius = 0.0", 1),
+            "non-positive radius",
+        );
+        expect_error(
+            &hopper_text().replacen("radius = 0.04", "radius = -0.1", 1),
+            "non-positive radius",
+        );
+    }
+
+    #[test]
+    fn an_unknown_key_is_reported() {
+        expect_error(
+            &hopper_text().replacen("damping = 1.0", "dampng = 1.0", 1),
+            "dampng",
+        );
+        expect_error(&format!("colour = \"red\"\n{}", hopper_text()), "colour");
+    }
+
+    #[test]
+    fn structural_errors_are_reported() {
+        expect_error(
+            &hopper_text().replacen("parent = \"leg\"", "parent = \"foot\"", 1),
+            "connects body `foot` to itself",
+        );
+        expect_error(
+            &hopper_text().replacen("range = [-45.0, 45.0]", "range = [10.0, 45.0]", 1),
+            "contain 0",
+        );
+        expect_error(
+            &hopper_text().replacen("joint = \"foot_joint\"", "joint = \"ankle\"", 1),
+            "unknown joint `ankle`",
+        );
+    }
+}

@@ -1,0 +1,222 @@
+//! Spawning the physics worlds of the instances, and stepping them in parallel.
+
+use bevy::prelude::*;
+use bevy_rapier3d::plugin::context::{
+    DefaultRapierContext, RapierContextColliders, RapierContextJoints, RapierContextSimulation,
+    RapierRigidBodySet, SimulationToRenderTime,
+};
+use bevy_rapier3d::prelude::{RapierConfiguration, TimestepMode};
+use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
+
+use crate::config::WorldLayout;
+use crate::env::{EnvSpec, PhysicsSettings};
+
+/// Rapier's own timers summed over every substep since the last reset, in seconds.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct RapierTimers {
+    /// Whole step.
+    pub step: f64,
+    /// Collision detection (broad and narrow phase).
+    pub collision_detection: f64,
+    /// Constraint resolution and position update.
+    pub solver: f64,
+    /// Island construction.
+    pub islands: f64,
+    /// Body and kinematics updates.
+    pub update: f64,
+    /// Substeps summed (over all contexts).
+    pub substeps: u64,
+}
+
+/// Spawns the physics contexts for `n` instances and returns the world of each instance.
+pub fn spawn_worlds(
+    commands: &mut Commands,
+    spec: &EnvSpec,
+    settings: &PhysicsSettings,
+    n: usize,
+) -> Vec<Entity> {
+    let integration_parameters = IntegrationParameters {
+        num_solver_iterations: spec.solver_iterations,
+        ..IntegrationParameters::default()
+    };
+    let configuration = RapierConfiguration {
+        gravity: Vec3::from_array(spec.gravity),
+        ..RapierConfiguration::new(1.0)
+    };
+    let mut spawn = |index: usize| {
+        let mut simulation = RapierContextSimulation::default();
+        simulation.integration_parameters = integration_parameters;
+        if settings.counters {
+            simulation.pipeline.counters.enable();
+        }
+        let mut world = commands.spawn((
+            Name::new(format!("physics world {index}")),
+            simulation,
+            configuration,
+        ));
+        if index == 0 {
+            world.insert(DefaultRapierContext);
+        }
+        world.id()
+    };
+    match settings.layout {
+        WorldLayout::Shared => {
+            let world = spawn(0);
+            vec![world; n]
+        }
+        WorldLayout::Separate => (0..n).map(&mut spawn).collect(),
+    }
+}
+
+type ContextItems = (
+    &'static mut RapierContextSimulation,
+    &'static mut RapierContextColliders,
+    &'static mut RapierContextJoints,
+    &'static mut RapierRigidBodySet,
+    &'static RapierConfiguration,
+    &'static mut SimulationToRenderTime,
+);
+
+type ContextMut<'w> = (
+    Mut<'w, RapierContextSimulation>,
+    Mut<'w, RapierContextColliders>,
+    Mut<'w, RapierContextJoints>,
+    Mut<'w, RapierRigidBodySet>,
+    &'w RapierConfiguration,
+    Mut<'w, SimulationToRenderTime>,
+);
+
+/// The worker threads that step separate worlds: `threads - 1` of them, since the thread that
+/// runs the schedule steps a share of the worlds itself.
+#[derive(Resource)]
+pub struct PhysicsPool(pub Option<rayon::ThreadPool>);
+
+impl PhysicsPool {
+    /// A pool for `threads` stepping threads in all (none for one).
+    pub fn new(threads: usize) -> Self {
+        let workers = threads.saturating_sub(1);
+        PhysicsPool((workers > 0).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(workers)
+                .thread_name(|i| format!("physics-{i}"))
+                .build()
+                .expect("physics thread pool")
+        }))
+    }
+}
+
+/// Advances one context by a control step; returns rapier's timers when counting.
+fn step_context(
+    item: ContextMut<'_>,
+    timestep: TimestepMode,
+    time: &Time,
+    counters: bool,
+) -> RapierTimers {
+    let (mut sim, mut colliders, mut joints, mut bodies, config, mut render_time) = item;
+    let TimestepMode::Fixed { dt, substeps } = timestep else {
+        panic!("coachnet steps physics with a fixed timestep only");
+    };
+    // With counters on, substeps are taken one by one so that rapier's per-step timers can be
+    // summed; the motion is identical (rapier's fixed mode runs the same loop).
+    let (calls, mode) = if counters {
+        (
+            substeps,
+            TimestepMode::Fixed {
+                dt: dt / substeps as f32,
+                substeps: 1,
+            },
+        )
+    } else {
+        (1, timestep)
+    };
+    let mut local = RapierTimers::default();
+    for _ in 0..calls {
+        sim.step_simulation(
+            &mut colliders,
+            &mut joints,
+            &mut bodies,
+            config.gravity,
+            mode,
+            None,
+            &(),
+            time,
+            &mut render_time,
+            None,
+        );
+        if counters {
+            let c = &sim.pipeline.counters;
+            local.step += c.step_time.time().as_secs_f64();
+            local.collision_detection += c.stages.collision_detection_time.time().as_secs_f64();
+            local.solver += c.stages.solver_time.time().as_secs_f64();
+            local.islands += c.stages.island_construction_time.time().as_secs_f64();
+            local.update += c.stages.update_time.time().as_secs_f64();
+            local.substeps += 1;
+        }
+    }
+    local
+}
+
+/// Physics stage: advances every context by one control step (`substeps` rapier steps). Separate
+/// worlds are split into `threads` equal shares: one stepped here, the others on the pool.
+pub fn step_worlds(
+    mut contexts: Query<ContextItems>,
+    timestep: Res<TimestepMode>,
+    time: Res<Time>,
+    settings: Res<PhysicsSettings>,
+    pool: Res<PhysicsPool>,
+    mut timers: ResMut<RapierTimers>,
+) {
+    let timestep = *timestep;
+    let time: &Time = &time;
+    let counters = settings.counters;
+    let mut items: Vec<ContextMut<'_>> = contexts.iter_mut().collect();
+    let total = match (&pool.0, items.len()) {
+        (Some(pool), n) if n > 1 => {
+            let share = n.div_ceil(settings.threads.max(1));
+            let results = std::sync::Mutex::new(RapierTimers::default());
+            let mut chunks: Vec<Vec<ContextMut<'_>>> = Vec::new();
+            while items.len() > share {
+                let rest = items.split_off(share);
+                chunks.push(std::mem::replace(&mut items, rest));
+            }
+            let own = items;
+            pool.in_place_scope(|scope| {
+                for chunk in chunks {
+                    let results = &results;
+                    scope.spawn(move |_| {
+                        let mut part = RapierTimers::default();
+                        for item in chunk {
+                            accumulate(&mut part, step_context(item, timestep, time, counters));
+                        }
+                        accumulate(&mut results.lock().expect("timer lock"), part);
+                    });
+                }
+                let mut part = RapierTimers::default();
+                for item in own {
+                    accumulate(&mut part, step_context(item, timestep, time, counters));
+                }
+                accumulate(&mut results.lock().expect("timer lock"), part);
+            });
+            results.into_inner().expect("timer lock")
+        }
+        _ => {
+            let mut part = RapierTimers::default();
+            for item in items {
+                accumulate(&mut part, step_context(item, timestep, time, counters));
+            }
+            part
+        }
+    };
+    if counters {
+        accumulate(&mut timers, total);
+    }
+}
+
+fn accumulate(total: &mut RapierTimers, part: RapierTimers) {
+    total.step += part.step;
+    total.collision_detection += part.collision_detection;
+    total.solver += part.solver;
+    total.islands += part.islands;
+    total.update += part.update;
+    total.substeps += part.substeps;
+}

@@ -1,0 +1,116 @@
+//! Episode bookkeeping: spawning instances, counting steps, ending and restarting episodes.
+
+use bevy::prelude::*;
+
+use crate::env::{
+    Action, EnvInstance, EnvSpec, ForwardDistance, InstanceWorld, Observation, ResetRequest,
+    StepOutcome,
+};
+use crate::episode::{
+    Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource,
+    StepCounters, is_running,
+};
+use crate::physics::worlds::spawn_worlds;
+
+/// `PreStartup`: spawns the physics worlds and `n_envs` instance entities, each with its world
+/// and its first scenario seed pending.
+pub fn spawn_instances(
+    mut commands: Commands,
+    settings: Res<PipelineSettings>,
+    spec: Res<EnvSpec>,
+    mut scenarios: ResMut<ScenarioSource>,
+) {
+    let worlds = spawn_worlds(&mut commands, &spec, &settings.physics, settings.n_envs);
+    for (index, world) in worlds.into_iter().enumerate() {
+        let (episode, reset) = match scenarios.next_seed(index, 0) {
+            Some(seed) => (Episode::start(seed, 0), ResetRequest(Some(seed))),
+            None => (Episode::idle(0), ResetRequest(None)),
+        };
+        commands.spawn((
+            Name::new(format!("instance {index}")),
+            EnvInstance { index },
+            Observation(vec![0.0; spec.observation_dim]),
+            Action(vec![0.0; spec.action_dim]),
+            StepOutcome::default(),
+            reset,
+            episode,
+            InstanceWorld(world),
+        ));
+    }
+}
+
+/// Score stage, first: counts the step, adds the reward, and decides whether the episode ended
+/// (failure, step limit, or non-finite physics).
+pub fn advance_episodes(
+    spec: Res<EnvSpec>,
+    mut counters: ResMut<StepCounters>,
+    mut instances: Query<(&mut Episode, &ResetRequest, &StepOutcome)>,
+) {
+    for (mut episode, reset, outcome) in &mut instances {
+        if !is_running(&episode, reset) {
+            continue;
+        }
+        episode.step += 1;
+        counters.env_steps_total += 1;
+        if episode.accepted == Some(true) {
+            counters.env_steps_accepted += 1;
+        }
+        if outcome.non_finite {
+            episode.end = Some(EpisodeEnd::NonFinite);
+            continue;
+        }
+        episode.episode_return += outcome.reward as f64;
+        if outcome.terminated {
+            episode.end = Some(EpisodeEnd::Terminated);
+        } else if episode.step >= spec.max_episode_steps {
+            episode.end = Some(EpisodeEnd::Truncated);
+        }
+    }
+}
+
+/// Record stage, last: logs finished episodes and schedules the next scenario of their
+/// instances (or idles them when an evaluation seed list has run out).
+pub fn finish_episodes(
+    mut counters: ResMut<StepCounters>,
+    mut log: ResMut<EpisodeLog>,
+    mut scenarios: ResMut<ScenarioSource>,
+    mut instances: Query<(
+        &EnvInstance,
+        &mut Episode,
+        &mut ResetRequest,
+        Option<&ForwardDistance>,
+    )>,
+) {
+    let mut ended: Vec<_> = instances
+        .iter_mut()
+        .filter(|(_, episode, _, _)| episode.end.is_some())
+        .collect();
+    ended.sort_by_key(|(instance, ..)| instance.index);
+    for (instance, mut episode, mut reset, distance) in ended {
+        let end = episode.end.expect("filtered on end");
+        counters.episodes_finished += 1;
+        if end == EpisodeEnd::Rejected {
+            counters.episodes_rejected += 1;
+        }
+        log.finished.push(FinishedEpisode {
+            instance: instance.index,
+            seed: episode.seed,
+            length: episode.step,
+            episode_return: episode.episode_return,
+            end,
+            failure_probability: episode.failure_probability,
+            forward_distance: distance.map(|d| d.0),
+        });
+        let counter = episode.counter + 1;
+        match scenarios.next_seed(instance.index, counter) {
+            Some(seed) => {
+                *episode = Episode::start(seed, counter);
+                reset.0 = Some(seed);
+            }
+            None => {
+                *episode = Episode::idle(counter);
+                reset.0 = None;
+            }
+        }
+    }
+}

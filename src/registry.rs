@@ -1,0 +1,76 @@
+//! The environments a binary knows by name: the built-in ones, and any a user's own binary
+//! registers beside them.
+
+use crate::envs::cartpole::CartPole;
+use crate::envs::factory::EnvFactory;
+use crate::envs::locomotion::env::Locomotion;
+use crate::envs::locomotion::robot::builtin_robot;
+use crate::error::{Error, Result};
+
+/// Names of the environments built into the crate.
+pub const BUILTIN_ENVS: &[&str] = &["cartpole", "hopper", "walker2d", "halfcheetah"];
+
+/// The environment built into the crate under `name`.
+pub fn builtin(name: &str) -> Result<EnvFactory> {
+    match name {
+        "cartpole" => Ok(EnvFactory::environment(CartPole::default())),
+        "hopper" | "walker2d" | "halfcheetah" => Ok(EnvFactory::environment(Locomotion::new(
+            builtin_robot(name)?,
+        ))),
+        _ => Err(Error::UnknownEnv {
+            name: name.to_string(),
+            known: BUILTIN_ENVS.join(", "),
+        }),
+    }
+}
+
+/// Environments by config name (`env.name`): configs, checkpoints and every subcommand find
+/// their environment here.
+#[derive(Clone, Default)]
+pub struct EnvRegistry {
+    envs: Vec<EnvFactory>,
+}
+
+impl EnvRegistry {
+    /// No environment at all.
+    pub fn empty() -> Self {
+        EnvRegistry::default()
+    }
+
+    /// The environments built into the crate.
+    pub fn builtin() -> Self {
+        let envs = BUILTIN_ENVS
+            .iter()
+            .map(|name| builtin(name).expect("every built-in environment builds"))
+            .collect();
+        EnvRegistry { envs }
+    }
+
+    /// Adds `env`, replacing one of the same name.
+    pub fn with(mut self, env: EnvFactory) -> Self {
+        self.envs.retain(|e| e.name() != env.name());
+        self.envs.push(env);
+        self
+    }
+
+    /// The environment called `name`, or an error that lists the registered ones.
+    pub fn get(&self, name: &str) -> Result<EnvFactory> {
+        self.envs
+            .iter()
+            .find(|e| e.name() == name)
+            .cloned()
+            .ok_or_else(|| Error::UnknownEnv {
+                name: name.to_string(),
+                known: if self.envs.is_empty() {
+                    "none".into()
+                } else {
+                    self.names().join(", ")
+                },
+            })
+    }
+
+    /// Registered names, in registration order.
+    pub fn names(&self) -> Vec<&str> {
+        self.envs.iter().map(EnvFactory::name).collect()
+    }
+}

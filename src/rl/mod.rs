@@ -1,0 +1,8 @@
+//! PPO as plain maths over burn tensors, with no Bevy: the Gaussian actor-critic ([`policy`]),
+//! observation and reward normalisation ([`normalize`]), the rollout and GAE ([`rollout`]), and
+//! the losses and the update ([`ppo`]).
+
+pub mod normalize;
+pub mod policy;
+pub mod ppo;
+pub mod rollout;

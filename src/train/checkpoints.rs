@@ -1,0 +1,128 @@
+//! Writing a run's checkpoints, and evaluating them as they are written.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::agent::state::Agent;
+use crate::checkpoint;
+use crate::checkpoint::CoachContent;
+use crate::coach_ecs::state::CoachResource;
+use crate::config::Config;
+use crate::env::{EnvSpec, PhysicsSettings};
+use crate::envs::factory::EnvFactory;
+use crate::episode::StepCounters;
+use crate::error::{Error, Result};
+use crate::eval::evaluate_checkpoint;
+use crate::train::summary::{CheckpointEvaluation, read_evaluations};
+
+/// Evaluates checkpoints as they are written.
+pub(crate) struct Evaluator {
+    pub(crate) episodes: usize,
+    pub(crate) path: PathBuf,
+}
+
+impl Evaluator {
+    pub(crate) fn evaluate(
+        &mut self,
+        env: &EnvFactory,
+        dir: &Path,
+        config: &Config,
+        age_offset: u64,
+    ) -> Result<()> {
+        let checkpoint = checkpoint::load(dir)?;
+        let eval = evaluate_checkpoint(
+            env,
+            &checkpoint,
+            self.episodes,
+            config.eval.seed_start,
+            config.eval.n_envs,
+            PhysicsSettings::from_config(&config.physics),
+        )?;
+        let counters = checkpoint.manifest.counters;
+        let line = CheckpointEvaluation {
+            env_steps: counters.env_steps_total,
+            env_steps_accepted: counters.env_steps_accepted,
+            age: age_offset + counters.env_steps_total,
+            eval,
+        };
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)
+            .map_err(|e| Error::io(&self.path, e))?;
+        writeln!(
+            file,
+            "{}",
+            serde_json::to_string(&line).expect("evaluation serialises")
+        )
+        .map_err(|e| Error::io(&self.path, e))?;
+        Ok(())
+    }
+
+    pub(crate) fn has(&self, env_steps: u64) -> Result<bool> {
+        Ok(read_evaluations(&self.path)?
+            .iter()
+            .any(|e| e.env_steps == env_steps))
+    }
+}
+
+/// Saves the final checkpoint, CoachNet's episode store included. A periodic checkpoint at the
+/// same step (written without the store) is replaced.
+pub(crate) fn final_checkpoint(
+    app: &mut bevy::app::App,
+    run_dir: &Path,
+    spec: &EnvSpec,
+    config: &Config,
+    age_offset: u64,
+) -> Result<PathBuf> {
+    let steps = app.world().resource::<StepCounters>().env_steps_total;
+    let dir = run_dir.join("checkpoints").join(steps.to_string());
+    if dir.exists() && app.world().get_resource::<CoachResource>().is_some() {
+        std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    }
+    save_checkpoint(
+        app,
+        run_dir,
+        spec,
+        config,
+        age_offset,
+        CoachContent::Everything,
+    )
+}
+
+/// Saves `checkpoints/<env_steps_total>/` unless it already exists (a periodic checkpoint that
+/// coincides with the final one). Returns its path.
+pub(crate) fn save_checkpoint(
+    app: &mut bevy::app::App,
+    run_dir: &Path,
+    spec: &EnvSpec,
+    config: &Config,
+    age_offset: u64,
+    content: checkpoint::CoachContent,
+) -> Result<PathBuf> {
+    let counters = *app.world().resource::<StepCounters>();
+    let dir = run_dir
+        .join("checkpoints")
+        .join(counters.env_steps_total.to_string());
+    if dir.exists() {
+        return Ok(dir);
+    }
+    let world = app.world_mut();
+    let mut coach = world.remove_resource::<CoachResource>();
+    let result = {
+        let mut agent = world.resource_mut::<Agent>();
+        checkpoint::save(
+            &dir,
+            agent.state(),
+            coach.as_mut().map(|c| (&*c.coach(), content)),
+            spec,
+            counters,
+            age_offset + counters.env_steps_total,
+            config,
+        )
+    };
+    if let Some(coach) = coach {
+        world.insert_resource(coach);
+    }
+    result.map(|_| dir)
+}

@@ -1,0 +1,16 @@
+//! The training driver: runs the App until the step budget is spent, writing the run directory.
+//!
+//! ```text
+//! <run>/config.toml          the resolved config, every default written out
+//! <run>/metrics.jsonl        one line per PPO update
+//! <run>/checkpoints/<step>/  periodic and final checkpoints
+//! <run>/summary.json         totals, wall time and the held-out evaluation
+//! ```
+
+pub mod checkpoints;
+pub mod metrics;
+pub mod run;
+pub mod summary;
+
+pub use run::{CoachSetup, RunOutcome, RunSetup, TrainOptions, run, train};
+pub use summary::{CheckpointEvaluation, Summary, WALL_CLOCK_KEYS, read_evaluations};

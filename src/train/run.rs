@@ -1,0 +1,551 @@
+//! One training run: setting the App up, the loop that steps it until the budget is spent, and
+//! what is written on the way.
+
+use bevy::app::App;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::Value;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use crate::agent::state::{Agent, AgentMode, AgentState, LearnerFault, UpdateLog, UpdateRecord};
+use crate::app::{add_agent, add_coach, build_app};
+use crate::checkpoint::{self, Checkpoint, CoachContent};
+use crate::coach::predictor::Coach;
+use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, ScoreSource};
+use crate::config::{CoachKind, Config};
+use crate::env::{EnvSpec, PhysicsSettings};
+use crate::envs::factory::EnvFactory;
+use crate::episode::{
+    EpisodeEnd, EpisodeLog, PipelineSettings, Sampler, ScenarioSource, StepCounters,
+};
+use crate::error::{Error, Result};
+use crate::eval::evaluate_checkpoint;
+use crate::pipeline::plugin::CoachNetPlugin;
+use crate::run_dir::{create_run_dir, write_atomic};
+use crate::sampler::AcceptanceRule;
+use crate::seed::splitmix64;
+use crate::telemetry::log::{Telemetry, log_metrics};
+use crate::telemetry::plugin::TelemetryPlugin;
+use crate::telemetry::stream::TelemetrySink;
+use crate::train::checkpoints::{Evaluator, final_checkpoint, save_checkpoint};
+use crate::train::metrics::{EpisodeWindow, MetricsFile, mean, metrics_line};
+use crate::train::summary::Summary;
+
+/// Options of a training run that are not part of its config.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Draw a progress bar on stderr (it is hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+}
+
+/// CoachNet in a training run.
+pub struct CoachSetup {
+    /// Predictors and data.
+    pub coach: Coach,
+    /// What the coach systems do.
+    pub settings: CoachSettings,
+    /// Where prefix scores come from (`None`: nothing is scored).
+    pub scores: Option<ScoreSource>,
+    /// Start collecting once the mean return of the last 100 finished episodes reaches this
+    /// (`None`: as `settings.collect` says from the start).
+    pub collect_after_return: Option<f64>,
+    /// Stop the run once the dataset holds this many new records.
+    pub stop_after_records: Option<usize>,
+    /// Train each predictor for this many minibatch steps before the final checkpoint.
+    pub train_at_end: Option<usize>,
+}
+
+/// Everything about one training run.
+pub struct RunSetup<'a> {
+    /// The resolved config.
+    pub config: &'a Config,
+    /// The environment.
+    pub env: &'a EnvFactory,
+    /// The run directory (new or empty).
+    pub run_dir: &'a Path,
+    /// Progress bar and such.
+    pub options: TrainOptions,
+    /// Continue this agent (weights, optimiser, normalisers, random generators, age) under this
+    /// run's PPO settings and step budget.
+    pub resume: Option<&'a Checkpoint>,
+    /// CoachNet, if in the loop.
+    pub coach: Option<CoachSetup>,
+    /// Evaluate the starting point and every checkpoint on this many held-out episodes, into
+    /// `evaluations.jsonl` (not counted in the training wall time).
+    pub evaluate_checkpoints: Option<usize>,
+    /// Rerun telemetry, when a sink is open.
+    pub telemetry: Option<TelemetrySink>,
+}
+
+/// What a run leaves besides its directory.
+pub struct RunOutcome {
+    /// `summary.json`.
+    pub summary: Summary,
+    /// The final checkpoint directory.
+    pub final_checkpoint: PathBuf,
+}
+
+/// Trains on `config` into `run_dir` and evaluates the result. The directory must be new or
+/// empty; the config is validated before anything is written.
+pub fn train(
+    config: &Config,
+    env: &EnvFactory,
+    run_dir: &Path,
+    options: &TrainOptions,
+) -> Result<Summary> {
+    let outcome = run(RunSetup {
+        config,
+        env,
+        run_dir,
+        options: options.clone(),
+        resume: None,
+        coach: None,
+        evaluate_checkpoints: None,
+        telemetry: None,
+    })?;
+    Ok(outcome.summary)
+}
+
+/// Runs a training run as `setup` says, in four steps: check the setup (nothing is written for a
+/// bad one), build the App, step it until the budget is spent, then write the final checkpoint,
+/// evaluate it and write `summary.json`.
+pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
+    let rule = check(&setup)?;
+    create_run_dir(setup.run_dir)?;
+    write_atomic(
+        &setup.run_dir.join("config.toml"),
+        setup.config.to_toml().as_bytes(),
+    )?;
+    let progress = setup.options.progress;
+    let mut session = Session::build(setup, rule)?;
+    let stepped = session.train(progress)?;
+    session.finish(stepped)
+}
+
+/// The acceptance rule of the run, once the setup is known to be consistent.
+fn check(setup: &RunSetup<'_>) -> Result<AcceptanceRule> {
+    setup.config.validate()?;
+    let rule = AcceptanceRule::from_config(&setup.config.sampler, setup.config.total_steps);
+    let scored = setup.coach.as_ref().and_then(|c| c.scores).is_some();
+    if rule.needs_scores() && !scored {
+        return Err(Error::InvalidConfig(
+            "sampler.rule = \"coachnet\" needs a trained CoachNet (run `coachnet experiment`, \
+             which trains one in stage 1)"
+                .into(),
+        ));
+    }
+    Ok(rule)
+}
+
+/// A run in progress: its App and what the loop needs besides it.
+struct Session<'a> {
+    config: &'a Config,
+    env: &'a EnvFactory,
+    run_dir: &'a Path,
+    app: App,
+    spec: EnvSpec,
+    /// The agent's age when the run started (0 for a fresh agent).
+    age_offset: u64,
+    telemetry: Option<TelemetrySink>,
+    evaluator: Option<Evaluator>,
+    collect_after_return: Option<f64>,
+    stop_after_records: Option<usize>,
+    train_at_end: Option<usize>,
+}
+
+/// What the training loop measured.
+struct Stepped {
+    /// Training time: the loop's wall clock less checkpointing and evaluation.
+    wall_seconds: f64,
+    /// Checkpointing and evaluation inside the loop.
+    evaluation_seconds: f64,
+    /// The step at which CoachNet's collection started.
+    collection_started_at: Option<u64>,
+}
+
+/// Whether the loop goes on.
+enum Flow {
+    Continue,
+    Stop,
+}
+
+/// What the loop carries from one control step to the next.
+struct LoopState {
+    metrics: MetricsFile,
+    bar: ProgressBar,
+    started: Instant,
+    window: EpisodeWindow,
+    recent_returns: VecDeque<f64>,
+    last_return: Option<f64>,
+    records_at_start: Option<u64>,
+    collection_started_at: Option<u64>,
+    /// Checkpoint writing and evaluation inside the loop: not training, not in `wall_seconds`.
+    paused: Duration,
+    next_checkpoint: u64,
+    /// Where the last steps-per-second figure was taken: time and total env steps.
+    sps_mark: (Instant, u64),
+}
+
+impl<'a> Session<'a> {
+    /// Builds the App: the environment, the pipeline with the run's rule and seeds, the agent
+    /// (fresh or continued), CoachNet and telemetry when set up.
+    fn build(setup: RunSetup<'a>, rule: AcceptanceRule) -> Result<Self> {
+        let RunSetup {
+            config,
+            env,
+            run_dir,
+            options: _,
+            resume,
+            coach,
+            evaluate_checkpoints,
+            telemetry,
+        } = setup;
+        let age_offset = resume.map_or(0, |c| c.manifest.age);
+        let pipeline = CoachNetPlugin {
+            settings: PipelineSettings {
+                n_envs: config.n_envs,
+                prefix_len: config.sampler.prefix_len as u32,
+                judge_seed: splitmix64(config.seed ^ 0x1d9e),
+                physics: PhysicsSettings::from_config(&config.physics),
+            },
+            scenarios: ScenarioSource::Training {
+                run_seed: config.seed,
+            },
+            rule,
+        };
+        let (stop_after_records, collect_after_return, train_at_end) =
+            coach.as_ref().map_or((None, None, None), |c| {
+                (c.stop_after_records, c.collect_after_return, c.train_at_end)
+            });
+        let mut spec_out: Option<EnvSpec> = None;
+        let app = build_app(env, pipeline, |app, spec| {
+            spec_out = Some(spec.clone());
+            let agent = match resume {
+                Some(checkpoint) => {
+                    // The weights, optimiser state, normalisers and generators continue; the
+                    // hyperparameters and the step budget (for annealing) are this run's.
+                    let mut agent = checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?;
+                    agent.ppo = config.ppo.clone();
+                    agent.total_steps = config.total_steps;
+                    agent
+                }
+                None => AgentState::new(config, spec, AgentMode::Train)?,
+            };
+            add_agent(app, agent);
+            if let Some(setup) = coach {
+                add_coach(
+                    app,
+                    setup.coach,
+                    CoachSettings {
+                        age_offset,
+                        ..setup.settings
+                    },
+                    setup.scores,
+                );
+            }
+            if let Some(sink) = &telemetry {
+                app.add_plugins(TelemetryPlugin {
+                    telemetry: Telemetry::new(
+                        sink.rec.clone(),
+                        config.telemetry.clone(),
+                        config.sampler.prefix_len,
+                        &sink.root,
+                        age_offset,
+                    ),
+                });
+            }
+            Ok(())
+        })?;
+        Ok(Session {
+            config,
+            env,
+            run_dir,
+            app,
+            spec: spec_out.expect("build_app calls the setup"),
+            age_offset,
+            telemetry,
+            evaluator: evaluate_checkpoints.map(|episodes| Evaluator {
+                episodes,
+                path: run_dir.join("evaluations.jsonl"),
+            }),
+            collect_after_return,
+            stop_after_records,
+            train_at_end,
+        })
+    }
+
+    /// Saves a checkpoint at the current step (see [`save_checkpoint`]).
+    fn checkpoint(&mut self, content: CoachContent) -> Result<PathBuf> {
+        save_checkpoint(
+            &mut self.app,
+            self.run_dir,
+            &self.spec,
+            self.config,
+            self.age_offset,
+            content,
+        )
+    }
+
+    /// Saves a checkpoint and evaluates it when checkpoints are evaluated.
+    fn checkpoint_and_evaluate(&mut self) -> Result<PathBuf> {
+        let dir = self.checkpoint(CoachContent::Models)?;
+        if let Some(evaluator) = &mut self.evaluator {
+            evaluator.evaluate(self.env, &dir, self.config, self.age_offset)?;
+        }
+        Ok(dir)
+    }
+
+    /// Steps the App until the budget is spent (or stage 1 has collected its episodes),
+    /// writing `metrics.jsonl` and the periodic checkpoints on the way.
+    fn train(&mut self, progress: bool) -> Result<Stepped> {
+        let config = self.config;
+        let metrics = MetricsFile::create(&self.run_dir.join("metrics.jsonl"))?;
+        let bar = if progress {
+            ProgressBar::new(config.total_steps)
+        } else {
+            ProgressBar::hidden()
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        if self.evaluator.is_some() {
+            // The starting point, for the evaluation curve.
+            self.checkpoint_and_evaluate()?;
+        }
+        let mut state = LoopState {
+            metrics,
+            bar,
+            started: Instant::now(),
+            window: EpisodeWindow::default(),
+            recent_returns: VecDeque::new(),
+            last_return: None,
+            records_at_start: None,
+            collection_started_at: None,
+            paused: Duration::ZERO,
+            next_checkpoint: if config.checkpoint.every_steps > 0 {
+                config.checkpoint.every_steps
+            } else {
+                u64::MAX
+            },
+            sps_mark: (Instant::now(), 0),
+        };
+        loop {
+            let counters = *self.app.world().resource::<StepCounters>();
+            if counters.env_steps_total >= config.total_steps {
+                break;
+            }
+            if let Flow::Stop = self.step(&mut state)? {
+                break;
+            }
+        }
+        let wall_seconds = (state.started.elapsed() - state.paused).as_secs_f64();
+        state.bar.finish_and_clear();
+        Ok(Stepped {
+            wall_seconds,
+            evaluation_seconds: state.paused.as_secs_f64(),
+            collection_started_at: state.collection_started_at,
+        })
+    }
+
+    /// One control step (`app.update()`: Act to Learn), then what the driver does with it:
+    /// episode figures, the start of CoachNet's collection, a learner fault, the metrics lines
+    /// of the updates that ran, and a periodic checkpoint.
+    fn step(&mut self, state: &mut LoopState) -> Result<Flow> {
+        self.app.update();
+        let world = self.app.world_mut();
+        for episode in world.resource_mut::<EpisodeLog>().finished.drain(..) {
+            if episode.end != EpisodeEnd::Rejected {
+                state.recent_returns.push_back(episode.episode_return);
+                if state.recent_returns.len() > 100 {
+                    state.recent_returns.pop_front();
+                }
+            }
+            state.window.add(&episode);
+        }
+        if let Some(log) = world.get_resource_mut::<CoachLog>() {
+            let log = log.into_inner();
+            state.window.scores.append(&mut log.scores);
+            state.window.finetunes.append(&mut log.finetunes);
+            state.window.stored += std::mem::take(&mut log.stored);
+        }
+        if let Some(threshold) = self.collect_after_return
+            && state.recent_returns.len() == 100
+            && state.recent_returns.iter().sum::<f64>() / 100.0 >= threshold
+            && let Some(mut settings) = world.get_resource_mut::<CoachSettings>()
+            && !settings.collect
+        {
+            settings.collect = true;
+            state.collection_started_at = Some(world.resource::<StepCounters>().env_steps_total);
+            // The agent version at which collection starts, for CoachNet's evaluation.
+            let pause = Instant::now();
+            self.checkpoint(CoachContent::Models)?;
+            state.pause_since(pause);
+            return Ok(Flow::Continue);
+        }
+        if let Some(fault) = world.resource::<LearnerFault>().0.clone() {
+            return Err(Error::NonFinite(format!("learner stopped: {fault}")));
+        }
+        let records: Vec<UpdateRecord> = world
+            .resource_mut::<UpdateLog>()
+            .records
+            .drain(..)
+            .collect();
+        let counters = *world.resource::<StepCounters>();
+        let mu = world.resource::<Sampler>().mu();
+        let stored = world
+            .get_resource_mut::<CoachResource>()
+            .map(|mut c| c.coach().dataset.inserted);
+        for record in records {
+            self.write_metrics(state, &record, &counters, mu, stored)?;
+        }
+        state
+            .bar
+            .set_position(counters.env_steps_total.min(self.config.total_steps));
+        if counters.env_steps_total >= state.next_checkpoint {
+            let pause = Instant::now();
+            self.checkpoint_and_evaluate()?;
+            state.pause_since(pause);
+            state.next_checkpoint += self.config.checkpoint.every_steps;
+        }
+        if let (Some(limit), Some(stored)) = (self.stop_after_records, stored) {
+            let start = *state.records_at_start.get_or_insert(stored);
+            if stored - start >= limit as u64 {
+                return Ok(Flow::Stop);
+            }
+        }
+        Ok(Flow::Continue)
+    }
+
+    /// One line of `metrics.jsonl` for an update, to the file, to Rerun and to the progress
+    /// bar; the episode window starts afresh.
+    fn write_metrics(
+        &self,
+        state: &mut LoopState,
+        record: &UpdateRecord,
+        counters: &StepCounters,
+        mu: f32,
+        stored: Option<u64>,
+    ) -> Result<()> {
+        let (t0, s0) = state.sps_mark;
+        let dt = t0.elapsed().as_secs_f64().max(1e-9);
+        let sps = (counters.env_steps_total - s0) as f64 / dt;
+        state.sps_mark = (Instant::now(), counters.env_steps_total);
+        let line = metrics_line(
+            record,
+            counters,
+            &state.window,
+            mu,
+            stored,
+            sps,
+            state.started.elapsed().as_secs_f64(),
+        );
+        state.metrics.write_line(&line)?;
+        if let (Some(sink), Ok(Value::Object(map))) =
+            (&self.telemetry, serde_json::from_str::<Value>(&line))
+        {
+            log_metrics(&sink.rec, &sink.root, self.age_offset, &map);
+        }
+        if let Value::Number(r) = mean(&state.window.returns) {
+            state.last_return = r.as_f64();
+        }
+        state.bar.set_message(format!(
+            "| return {} | {:.0} steps/s",
+            state
+                .last_return
+                .map_or("-".to_string(), |r| format!("{r:.1}")),
+            sps
+        ));
+        state.window = EpisodeWindow::default();
+        Ok(())
+    }
+
+    /// The end of the run: CoachNet's training at the end (stage 1), the final checkpoint (with
+    /// the episode store) and its evaluation, then the held-out evaluation and `summary.json`.
+    fn finish(mut self, stepped: Stepped) -> Result<RunOutcome> {
+        let config = self.config;
+        if let Some(steps) = self.train_at_end
+            && let Some(mut coach) = self.app.world_mut().get_resource_mut::<CoachResource>()
+        {
+            let coach = coach.coach();
+            for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+                coach.train(kind, steps)?;
+            }
+        }
+        let final_dir = final_checkpoint(
+            &mut self.app,
+            self.run_dir,
+            &self.spec,
+            config,
+            self.age_offset,
+        )?;
+        let counters = *self.app.world().resource::<StepCounters>();
+        if let Some(evaluator) = &mut self.evaluator
+            && !evaluator.has(counters.env_steps_total)?
+        {
+            evaluator.evaluate(self.env, &final_dir, config, self.age_offset)?;
+        }
+        let updates = self.app.world_mut().resource_mut::<Agent>().state().updates;
+        let (coach_score_seconds, coach_finetune_seconds) = self
+            .app
+            .world()
+            .get_resource::<CoachLog>()
+            .map_or((0.0, 0.0), |l| (l.score_seconds, l.finetune_seconds));
+        drop(self.app);
+
+        let checkpoint = checkpoint::load(&final_dir)?;
+        let eval = evaluate_checkpoint(
+            self.env,
+            &checkpoint,
+            config.eval.episodes,
+            config.eval.seed_start,
+            config.eval.n_envs,
+            PhysicsSettings::from_config(&config.physics),
+        )?;
+        let wall_seconds = stepped.wall_seconds;
+        let summary = Summary {
+            env: self.spec.name.clone(),
+            sampler: config.sampler.rule.name().to_string(),
+            seed: config.seed,
+            env_steps_total: counters.env_steps_total,
+            env_steps_accepted: counters.env_steps_accepted,
+            episodes: counters.episodes_finished,
+            episodes_rejected: counters.episodes_rejected,
+            verdicts: counters.verdicts,
+            updates,
+            wall_seconds,
+            env_steps_per_second: counters.env_steps_total as f64 / wall_seconds.max(1e-9),
+            evaluation_seconds: stepped.evaluation_seconds,
+            coach_score_seconds,
+            coach_finetune_seconds,
+            age: self.age_offset + counters.env_steps_total,
+            collection_started_at: stepped.collection_started_at,
+            checkpoint: final_dir
+                .strip_prefix(self.run_dir)
+                .unwrap_or(&final_dir)
+                .display()
+                .to_string(),
+            eval,
+        };
+        let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+        write_atomic(&self.run_dir.join("summary.json"), text.as_bytes())?;
+        Ok(RunOutcome {
+            summary,
+            final_checkpoint: final_dir,
+        })
+    }
+}
+
+impl LoopState {
+    /// Counts the time since `pause` as checkpointing, not training, for the wall time and for
+    /// the next steps-per-second figure.
+    fn pause_since(&mut self, pause: Instant) {
+        let paused = pause.elapsed();
+        self.sps_mark.0 += paused;
+        self.paused += paused;
+    }
+}

@@ -1,0 +1,86 @@
+//! What a training run leaves to be read: `summary.json` and the lines of
+//! `evaluations.jsonl`.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::error::Result;
+use crate::eval::EvalReport;
+use crate::run_dir::read_jsonl;
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Environment name.
+    pub env: String,
+    /// Acceptance rule (`vmc`).
+    pub sampler: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Every environment step taken, rejected prefixes included.
+    pub env_steps_total: u64,
+    /// Steps of accepted episodes (the ones the learner saw).
+    pub env_steps_accepted: u64,
+    /// Episodes finished during training.
+    pub episodes: u64,
+    /// Episodes rejected after their prefix.
+    pub episodes_rejected: u64,
+    /// Verdicts given by the Judge stage.
+    pub verdicts: u64,
+    /// PPO updates.
+    pub updates: u64,
+    /// Wall-clock seconds of the training loop (periodic checkpoint writing and evaluation
+    /// excluded).
+    pub wall_seconds: f64,
+    /// `env_steps_total / wall_seconds`, end to end (stepping, inference, updates).
+    pub env_steps_per_second: f64,
+    /// Wall-clock seconds spent writing and evaluating periodic checkpoints during the run.
+    pub evaluation_seconds: f64,
+    /// Of `wall_seconds`: CoachNet scoring prefixes.
+    pub coach_score_seconds: f64,
+    /// Of `wall_seconds`: CoachNet fine-tuning.
+    pub coach_finetune_seconds: f64,
+    /// The agent's age at the end, in environment steps over all stages.
+    pub age: u64,
+    /// Step at which CoachNet's data collection started (stage 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collection_started_at: Option<u64>,
+    /// The final checkpoint, relative to the run directory.
+    pub checkpoint: String,
+    /// Held-out evaluation of the final checkpoint.
+    pub eval: EvalReport,
+}
+
+/// Keys of `metrics.jsonl` and `summary.json` that depend on the wall clock; everything else is
+/// a function of the config and seed.
+pub const WALL_CLOCK_KEYS: &[&str] = &[
+    "charts/sps",
+    "time/update_seconds",
+    "time/elapsed_seconds",
+    "wall_seconds",
+    "env_steps_per_second",
+    "evaluation_seconds",
+    "coach_score_seconds",
+    "coach_finetune_seconds",
+];
+
+/// One line of `evaluations.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointEvaluation {
+    /// Environment steps of this run at the checkpoint.
+    pub env_steps: u64,
+    /// Accepted steps of this run at the checkpoint.
+    pub env_steps_accepted: u64,
+    /// The agent's age over all stages.
+    pub age: u64,
+    /// The held-out evaluation.
+    pub eval: EvalReport,
+}
+
+/// Reads `evaluations.jsonl` (empty if absent).
+pub fn read_evaluations(path: &Path) -> Result<Vec<CheckpointEvaluation>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    read_jsonl(path)
+}
