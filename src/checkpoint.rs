@@ -277,6 +277,16 @@ pub fn load(path: &Path) -> Result<Checkpoint> {
         ));
     }
     let config = Config::load(&dir.join(CONFIG_FILE))?;
+    if config.env.name != manifest.env.name {
+        return Err(Error::checkpoint(
+            dir.join(CONFIG_FILE),
+            format!(
+                "names environment `{}`, but the agent in {AGENT_FILE} was trained on `{}`; \
+                 restore the checkpoint's own config.toml",
+                config.env.name, manifest.env.name
+            ),
+        ));
+    }
     Ok(Checkpoint {
         dir,
         manifest,

@@ -21,7 +21,7 @@ use std::path::PathBuf;
 use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
-use crate::coach::metrics::to_markdown;
+use crate::coach::metrics::{CoachEvalReport, to_markdown};
 use crate::coach_eval::coach_eval;
 use crate::config::{Config, DEFAULT_EXPERIMENT, DEFAULT_PRESET, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
@@ -31,6 +31,7 @@ use crate::predictability::measure_predictability;
 use crate::registry::EnvRegistry;
 use crate::replay;
 use crate::run_dir::fresh_run_dir;
+use crate::seed::MAX_EVAL_SEED;
 use crate::telemetry::layout::send_layout;
 use crate::telemetry::log::Telemetry;
 use crate::telemetry::stream::{self, RerunMode, TelemetrySink};
@@ -99,7 +100,7 @@ struct CoachEvalArgs {
     #[arg(long, default_value = "2000000..2000100")]
     seeds: String,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
     n_envs: usize,
     /// Also write the Markdown tables to this file (they always go to stderr).
     #[arg(long)]
@@ -118,10 +119,10 @@ struct PredictabilityArgs {
     #[arg(long, default_value = "5000000..5000030")]
     seeds: String,
     /// Episodes per scenario seed (each with its own action noise).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = at_least_two)]
     repeats: usize,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
     n_envs: usize,
     /// Act with the mean action (as at test time) instead of sampling: every repeat is then the
     /// same episode.
@@ -135,16 +136,16 @@ struct BenchArgs {
     #[arg(long)]
     env: String,
     /// Instances stepped in lock-step.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = at_least_one)]
     n_envs: usize,
     /// Environment steps to time (after a warm-up of 200 control steps).
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = 100_000, value_parser = at_least_one_step)]
     steps: u64,
     /// `separate` (one world per instance) or `shared`.
     #[arg(long, default_value = "separate")]
     worlds: String,
     /// Threads stepping separate worlds.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = at_least_one)]
     threads: usize,
     /// Also record rapier's timers (slower; for profiling, not for headline figures).
     #[arg(long)]
@@ -182,13 +183,13 @@ struct EvalArgs {
     #[arg(long)]
     checkpoint: PathBuf,
     /// Number of episodes.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = at_least_one)]
     episodes: usize,
     /// First scenario seed; episodes use seed-start .. seed-start + episodes.
     #[arg(long, default_value_t = 1_000_000)]
     seed_start: u64,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
     n_envs: usize,
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "off")]
@@ -207,7 +208,7 @@ struct ReplayArgs {
     #[arg(long)]
     hardest: Option<usize>,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
     n_envs: usize,
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "spawn")]
@@ -285,9 +286,9 @@ fn flush(rec: &Option<rerun::RecordingStream>) {
 }
 
 fn run_replay(registry: &EnvRegistry, args: ReplayArgs) -> Result<()> {
+    let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let env = registry.get(&checkpoint.manifest.env.name)?;
-    let seeds = parse_seeds(&args.seeds)?;
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let sink = rec.as_ref().map(|rec| TelemetrySink {
         rec: rec.clone(),
@@ -299,7 +300,31 @@ fn run_replay(registry: &EnvRegistry, args: ReplayArgs) -> Result<()> {
     Ok(())
 }
 
-/// Parses `1,2,3`, `1..4` (end exclusive) or a mix: `1..3,7`.
+/// A count that must be at least 1 (episodes, instances, steps, threads).
+fn at_least_one(text: &str) -> std::result::Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// Repeats per scenario: a scenario's failure rate needs two episodes at least.
+fn at_least_two(text: &str) -> std::result::Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if n < 2 => Err("must be at least 2".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// A step count that must be at least 1.
+fn at_least_one_step(text: &str) -> std::result::Result<u64, String> {
+    at_least_one(text).map(|n| n as u64)
+}
+
+/// Parses `1,2,3`, `1..4` (end exclusive) or a mix: `1..3,7`. Each seed may appear once: a seed
+/// is one run or one scenario, so a repeat would count it twice.
 fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     let mut seeds = Vec::new();
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
@@ -319,6 +344,13 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>> {
         }
     }
     anyhow::ensure!(!seeds.is_empty(), "no seeds in `{text}`");
+    let mut seen = std::collections::HashSet::new();
+    if let Some(repeated) = seeds.iter().find(|&&seed| !seen.insert(seed)) {
+        anyhow::bail!(
+            "seed {repeated} appears more than once in `{text}`: list each seed once (a seed is \
+             one run, or one scenario; `predictability --repeats` runs a scenario several times)"
+        );
+    }
     Ok(seeds)
 }
 
@@ -357,6 +389,39 @@ fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Result<()> {
 }
 
 fn run_coach_eval(registry: &EnvRegistry, args: CoachEvalArgs) -> Result<()> {
+    let seeds = parse_seeds(&args.seeds)?;
+    // Opened before the work, so that a path that cannot be written fails at once; removed
+    // again if the work fails.
+    let markdown_file = args
+        .markdown
+        .as_ref()
+        .map(|path| {
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
+        })
+        .transpose()?;
+    let report = held_out_quality(registry, &args, &seeds);
+    if let (Err(_), Some(path)) = (&report, &args.markdown) {
+        let _ = std::fs::remove_file(path);
+    }
+    let report = report?;
+    let markdown = to_markdown(&report);
+    eprintln!("{markdown}");
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    if let (Some(mut file), Some(path)) = (markdown_file, &args.markdown) {
+        use std::io::Write;
+        file.write_all(markdown.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `coach-eval`'s Table 1: the checkpoint's agent on `seeds`, scored by its CoachNet (or the
+/// one of `--coach`).
+fn held_out_quality(
+    registry: &EnvRegistry,
+    args: &CoachEvalArgs,
+    seeds: &[u64],
+) -> Result<CoachEvalReport> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let coach = match &args.coach {
         Some(path) => checkpoint::load(path)?,
@@ -368,28 +433,20 @@ fn run_coach_eval(registry: &EnvRegistry, args: CoachEvalArgs) -> Result<()> {
         coach.dir.display()
     );
     let env = registry.get(&checkpoint.manifest.env.name)?;
-    let seeds = parse_seeds(&args.seeds)?;
-    let report = coach_eval(
+    Ok(coach_eval(
         &env,
         &checkpoint,
         &coach,
-        &seeds,
+        seeds,
         args.n_envs,
         PhysicsSettings::from_config(&checkpoint.config.physics),
-    )?;
-    let markdown = to_markdown(&report);
-    eprintln!("{markdown}");
-    if let Some(path) = args.markdown {
-        std::fs::write(&path, &markdown).with_context(|| format!("writing {}", path.display()))?;
-    }
-    println!("{}", serde_json::to_string_pretty(&report)?);
-    Ok(())
+    )?)
 }
 
 fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
+    let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let env = registry.get(&checkpoint.manifest.env.name)?;
-    let seeds = parse_seeds(&args.seeds)?;
     let report = measure_predictability(
         &env,
         &checkpoint,
@@ -426,10 +483,9 @@ fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
             args.worlds
         )
     })?;
-    anyhow::ensure!(args.n_envs >= 1, "--n-envs must be at least 1");
     let physics = PhysicsSettings {
         layout,
-        threads: args.threads.max(1),
+        threads: args.threads,
         counters: args.profile,
     };
     let report = bench::run(&env, args.n_envs, args.steps, physics, args.seed)?;
@@ -531,7 +587,7 @@ fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
     let env = registry.get(&checkpoint.manifest.env.name)?;
     let physics = PhysicsSettings::from_config(&checkpoint.config.physics);
     let rec = open_rerun(&args.rerun, &[String::new()])?;
-    let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.episodes as u64).collect();
+    let seeds = eval_seeds(args.seed_start, args.episodes)?;
     let telemetry = rec.as_ref().map(|rec| {
         Telemetry::new(
             rec.clone(),
@@ -553,6 +609,22 @@ fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
     let report = EvalReport::from_episodes(&finished);
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
+}
+
+/// `episodes` evaluation seeds from `start`, all of them evaluation seeds (below the training
+/// range, and without wrapping around).
+fn eval_seeds(start: u64, episodes: usize) -> Result<Vec<u64>> {
+    let end = start
+        .checked_add(episodes as u64)
+        .filter(|&end| end <= MAX_EVAL_SEED + 1)
+        .with_context(|| {
+            format!(
+                "--seed-start {start} with --episodes {episodes} runs past the largest \
+                 evaluation seed {MAX_EVAL_SEED} (seeds above it are training seeds); use a \
+                 smaller --seed-start"
+            )
+        })?;
+    Ok((start..end).collect())
 }
 
 fn run_config(args: ConfigArgs) -> Result<()> {

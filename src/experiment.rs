@@ -24,7 +24,7 @@ use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
 use crate::report::SeedRuns;
-use crate::run_dir::{create_run_dir, write_atomic};
+use crate::run_dir::{create_run_dir, read_jsonl, write_atomic};
 use crate::telemetry::log::log_coach_quality;
 use crate::telemetry::stream::TelemetrySink;
 use crate::train::{CoachSetup, RunSetup, TrainOptions, run};
@@ -72,6 +72,14 @@ fn collection_checkpoints(stage1: &Path, started: Option<u64>) -> Result<Vec<Pat
         .collect())
 }
 
+/// The mean episode return of a run's last metrics line, if any episode finished in it.
+fn last_training_return(run_dir: &Path) -> Result<Option<f64>> {
+    let lines: Vec<serde_json::Value> = read_jsonl(&run_dir.join("metrics.jsonl"))?;
+    Ok(lines
+        .last()
+        .and_then(|line| line["charts/episode_return"].as_f64()))
+}
+
 /// The entity-path prefix of one run of an experiment in its Rerun recording.
 pub fn telemetry_root(seed: u64, stage: &str) -> String {
     format!("seed-{seed}/{stage}/")
@@ -99,6 +107,13 @@ pub fn run_experiment(
         return Err(Error::InvalidConfig(
             "--seeds must name at least one seed".into(),
         ));
+    }
+    let mut seen = std::collections::HashSet::new();
+    if let Some(repeated) = seeds.iter().find(|&&seed| !seen.insert(seed)) {
+        return Err(Error::InvalidConfig(format!(
+            "training seed {repeated} is listed twice; each training seed is one run of every \
+             stage, so list each once"
+        )));
     }
     create_run_dir(out)?;
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
@@ -156,12 +171,39 @@ pub fn run_experiment(
         let records = coach.dataset.len();
         let failures = coach.dataset.failures();
         if records == 0 {
+            let threshold = config.coach.collect_after_return;
+            let budget = config.experiment.stage1_max_steps;
+            let finished = outcome.summary.episodes - outcome.summary.episodes_rejected;
+            let why = if finished < 100 {
+                format!(
+                    "only {finished} episodes finished within experiment.stage1_max_steps = \
+                     {budget} steps, and collection waits for the mean return of the last 100 \
+                     to reach coach.collect_after_return = {threshold}; raise \
+                     experiment.stage1_max_steps"
+                )
+            } else {
+                let last = last_training_return(&stage1_dir)?
+                    .map_or("none".to_string(), |r| format!("{r:.1}"));
+                format!(
+                    "the mean return of the last 100 training episodes never reached \
+                     coach.collect_after_return = {threshold} within \
+                     experiment.stage1_max_steps = {budget} steps (the last update's episodes \
+                     returned {last} on average); lower coach.collect_after_return or raise \
+                     experiment.stage1_max_steps"
+                )
+            };
             return Err(Error::InvalidConfig(format!(
-                "seed {seed}: stage 1 never reached a mean return of {} within {} steps, so \
-                 CoachNet has no data; lower coach.collect_after_return or raise \
-                 experiment.stage1_max_steps",
-                config.coach.collect_after_return, config.experiment.stage1_max_steps
+                "seed {seed}: stage 1 collected no episode for CoachNet: {why}"
             )));
+        }
+        let asked = config.coach.stage1_episodes.min(config.coach.capacity);
+        if records < asked {
+            eprintln!(
+                "warning: seed {seed}: stage 1 reached its cap of experiment.stage1_max_steps = \
+                 {} steps with {records} of the {asked} episodes coach.stage1_episodes asks for; \
+                 CoachNet is trained on those",
+                config.experiment.stage1_max_steps
+            );
         }
         eprintln!(
             "seed {seed}: stage 1 done at {} steps; CoachNet trained on {records} episodes ({failures} failed within H)",

@@ -69,7 +69,10 @@ impl Config {
     /// Reads a resolved config file (as written into a run directory).
     pub fn load(path: &Path) -> Result<Config> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Config::from_layers(&text, &[])
+        Config::from_layers(&text, &[]).map_err(|e| Error::Serde {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })
     }
 
     /// The config as TOML, every key written out.
@@ -84,6 +87,12 @@ pub fn preset_or_file(source: &str) -> Result<String> {
         return Ok((*text).to_string());
     }
     let path = Path::new(source);
+    if path.is_dir() {
+        return Err(Error::InvalidConfig(format!(
+            "`{source}` is a directory; --config takes a preset name or a TOML file (a run's \
+             resolved config is its config.toml)"
+        )));
+    }
     if path.is_file() {
         return std::fs::read_to_string(path).map_err(|e| Error::io(path, e));
     }

@@ -50,6 +50,26 @@ impl Config {
         float_range_open_low("ppo.reward_clip", p.reward_clip as f64, 0.0, 1e6)?;
         float_range_open_low("ppo.adam_epsilon", p.adam_epsilon as f64, 0.0, 1.0)?;
         int_range("ppo.learner_threads", p.learner_threads as u64, 1, 2)?;
+        let rollout = self.batch_size() as u64;
+        for (key, steps) in [
+            ("total_steps", self.total_steps),
+            (
+                "experiment.stage1_max_steps",
+                self.experiment.stage1_max_steps,
+            ),
+            ("experiment.stage2_steps", self.experiment.stage2_steps),
+        ] {
+            if steps < rollout {
+                return Err(out_of_range(
+                    key,
+                    &steps.to_string(),
+                    &format!(
+                        "at least one rollout, ppo.n_steps * n_envs = {rollout} steps, or no PPO \
+                         update would run"
+                    ),
+                ));
+            }
+        }
         int_range(
             "sampler.prefix_len",
             self.sampler.prefix_len as u64,

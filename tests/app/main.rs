@@ -4,6 +4,7 @@
 mod adversarial;
 mod cartpole_physics;
 mod cli;
+mod hostile;
 mod locomotion;
 mod pipeline;
 mod support;

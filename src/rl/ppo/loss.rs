@@ -185,31 +185,23 @@ mod tests {
             grads.register(bias.id, Tensor::<1>::from_floats([4.0], &device));
             grads
         };
+        let bias = layer.bias.as_ref().expect("a bias").id;
+        let values = |grads: &GradientsParams| -> (Vec<f32>, Vec<f32>) {
+            let weight = grads.get::<2>(layer.weight.id).unwrap().into_data();
+            let bias = grads.get::<1>(bias).unwrap().into_data();
+            (
+                weight.try_to_vec::<f32>().unwrap(),
+                bias.try_to_vec::<f32>().unwrap(),
+            )
+        };
         // Under the limit: untouched, and the norm is reported.
         let mut grads = grads_of(&layer);
         assert!((clip_global_grad_norm(&layer, &mut grads, 10.0) - 5.0).abs() < 1e-6);
-        let w: Vec<f32> = grads
-            .get::<2>(layer.weight.id)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
-        assert_eq!(w, vec![3.0, 0.0]);
+        assert_eq!(values(&grads), (vec![3.0, 0.0], vec![4.0]));
         // Over it: every gradient scaled by 1 / 5, so the new norm is 1.
         let mut grads = grads_of(&layer);
         assert!((clip_global_grad_norm(&layer, &mut grads, 1.0) - 5.0).abs() < 1e-6);
-        let w: Vec<f32> = grads
-            .get::<2>(layer.weight.id)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
-        let b: Vec<f32> = grads
-            .get::<1>(layer.bias.as_ref().unwrap().id)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let (w, b) = values(&grads);
         assert!((w[0] - 0.6).abs() < 1e-6 && w[1] == 0.0, "{w:?}");
         assert!((b[0] - 0.8).abs() < 1e-6, "{b:?}");
     }

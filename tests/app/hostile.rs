@@ -1,0 +1,246 @@
+//! Hostile input, as a new user types it: each is a clear error that names what to fix, before
+//! any work is done or anything is written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use crate::support::temp_dir;
+
+fn coachnet(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(args)
+        .output()
+        .expect("run coachnet")
+}
+
+/// Asserts that the command failed and that its stderr holds every one of `needles`; returns
+/// the stderr.
+fn fails_saying(res: &Output, needles: &[&str]) -> String {
+    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
+    assert!(!res.status.success(), "succeeded: {stderr}");
+    for needle in needles {
+        assert!(stderr.contains(needle), "stderr lacks `{needle}`: {stderr}");
+    }
+    stderr
+}
+
+/// A smoke-trained run directory, trained once per test binary into `CARGO_TARGET_TMPDIR`.
+fn trained() -> &'static Path {
+    static RUN: OnceLock<PathBuf> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("hostile-smoke-run");
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+        let res = coachnet(&[
+            "train",
+            "--config",
+            "smoke",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "total_steps=1024",
+        ]);
+        assert!(
+            res.status.success(),
+            "{}",
+            String::from_utf8_lossy(&res.stderr)
+        );
+        dir
+    })
+}
+
+/// A copy of the trained run's final checkpoint, to spoil.
+fn checkpoint_copy(tag: &str) -> crate::support::Scratch {
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(trained().join("summary.json")).unwrap()).unwrap();
+    let source = trained().join(summary["checkpoint"].as_str().unwrap());
+    let copy = temp_dir(tag);
+    std::fs::create_dir_all(&*copy).unwrap();
+    for entry in std::fs::read_dir(&source).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), copy.join(entry.file_name())).unwrap();
+    }
+    copy
+}
+
+#[test]
+fn eval_of_zero_episodes_is_refused() {
+    let res = coachnet(&["eval", "--checkpoint", "nowhere", "--episodes", "0"]);
+    fails_saying(&res, &["--episodes", "at least 1"]);
+}
+
+#[test]
+fn eval_seeds_may_not_run_past_the_evaluation_range() {
+    let res = coachnet(&[
+        "eval",
+        "--checkpoint",
+        trained().to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--seed-start",
+        "18446744073709551614",
+    ]);
+    fails_saying(&res, &["--seed-start", "largest evaluation seed"]);
+}
+
+#[test]
+fn zero_instances_steps_and_threads_are_refused() {
+    let res = coachnet(&["eval", "--checkpoint", "nowhere", "--n-envs", "0"]);
+    fails_saying(&res, &["--n-envs", "at least 1"]);
+    let res = coachnet(&["bench", "--env", "cartpole", "--steps", "0"]);
+    fails_saying(&res, &["--steps", "at least 1"]);
+    let res = coachnet(&["bench", "--env", "cartpole", "--threads", "0"]);
+    fails_saying(&res, &["--threads", "at least 1"]);
+}
+
+#[test]
+fn an_experiment_with_a_repeated_seed_is_refused_before_it_runs() {
+    let out = temp_dir("hostile-seeds");
+    let res = coachnet(&[
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1,1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    fails_saying(
+        &res,
+        &["seed 1 appears more than once", "list each seed once"],
+    );
+    assert!(!out.exists(), "nothing is written");
+}
+
+#[test]
+fn coach_eval_of_one_scenario_three_times_is_refused() {
+    let res = coachnet(&["coach-eval", "--checkpoint", "nowhere", "--seeds", "3,3,3"]);
+    fails_saying(&res, &["seed 3 appears more than once"]);
+}
+
+/// The Markdown path is opened before any checkpoint is read or episode run.
+#[test]
+fn coach_eval_to_an_unwritable_markdown_path_fails_at_once() {
+    let res = coachnet(&[
+        "coach-eval",
+        "--checkpoint",
+        "nowhere",
+        "--markdown",
+        "/nonexistent-directory/table.md",
+    ]);
+    fails_saying(&res, &["creating /nonexistent-directory/table.md"]);
+}
+
+#[test]
+fn a_checkpoint_whose_config_names_another_environment_is_refused() {
+    let copy = checkpoint_copy("hostile-env");
+    let path = copy.join("config.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let spoiled = text.replace("name = \"cartpole\"", "name = \"hopper\"");
+    assert_ne!(text, spoiled);
+    std::fs::write(&path, spoiled).unwrap();
+    let res = coachnet(&["eval", "--checkpoint", copy.to_str().unwrap()]);
+    fails_saying(&res, &["config.toml", "`hopper`", "trained on `cartpole`"]);
+}
+
+#[test]
+fn a_garbage_checkpoint_config_names_its_file() {
+    let copy = checkpoint_copy("hostile-garbage");
+    std::fs::write(copy.join("config.toml"), "this is [not toml").unwrap();
+    let res = coachnet(&["eval", "--checkpoint", copy.to_str().unwrap()]);
+    fails_saying(&res, &["config.toml"]);
+}
+
+/// Values that do not parse name their key, not a line of a document the user never wrote.
+#[test]
+fn unparsable_override_values_name_their_key() {
+    let res = coachnet(&["config", "--set", "seed=18446744073709551616"]);
+    let stderr = fails_saying(&res, &["`seed`"]);
+    assert!(!stderr.contains("line"), "{stderr}");
+    let res = coachnet(&["config", "--set", "ppo.learning_rate="]);
+    let stderr = fails_saying(&res, &["`ppo.learning_rate`"]);
+    assert!(!stderr.contains("line"), "{stderr}");
+}
+
+#[test]
+fn a_directory_given_as_config_is_named_as_one() {
+    let dir = temp_dir("hostile-dir");
+    std::fs::create_dir_all(&*dir).unwrap();
+    let res = coachnet(&["config", "--config", dir.to_str().unwrap()]);
+    fails_saying(&res, &["is a directory", "TOML file"]);
+}
+
+#[test]
+fn a_budget_below_one_rollout_is_refused() {
+    let out = temp_dir("hostile-budget");
+    let res = coachnet(&[
+        "train",
+        "--config",
+        "smoke",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "total_steps=100",
+    ]);
+    fails_saying(&res, &["total_steps", "one rollout", "512"]);
+    assert!(!out.exists());
+}
+
+/// Stage 1 of the smoke experiment in one rollout: too few episodes finish for collection to
+/// start, and the error says so.
+#[test]
+fn a_stage_1_that_cannot_start_collecting_says_why() {
+    let out = temp_dir("hostile-stage1");
+    let res = coachnet(&[
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "experiment.stage1_max_steps=512",
+    ]);
+    fails_saying(
+        &res,
+        &[
+            "episodes finished",
+            "last 100",
+            "experiment.stage1_max_steps",
+        ],
+    );
+}
+
+/// Stage 1 at its step cap with fewer episodes stored than asked: the run goes on, with a
+/// warning that says how many.
+#[test]
+fn a_stage_1_cut_short_by_its_cap_warns() {
+    let out = temp_dir("hostile-cap");
+    let res = coachnet(&[
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "experiment.stage1_max_steps=10000",
+        "--set",
+        "coach.stage1_episodes=5000",
+    ]);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning: seed 1: stage 1 reached its cap")
+            && stderr.contains("of the 5000"),
+        "{stderr}"
+    );
+}
