@@ -21,10 +21,12 @@ pub mod config;
 pub mod error;
 pub mod seed;
 
-// Maths, with no Bevy: the PPO learner, CoachNet's predictors and data, the acceptance rules.
+// Maths, with no Bevy: the PPO learner, CoachNet's predictors and data, the acceptance rules,
+// and the statistics of a comparison.
 pub mod coach;
 pub mod rl;
 pub mod sampler;
+pub mod stats;
 
 // The ECS contract, types and sets only: stages, environment components, episodes.
 pub mod env;

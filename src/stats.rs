@@ -1,0 +1,272 @@
+//! Statistics that say how sure a comparison is, after Agarwal et al. 2021 (`rliable`): the
+//! interquartile mean, the probability of improvement, and percentile intervals from a
+//! bootstrap that resamples training seeds, and episodes within each seed.
+//!
+//! Held-out results are nested: a few training seeds, each evaluated on many episodes. Both
+//! levels vary, so the bootstrap resamples both ([`nested_bootstrap`]); two arms that start
+//! from the same stage-1 agent of each seed are resampled with the same seeds
+//! ([`paired_nested_bootstrap`]), so that a ratio of the two keeps its pairing.
+
+use rand::{Rng, RngExt};
+
+/// A point estimate with a percentile interval.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Interval {
+    /// The statistic on the data as observed.
+    pub estimate: f64,
+    /// Lower end of the interval.
+    pub low: f64,
+    /// Upper end of the interval.
+    pub high: f64,
+}
+
+impl Interval {
+    /// Whether the interval lies wholly above or wholly below `value`: the difference from it
+    /// is resolved at the interval's confidence.
+    pub fn excludes(&self, value: f64) -> bool {
+        self.low > value || self.high < value
+    }
+}
+
+/// Mean of `values`; NaN when empty.
+pub fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// Interquartile mean: the mean of what is left after cutting `floor(n / 4)` values from each
+/// end of the sorted sample (scipy's `trim_mean(x, 0.25)`, as `rliable` computes it). Robust to
+/// a bad seed, and less noisy than the median. NaN when empty.
+pub fn iqm(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let cut = sorted.len() / 4;
+    mean(&sorted[cut..sorted.len() - cut])
+}
+
+/// The probability that a draw from `x` beats a draw from `y`, ties counted half: the
+/// Mann-Whitney statistic `U / (n m)`, `rliable`'s probability of improvement for one task.
+/// Higher is better on both; pass negated failure rates to ask which fails less.
+pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> f64 {
+    let mut wins = 0.0;
+    for a in x {
+        for b in y {
+            wins += if a > b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    wins / (x.len() * y.len()) as f64
+}
+
+/// The `q`-quantile of `sorted` (ascending), interpolating linearly between order statistics
+/// (numpy's default).
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let position = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let below = position.floor() as usize;
+    let above = position.ceil() as usize;
+    let weight = position - below as f64;
+    sorted[below] * (1.0 - weight) + sorted[above] * weight
+}
+
+/// One nested resample of `groups`: as many groups as there are, drawn with replacement, and
+/// within each its values drawn with replacement.
+fn resample(groups: &[Vec<f64>], picks: &[usize], rng: &mut impl Rng) -> Vec<Vec<f64>> {
+    picks
+        .iter()
+        .map(|&g| {
+            let group = &groups[g];
+            (0..group.len())
+                .map(|_| group[rng.random_range(0..group.len())])
+                .collect()
+        })
+        .collect()
+}
+
+fn percentile_interval(estimate: f64, mut draws: Vec<f64>, confidence: f64) -> Interval {
+    draws.retain(|d| d.is_finite());
+    draws.sort_by(f64::total_cmp);
+    if draws.is_empty() {
+        return Interval {
+            estimate,
+            low: f64::NAN,
+            high: f64::NAN,
+        };
+    }
+    let tail = (1.0 - confidence) / 2.0;
+    Interval {
+        estimate,
+        low: quantile(&draws, tail),
+        high: quantile(&draws, 1.0 - tail),
+    }
+}
+
+/// `statistic` of nested data (one group of values per training seed) with a `confidence`
+/// percentile interval from `reps` nested resamples: seeds with replacement, then each drawn
+/// seed's values with replacement. Non-finite resampled statistics (a ratio over zero, say) are
+/// left out of the interval.
+pub fn nested_bootstrap(
+    groups: &[Vec<f64>],
+    reps: usize,
+    confidence: f64,
+    rng: &mut impl Rng,
+    statistic: impl Fn(&[Vec<f64>]) -> f64,
+) -> Interval {
+    let estimate = statistic(groups);
+    let draws = (0..reps)
+        .map(|_| {
+            let picks: Vec<usize> = (0..groups.len())
+                .map(|_| rng.random_range(0..groups.len()))
+                .collect();
+            statistic(&resample(groups, &picks, rng))
+        })
+        .collect();
+    percentile_interval(estimate, draws, confidence)
+}
+
+/// As [`nested_bootstrap`] for two arms paired by seed (`a[i]` and `b[i]` come from the same
+/// training seed): each resample draws one set of seed indices for both arms, then the values
+/// within each arm's seed independently.
+pub fn paired_nested_bootstrap(
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+    reps: usize,
+    confidence: f64,
+    rng: &mut impl Rng,
+    statistic: impl Fn(&[Vec<f64>], &[Vec<f64>]) -> f64,
+) -> Interval {
+    assert_eq!(a.len(), b.len(), "paired arms have the same seeds");
+    let estimate = statistic(a, b);
+    let draws = (0..reps)
+        .map(|_| {
+            let picks: Vec<usize> = (0..a.len()).map(|_| rng.random_range(0..a.len())).collect();
+            let ra = resample(a, &picks, rng);
+            let rb = resample(b, &picks, rng);
+            statistic(&ra, &rb)
+        })
+        .collect();
+    percentile_interval(estimate, draws, confidence)
+}
+
+/// The pooled mean of nested data: every value of every group, each counted once.
+pub fn pooled_mean(groups: &[Vec<f64>]) -> f64 {
+    let (sum, n) = groups
+        .iter()
+        .flatten()
+        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    sum / n as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand::rngs::Xoshiro256PlusPlus;
+
+    /// Ten per-seed scores, and what `rliable` 1.2.0 gives for them.
+    const SCORES: [f64; 10] = [3.2, 1.5, 4.8, 2.2, 9.9, 0.4, 3.3, 2.9, 5.1, 3.0];
+    const OTHER: [f64; 10] = [2.1, 1.0, 3.9, 2.2, 4.4, 0.3, 2.5, 3.1, 1.9, 2.6];
+
+    #[test]
+    fn iqm_cuts_a_quarter_from_each_end_by_hand() {
+        // Sorted: 0.4 1.5 2.2 2.9 3.0 3.2 3.3 4.8 5.1 9.9; cut 2 each end: mean of 2.2..4.8.
+        let expected = (2.2 + 2.9 + 3.0 + 3.2 + 3.3 + 4.8) / 6.0;
+        assert!((iqm(&SCORES) - expected).abs() < 1e-12);
+        assert_eq!(iqm(&[1.0, 2.0, 3.0]), 2.0, "n = 3 cuts nothing");
+        assert_eq!(iqm(&[5.0, 1.0, 2.0, 100.0]), 3.5, "n = 4 cuts one each end");
+    }
+
+    #[test]
+    fn probability_of_improvement_counts_ties_half_by_hand() {
+        // Pairs: (2>1) (2=2) (2<3) (4>1) (4>2) (4>3): 4 wins and a tie over 6.
+        assert!(
+            (probability_of_improvement(&[2.0, 4.0], &[1.0, 2.0, 3.0]) - 4.5 / 6.0).abs() < 1e-12
+        );
+        assert_eq!(probability_of_improvement(&[1.0], &[1.0]), 0.5);
+    }
+
+    #[test]
+    fn quantiles_interpolate_as_numpy_by_hand() {
+        let sorted = [1.0, 2.0, 4.0, 8.0];
+        assert_eq!(quantile(&sorted, 0.0), 1.0);
+        assert_eq!(quantile(&sorted, 1.0), 8.0);
+        // Position 0.5 * 3 = 1.5: halfway between 2 and 4.
+        assert_eq!(quantile(&sorted, 0.5), 3.0);
+        // Position 0.25 * 3 = 0.75: 1 + 0.75 * (2 - 1).
+        assert_eq!(quantile(&sorted, 0.25), 1.75);
+    }
+
+    #[test]
+    fn a_bootstrap_of_identical_values_has_no_width_and_one_seed_is_reproducible() {
+        let groups = vec![vec![0.25; 5]; 4];
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let i = nested_bootstrap(&groups, 200, 0.95, &mut rng, pooled_mean);
+        assert_eq!((i.estimate, i.low, i.high), (0.25, 0.25, 0.25));
+        let wide = vec![vec![0.0, 1.0], vec![1.0, 1.0], vec![0.0, 0.0]];
+        let a = nested_bootstrap(
+            &wide,
+            500,
+            0.95,
+            &mut Xoshiro256PlusPlus::seed_from_u64(7),
+            pooled_mean,
+        );
+        let b = nested_bootstrap(
+            &wide,
+            500,
+            0.95,
+            &mut Xoshiro256PlusPlus::seed_from_u64(7),
+            pooled_mean,
+        );
+        assert_eq!(a, b);
+        assert!(a.low < a.estimate && a.estimate < a.high, "{a:?}");
+        assert!(a.excludes(1.5) && !a.excludes(0.5));
+    }
+
+    /// Against `rliable` 1.2.0 on the same ten scores, one task (`metrics.aggregate_iqm`,
+    /// `metrics.probability_of_improvement`, and `library.get_interval_estimates` with 200,000
+    /// stratified bootstrap repetitions: IQM [2.1167, 4.9167], mean [2.28, 5.31]). With one
+    /// value per seed, the nested bootstrap is rliable's bootstrap over runs; the intervals
+    /// agree to Monte Carlo error (the IQM's resamples fall on sixths, so to one step of 1/6).
+    #[test]
+    fn agrees_with_rliable_on_fixed_scores() {
+        assert!((iqm(&SCORES) - 3.233333333333334).abs() < 1e-12);
+        assert!((mean(&SCORES) - 3.63).abs() < 1e-12);
+        assert!((probability_of_improvement(&SCORES, &OTHER) - 0.675).abs() < 1e-12);
+        let groups: Vec<Vec<f64>> = SCORES.iter().map(|&v| vec![v]).collect();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2021);
+        let by_iqm = |g: &[Vec<f64>]| iqm(&g.iter().map(|v| v[0]).collect::<Vec<_>>());
+        let i = nested_bootstrap(&groups, 100_000, 0.95, &mut rng, by_iqm);
+        assert!((i.estimate - 3.233333333333334).abs() < 1e-12);
+        assert!((i.low - 2.1166666666666667).abs() < 0.17, "{i:?}");
+        assert!((i.high - 4.916666666666667).abs() < 0.17, "{i:?}");
+        let m = nested_bootstrap(&groups, 100_000, 0.95, &mut rng, pooled_mean);
+        assert!(
+            (m.low - 2.28).abs() < 0.05 && (m.high - 5.31).abs() < 0.05,
+            "{m:?}"
+        );
+    }
+
+    /// Paired arms keep their pairing: arm b is arm a plus one in every seed, and the seeds
+    /// differ a lot while the episodes within a seed do not, so the difference of the two arms'
+    /// means is exactly one in every resample that draws the same seeds for both.
+    #[test]
+    fn a_paired_bootstrap_draws_the_same_seeds_for_both_arms() {
+        let a = vec![vec![0.0, 0.0], vec![5.0, 5.0], vec![1.0, 1.0]];
+        let b: Vec<Vec<f64>> = a
+            .iter()
+            .map(|g| g.iter().map(|v| v + 1.0).collect())
+            .collect();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let difference = |x: &[Vec<f64>], y: &[Vec<f64>]| pooled_mean(y) - pooled_mean(x);
+        let paired = paired_nested_bootstrap(&a, &b, 300, 0.95, &mut rng, difference);
+        for end in [paired.estimate, paired.low, paired.high] {
+            assert!((end - 1.0).abs() < 1e-12, "{paired:?}");
+        }
+        // Drawn without the pairing, the seeds' spread would show in the difference.
+        let spread_a = nested_bootstrap(&a, 300, 0.95, &mut rng, pooled_mean);
+        assert!(spread_a.high - spread_a.low > 1.0, "{spread_a:?}");
+    }
+}
