@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 use crate::pipeline::plugin::CoachNetPlugin;
 
 /// A headless App: task pools, time, the environment, the pipeline, and whatever `setup` adds
-/// knowing the environment's spec (an [`AgentPlugin`](crate::agent::plugin::AgentPlugin), CoachNet;
+/// knowing the environment's spec (an [`AgentPlugin`], CoachNet;
 /// nothing for physics-only Apps). Finished and cleaned up, so each `app.update()` is one
 /// control step.
 pub fn build_app(

@@ -255,7 +255,7 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
         .ok_or_else(|| Error::checkpoint(&checkpoints, "holds no checkpoint"))
 }
 
-/// Reads and checks a checkpoint's manifest and config. Parameters are read by [`to_agent`].
+/// Reads and checks a checkpoint's manifest and config. Parameters are read by [`Checkpoint::to_agent`].
 pub fn load(path: &Path) -> Result<Checkpoint> {
     let dir = resolve(path)?;
     for file in [AGENT_FILE, POLICY_FILE, OPTIMIZER_FILE, CONFIG_FILE] {

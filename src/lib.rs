@@ -9,11 +9,15 @@
 //! recorded (rejected prefixes never reach the learner), ended episodes are reset from seeded
 //! scenarios, and PPO (written with burn) learns.
 //!
-//! Environments are Bevy plugins written against the public contract in [`env`]; the built-in
-//! CartPole uses nothing else, and `examples/pendulum.rs` defines one outside the crate.
+//! An environment implements [`env::Environment`] (its spec, and spawning, actuating,
+//! observing and resetting one instance through a view of its own physics world); the
+//! built-in CartPole and locomotion robots use nothing else, and `examples/pendulum.rs` defines
+//! one outside the crate. [`cli`] gives a binary of your own every subcommand for its
+//! environments.
 //!
 //! The usual entry points are [`train::train`] and [`eval::evaluate_checkpoint`], driven by a
-//! [`config::Config`].
+//! [`config::Config`]. `src/` is in layers that import only downward: foundation, maths,
+//! the ECS contract, feature plugins, drivers, and the command line (see the module list).
 #![warn(missing_docs)]
 
 // Foundation: errors, seeds, and the config as pure data.

@@ -14,7 +14,7 @@ use crate::rl::rollout::{Batch, Bootstrap, batch_with_gae, bootstrap_requests};
 /// stages. The collection phase is the App's own loop: every `app.update()` runs Act (the
 /// policy samples actions for all instances in one batch) through Record (accepted
 /// transitions enter the rollout), so this system finds the rollout growing by up to `n_envs`
-/// transitions per step. Once it holds `n_steps * n_envs`, [`update`] bootstraps, computes GAE
+/// transitions per step. Once it holds `n_steps * n_envs`, one update bootstraps, computes GAE
 /// and runs the epochs of minibatches.
 pub fn learn(
     mut agent: ResMut<Agent>,

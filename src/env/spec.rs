@@ -57,7 +57,7 @@ pub struct StepOutcome {
 }
 
 /// A pending reset. The pipeline sets the scenario seed; the environment's Reset system takes
-/// it (leaving `None`) and sets the instance up from [`scenario_rng`]`(seed)`.
+/// it (leaving `None`) and sets the instance up from [`scenario_rng`](crate::seed::scenario_rng)`(seed)`.
 #[derive(Component, Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ResetRequest(pub Option<u64>);
 

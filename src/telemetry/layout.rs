@@ -3,7 +3,7 @@
 use rerun::RecordingStream;
 
 /// The viewer layout for runs under `roots` (each `""` or ending with `/`, as
-/// [`TelemetrySink::root`]): on the left one tab per run with its bodies and verdict prefixes in
+/// [`TelemetrySink::root`](crate::telemetry::stream::TelemetrySink::root)): on the left one tab per run with its bodies and verdict prefixes in
 /// 3D above its verdict and outcome log (ADV runs' tabs first); on the right the time series of
 /// every run overlaid (sampler, each prefix's `f` by verdict, episode return, failures, CoachNet
 /// loss), so VMC and ADV share axes.

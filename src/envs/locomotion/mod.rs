@@ -35,7 +35,7 @@
 //! world the other robots keep running, so only the robot's own coordinates are reset.
 //!
 //! [`model`] derives what the systems need from a [`robot`] description, [`measure`] holds the
-//! observation, reward and failure rules as pure functions, and [`env`] is the environment.
+//! observation, reward and failure rules as pure functions, and [`env`](mod@env) is the environment.
 
 pub mod env;
 pub mod measure;

@@ -1,0 +1,252 @@
+//! The command line's arguments (clap), and the parsers of its values.
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+use crate::config::{DEFAULT_EXPERIMENT, DEFAULT_PRESET};
+
+/// CoachNet adversarial sampling for RL: train, evaluate and inspect agents.
+///
+/// With no subcommand, runs the VMC-versus-ADV experiment on the built-in default config
+/// (`experiment` preset, seeds 1, 2, 3) into a new directory under runs/.
+#[derive(Parser)]
+#[command(version, about)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum Command {
+    /// Train an agent and evaluate it on held-out seeds.
+    Train(TrainArgs),
+    /// Evaluate a checkpoint; prints the `eval` object as JSON.
+    Eval(EvalArgs),
+    /// Print a resolved config (every default written out).
+    Config(ConfigArgs),
+    /// Throughput of the whole pipeline with random actions.
+    Bench(BenchArgs),
+    /// The VMC-versus-ADV experiment, end to end, with its report.
+    Experiment(ExperimentArgs),
+    /// CoachNet's predictor quality (Table 1) for a checkpoint that holds CoachNet.
+    CoachEval(CoachEvalArgs),
+    /// Re-run evaluation episodes from their seeds and log them to Rerun.
+    Replay(ReplayArgs),
+    /// How much of an agent's failure within H its scenario decides: the bound on what any
+    /// predictor of the prefix, CoachNet included, can rank. Prints JSON.
+    Predictability(PredictabilityArgs),
+}
+
+#[derive(Args)]
+pub(crate) struct ExperimentArgs {
+    /// A preset name or a TOML file.
+    #[arg(long, default_value = DEFAULT_EXPERIMENT)]
+    pub(crate) config: String,
+    /// Training seeds, e.g. `1,2,3` or `1..4`.
+    #[arg(long, default_value = "1,2,3")]
+    pub(crate) seeds: String,
+    /// Output directory; must not exist or be empty. Default: runs/experiment-<preset>[-k].
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Override a config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+    /// Do not draw progress bars.
+    #[arg(long)]
+    pub(crate) quiet: bool,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "off")]
+    pub(crate) rerun: String,
+}
+
+#[derive(Args)]
+pub(crate) struct CoachEvalArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+    /// Scenario seeds, e.g. `2000000..2000100` or `5,6,7`.
+    #[arg(long, default_value = "2000000..2000100")]
+    pub(crate) seeds: String,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    pub(crate) n_envs: usize,
+    /// Also write the Markdown tables to this file (they always go to stderr).
+    #[arg(long)]
+    pub(crate) markdown: Option<PathBuf>,
+    /// Take CoachNet from this checkpoint instead (to score an earlier agent version).
+    #[arg(long)]
+    pub(crate) coach: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(crate) struct PredictabilityArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+    /// Scenario seeds, e.g. `5000000..5000030`.
+    #[arg(long, default_value = "5000000..5000030")]
+    pub(crate) seeds: String,
+    /// Episodes per scenario seed (each with its own action noise).
+    #[arg(long, default_value_t = 8, value_parser = at_least_two)]
+    pub(crate) repeats: usize,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    pub(crate) n_envs: usize,
+    /// Act with the mean action (as at test time) instead of sampling: every repeat is then the
+    /// same episode.
+    #[arg(long)]
+    pub(crate) mean_actions: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct BenchArgs {
+    /// Environment name.
+    #[arg(long)]
+    pub(crate) env: String,
+    /// Instances stepped in lock-step.
+    #[arg(long, default_value_t = 8, value_parser = at_least_one)]
+    pub(crate) n_envs: usize,
+    /// Environment steps to time (after a warm-up of 200 control steps).
+    #[arg(long, default_value_t = 100_000, value_parser = at_least_one_step)]
+    pub(crate) steps: u64,
+    /// `separate` (one world per instance) or `shared`.
+    #[arg(long, default_value = "separate")]
+    pub(crate) worlds: String,
+    /// Threads stepping separate worlds.
+    #[arg(long, default_value_t = 2, value_parser = at_least_one)]
+    pub(crate) threads: usize,
+    /// Also record rapier's timers (slower; for profiling, not for headline figures).
+    #[arg(long)]
+    pub(crate) profile: bool,
+    /// Seed of scenarios and random actions.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) seed: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub(crate) json: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct TrainArgs {
+    /// A preset name (see `coachnet config --list`) or a TOML file.
+    #[arg(long, default_value = DEFAULT_PRESET)]
+    pub(crate) config: String,
+    /// Run directory; must not exist or be empty. Default: runs/<preset>-seed<seed>[-k].
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Override a config key, e.g. --set ppo.learning_rate=1e-4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+    /// Do not draw the progress bar.
+    #[arg(long)]
+    pub(crate) quiet: bool,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "off")]
+    pub(crate) rerun: String,
+}
+
+#[derive(Args)]
+pub(crate) struct EvalArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 50, value_parser = at_least_one)]
+    pub(crate) episodes: usize,
+    /// First scenario seed; episodes use seed-start .. seed-start + episodes.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub(crate) seed_start: u64,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    pub(crate) n_envs: usize,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "off")]
+    pub(crate) rerun: String,
+}
+
+#[derive(Args)]
+pub(crate) struct ReplayArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+    /// Scenario seeds, e.g. `1000000..1000050` or `5,6,7`.
+    #[arg(long, default_value = "1000000..1000010")]
+    pub(crate) seeds: String,
+    /// Replay only the K scenarios among the seeds that CoachNet ranks most likely to fail.
+    #[arg(long)]
+    pub(crate) hardest: Option<usize>,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    pub(crate) n_envs: usize,
+    /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
+    #[arg(long, default_value = "spawn")]
+    pub(crate) rerun: String,
+}
+
+#[derive(Args)]
+pub(crate) struct ConfigArgs {
+    /// A preset name or a TOML file.
+    #[arg(long, default_value = DEFAULT_PRESET)]
+    pub(crate) config: String,
+    /// Override a config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+    /// List the presets instead.
+    #[arg(long)]
+    pub(crate) list: bool,
+}
+
+/// A count that must be at least 1 (episodes, instances, steps, threads).
+pub(crate) fn at_least_one(text: &str) -> std::result::Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// Repeats per scenario: a scenario's failure rate needs two episodes at least.
+pub(crate) fn at_least_two(text: &str) -> std::result::Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if n < 2 => Err("must be at least 2".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// A step count that must be at least 1.
+pub(crate) fn at_least_one_step(text: &str) -> std::result::Result<u64, String> {
+    at_least_one(text).map(|n| n as u64)
+}
+
+/// Parses `1,2,3`, `1..4` (end exclusive) or a mix: `1..3,7`. Each seed may appear once: a seed
+/// is one run or one scenario, so a repeat would count it twice.
+pub(crate) fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        if let Some((a, b)) = part.split_once("..") {
+            let (a, b): (u64, u64) = (
+                a.trim()
+                    .parse()
+                    .with_context(|| format!("bad seed range `{part}`"))?,
+                b.trim()
+                    .parse()
+                    .with_context(|| format!("bad seed range `{part}`"))?,
+            );
+            anyhow::ensure!(a < b, "empty seed range `{part}` (the end is exclusive)");
+            seeds.extend(a..b);
+        } else {
+            seeds.push(part.parse().with_context(|| format!("bad seed `{part}`"))?);
+        }
+    }
+    anyhow::ensure!(!seeds.is_empty(), "no seeds in `{text}`");
+    let mut seen = std::collections::HashSet::new();
+    if let Some(repeated) = seeds.iter().find(|&&seed| !seen.insert(seed)) {
+        anyhow::bail!(
+            "seed {repeated} appears more than once in `{text}`: list each seed once (a seed is \
+             one run, or one scenario; `predictability --repeats` runs a scenario several times)"
+        );
+    }
+    Ok(seeds)
+}

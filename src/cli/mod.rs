@@ -1,0 +1,67 @@
+//! The `coachnet` command line, for the built-in environments or for a binary of your own.
+//!
+//! A binary of your own registers its environments beside (or instead of) the built-in ones
+//! and gets every subcommand for them:
+//!
+//! ```no_run
+//! use coachnet::prelude::*;
+//!
+//! fn main() -> anyhow::Result<()> {
+//!     // `.with(EnvFactory::environment(MyEnv))` for each environment of yours.
+//!     coachnet::cli::main(EnvRegistry::builtin())
+//! }
+//! ```
+//!
+//! This is the binary side of the crate, so its errors are `anyhow`'s, with context.
+
+mod args;
+mod commands;
+
+use anyhow::Result;
+use clap::Parser;
+
+use crate::cli::args::{Cli, Command, ExperimentArgs};
+use crate::cli::commands::{
+    run_bench, run_coach_eval, run_config, run_eval, run_experiment, run_predictability,
+    run_replay, run_train,
+};
+use crate::config::DEFAULT_EXPERIMENT;
+use crate::registry::EnvRegistry;
+
+/// Parses the process's arguments and runs the subcommand on `registry`'s environments.
+pub fn main(registry: EnvRegistry) -> Result<()> {
+    run(Cli::parse(), &registry)
+}
+
+/// Runs the command line `args` (the program name first) on `registry`'s environments.
+pub fn run_args<I, T>(args: I, registry: &EnvRegistry) -> Result<()>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    run(Cli::try_parse_from(args)?, registry)
+}
+
+fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
+    match cli.command {
+        None => run_experiment(
+            registry,
+            ExperimentArgs {
+                config: DEFAULT_EXPERIMENT.into(),
+                seeds: "1,2,3".into(),
+                out: None,
+                overrides: Vec::new(),
+                quiet: false,
+                rerun: "off".into(),
+            },
+        ),
+        Some(Command::Train(args)) => run_train(registry, args),
+        Some(Command::Eval(args)) => run_eval(registry, args),
+        Some(Command::Config(args)) => run_config(args),
+        Some(Command::Bench(args)) => run_bench(registry, args),
+        Some(Command::Experiment(args)) => run_experiment(registry, args),
+        Some(Command::CoachEval(args)) => run_coach_eval(registry, args),
+        Some(Command::Replay(args)) => run_replay(registry, args),
+        Some(Command::Predictability(args)) => run_predictability(registry, args),
+    }
+}
