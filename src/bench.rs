@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use crate::app::build_app;
-use crate::env::{Action, EnvSpec, PhysicsSettings, ResetRequest};
+use crate::env::{Action, EnvInstance, EnvSpec, PhysicsSettings, ResetRequest};
 use crate::envs::factory::EnvFactory;
 use crate::episode::{Episode, PipelineSettings, ScenarioSource, StepCounters, is_running};
 use crate::error::Result;
@@ -68,12 +68,7 @@ struct RandomActions(Xoshiro256PlusPlus);
 
 fn random_actions(
     mut rng: ResMut<RandomActions>,
-    mut instances: Query<(
-        &crate::env::EnvInstance,
-        &Episode,
-        &ResetRequest,
-        &mut Action,
-    )>,
+    mut instances: Query<(&EnvInstance, &Episode, &ResetRequest, &mut Action)>,
 ) {
     let mut rows: Vec<_> = instances.iter_mut().collect();
     rows.sort_by_key(|r| r.0.index);

@@ -6,12 +6,14 @@
 use crate::agent::state::AgentMode;
 use crate::app::{add_agent, add_coach, build_app};
 use crate::checkpoint::Checkpoint;
-use crate::coach::dataset::EpisodeRecord;
+use crate::coach::dataset::{CoachDataset, EpisodeRecord};
 use crate::coach::metrics::{CoachEvalReport, ScoredEpisodes};
+use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachResource, CoachSettings};
 use crate::config::CoachKind;
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
+use crate::episode::FinishedEpisode;
 use crate::error::Result;
 use crate::eval::{run_seed_list, seed_list_pipeline};
 
@@ -25,21 +27,17 @@ pub fn collect_episodes(
     n_envs: usize,
     physics: PhysicsSettings,
     mode: AgentMode,
-) -> Result<(Vec<EpisodeRecord>, Vec<crate::episode::FinishedEpisode>)> {
+) -> Result<(Vec<EpisodeRecord>, Vec<FinishedEpisode>)> {
     let n_envs = n_envs.clamp(1, seeds.len().max(1));
     // Only the trace recording is used: sizes from the config, no trained weights needed.
     let config = &checkpoint.config;
-    let mut coach = crate::coach::predictor::Coach::new(
+    let mut coach = Coach::new(
         &config.coach,
         checkpoint.manifest.shape.observation_dim,
         config.sampler.prefix_len,
         config.seed,
     )?;
-    coach.dataset = crate::coach::dataset::CoachDataset::new(
-        seeds.len().max(1),
-        coach.dims.horizon,
-        coach.dims.state_dim,
-    );
+    coach.dataset = CoachDataset::new(seeds.len().max(1), coach.dims.horizon, coach.dims.state_dim);
     let pipeline = seed_list_pipeline(seeds, n_envs, coach.dims.prefix_len as u32, physics);
     let mut max_steps = 0u64;
     let mut app = build_app(env, pipeline, |app, spec| {

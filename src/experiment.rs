@@ -15,7 +15,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::checkpoint;
-use crate::coach::metrics::to_markdown;
+use crate::coach::metrics::{ScoredEpisodes, to_markdown};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachSettings, FinetuneSchedule, ScoreSource};
 use crate::coach_eval::score_episodes;
@@ -23,7 +23,7 @@ use crate::config::{Config, SamplerRule};
 use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
-use crate::report::SeedRuns;
+use crate::report::{SeedRuns, write_report};
 use crate::run_dir::{create_run_dir, read_jsonl, write_atomic};
 use crate::telemetry::log::log_coach_quality;
 use crate::telemetry::stream::TelemetrySink;
@@ -216,7 +216,7 @@ pub fn run_experiment(
         let versions = collection_checkpoints(&stage1_dir, outcome.summary.collection_started_at)?;
         let seeds_all = coach_eval_seeds(config);
         let share = seeds_all.len().div_ceil(versions.len());
-        let mut pooled = crate::coach::metrics::ScoredEpisodes::default();
+        let mut pooled = ScoredEpisodes::default();
         let mut per_version = Vec::new();
         for (version, seeds) in versions.iter().zip(seeds_all.chunks(share)) {
             let agent = checkpoint::load(version)?;
@@ -308,6 +308,6 @@ pub fn run_experiment(
             coach_eval: report,
         });
     }
-    crate::report::write_report(config, out, &results)?;
+    write_report(config, out, &results)?;
     Ok(results)
 }

@@ -5,7 +5,7 @@
 use bevy::prelude::*;
 
 use crate::agent::state::{Agent, PendingTransition, PolicyStep};
-use crate::env::{EnvInstance, Observation, ResetRequest};
+use crate::env::{EnvInstance, Observation, ResetRequest, StepOutcome};
 use crate::episode::{Episode, EpisodeEnd, EpisodeVerdict, is_running};
 use crate::rl::rollout::Transition;
 
@@ -17,7 +17,7 @@ pub fn record_transitions(
         &EnvInstance,
         &Episode,
         &ResetRequest,
-        &crate::env::StepOutcome,
+        &StepOutcome,
         &Observation,
         &PolicyStep,
     )>,

@@ -25,7 +25,7 @@ use rand::Rng;
 use rand::RngExt;
 
 use crate::config::{Activation, CoachKind};
-use crate::rl::policy::{Mlp, tanh};
+use crate::rl::policy::{Mlp, linear_orthogonal, tanh};
 
 /// `sigmoid(x) = 1 / (1 + exp(-x))`, with `x` clamped to +/- 30 to keep `exp` finite.
 pub fn sigmoid<const D: usize>(x: Tensor<D>) -> Tensor<D> {
@@ -231,8 +231,7 @@ impl CoachModel {
                     layers.push(LstmLayer::new(d_in, h, rng, device));
                     d_in = h;
                 }
-                let state_head =
-                    crate::rl::policy::linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
+                let state_head = linear_orthogonal(d_in, dims.state_dim, 1.0, rng, device);
                 let input = 1 + (dims.prefix_len + dims.predicted_steps().len()) * dims.state_dim;
                 let classifier = classifier_net(input, rng);
                 CoachModel::Wsp(WspNet {

@@ -18,11 +18,12 @@ use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::coach::dataset::{CoachDataset, EpisodeRecord, SamplingSettings};
-use crate::coach::model::{CoachDims, CoachModel, coach_loss};
+use crate::coach::model::{CoachDims, CoachModel, coach_loss, sigmoid};
 use crate::config::{CoachConfig, CoachKind};
 use crate::error::{Error, Result};
 use crate::rl::normalize::RunningMeanStd;
 use crate::rl::policy::to_vec1;
+use crate::seed::splitmix64;
 
 /// One predictor with its optimiser.
 pub struct Predictor {
@@ -105,7 +106,7 @@ impl Coach {
             stride: config.predict_stride,
         };
         let device = Device::flex().autodiff();
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::seed::splitmix64(seed ^ 0xc0ac));
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(splitmix64(seed ^ 0xc0ac));
         let wsp = CoachModel::new(
             CoachKind::Wsp,
             dims,
@@ -186,7 +187,7 @@ impl Coach {
             Tensor::from_data(TensorData::new(states, [b, l, s]), d),
             Tensor::from_data(TensorData::new(phi, [b, l]), d),
         );
-        to_vec1(crate::coach::model::sigmoid(out.logits))
+        to_vec1(sigmoid(out.logits))
     }
 
     /// p(fail) for stored-format records (their prefixes).
