@@ -150,14 +150,27 @@ pub fn evaluate_checkpoint(
     n_envs: usize,
     physics: PhysicsSettings,
 ) -> Result<EvalReport> {
+    let finished =
+        evaluate_checkpoint_episodes(env, checkpoint, episodes, seed_start, n_envs, physics)?;
+    Ok(EvalReport::from_episodes(&finished))
+}
+
+/// The episodes of [`evaluate_checkpoint`], each as it finished.
+pub fn evaluate_checkpoint_episodes(
+    env: &EnvFactory,
+    checkpoint: &Checkpoint,
+    episodes: usize,
+    seed_start: u64,
+    n_envs: usize,
+    physics: PhysicsSettings,
+) -> Result<Vec<FinishedEpisode>> {
     let seeds: Vec<u64> = (seed_start..seed_start + episodes as u64).collect();
-    let finished = evaluate(
+    evaluate(
         env,
         |spec, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate),
         &seeds,
         n_envs,
         physics,
         None,
-    )?;
-    Ok(EvalReport::from_episodes(&finished))
+    )
 }

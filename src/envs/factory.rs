@@ -18,13 +18,7 @@ impl EnvFactory {
     /// A factory for an [`Environment`], run by [`EnvironmentPlugin`]; its name is its spec's.
     pub fn environment<E: Environment + Clone>(env: E) -> Self {
         let name = env.spec().name;
-        let plugin = EnvironmentPlugin { env };
-        EnvFactory {
-            name,
-            install: Arc::new(move |app: &mut App| {
-                app.add_plugins(plugin.clone());
-            }),
-        }
+        EnvFactory::new(name, EnvironmentPlugin { env })
     }
 
     /// A factory that adds clones of `plugin`: an environment written against the raw ECS

@@ -12,8 +12,8 @@ use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
 use crate::episode::StepCounters;
 use crate::error::{Error, Result};
-use crate::eval::evaluate_checkpoint;
-use crate::train::summary::{CheckpointEvaluation, read_evaluations};
+use crate::eval::{EvalReport, evaluate_checkpoint_episodes};
+use crate::train::summary::{CheckpointEvaluation, HeldOutEpisode, read_evaluations};
 
 /// Evaluates checkpoints as they are written.
 pub(crate) struct Evaluator {
@@ -30,7 +30,7 @@ impl Evaluator {
         age_offset: u64,
     ) -> Result<()> {
         let checkpoint = checkpoint::load(dir)?;
-        let eval = evaluate_checkpoint(
+        let mut finished = evaluate_checkpoint_episodes(
             env,
             &checkpoint,
             self.episodes,
@@ -38,12 +38,22 @@ impl Evaluator {
             config.eval.n_envs,
             PhysicsSettings::from_config(&config.physics),
         )?;
+        let eval = EvalReport::from_episodes(&finished);
+        finished.sort_by_key(|e| e.seed);
         let counters = checkpoint.manifest.counters;
         let line = CheckpointEvaluation {
             env_steps: counters.env_steps_total,
             env_steps_accepted: counters.env_steps_accepted,
             age: age_offset + counters.env_steps_total,
             eval,
+            episodes: finished
+                .iter()
+                .map(|e| HeldOutEpisode {
+                    seed: e.seed,
+                    failed: e.failed(),
+                    episode_return: e.episode_return,
+                })
+                .collect(),
         };
         let mut file = std::fs::OpenOptions::new()
             .create(true)

@@ -75,6 +75,20 @@ pub struct CheckpointEvaluation {
     pub age: u64,
     /// The held-out evaluation.
     pub eval: EvalReport,
+    /// Each held-out episode, in seed order: what the report's intervals resample.
+    #[serde(default)]
+    pub episodes: Vec<HeldOutEpisode>,
+}
+
+/// One held-out episode of a checkpoint's evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HeldOutEpisode {
+    /// Its scenario seed.
+    pub seed: u64,
+    /// Terminated before the step limit.
+    pub failed: bool,
+    /// Undiscounted return.
+    pub episode_return: f64,
 }
 
 /// Reads `evaluations.jsonl` (empty if absent).

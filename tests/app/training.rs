@@ -370,6 +370,48 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
     assert!(svg.starts_with("<svg") && svg.contains("VMC") && svg.contains("ADV"));
 }
 
+/// At every checkpoint the report says how sure the comparison is, from each held-out episode
+/// that the evaluations keep.
+#[test]
+fn the_report_gives_intervals_at_every_checkpoint() {
+    let out = experiment();
+    let config = smoke();
+    for run in ["vmc", "adv"] {
+        let evals =
+            coachnet::train::read_evaluations(&out.join(format!("seed-2/{run}/evaluations.jsonl")))
+                .unwrap();
+        for e in &evals {
+            assert_eq!(e.episodes.len(), config.experiment.eval_episodes);
+            let failed = e.episodes.iter().filter(|ep| ep.failed).count();
+            assert_eq!(failed, e.eval.failures, "the outcomes are the aggregate's");
+        }
+    }
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
+            .unwrap();
+    let intervals = summary["intervals"].as_array().unwrap();
+    assert_eq!(intervals.len(), 3, "one per checkpoint");
+    for c in intervals {
+        for key in [
+            "vmc_failure_rate",
+            "adv_failure_rate",
+            "vmc_return_iqm",
+            "adv_return_iqm",
+        ] {
+            let (low, high) = (
+                c[key]["low"].as_f64().unwrap(),
+                c[key]["high"].as_f64().unwrap(),
+            );
+            assert!(low <= high, "{key}: {c}");
+        }
+        let p = c["probability_adv_fails_less"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&p));
+    }
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(md.contains("## How sure: 95 % intervals"), "{md}");
+    assert!(md.contains("At the last checkpoint (3000 steps) the failure ratio ADV/VMC is"));
+}
+
 #[test]
 fn adv_scores_prefixes_while_mu_rises() {
     let adv = read_lines(&experiment().join("seed-1/adv/metrics.jsonl"));

@@ -2,14 +2,16 @@
 
 use plotters::prelude::*;
 use serde_json::{Map, Value, json};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::coach::metrics::CoachEvalReport;
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::report::intervals::{
+    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, cell as interval_cell, checkpoint_intervals,
+};
 use crate::run_dir::{read_jsonl, write_atomic};
 use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
-use std::path::PathBuf;
 
 /// The three runs of one training seed.
 pub struct SeedRuns {
@@ -219,6 +221,17 @@ fn json_f(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
+/// Each seed's evaluation at `env_steps`, in seed order; `None` if a seed has none there.
+fn at_step(
+    evals: &[Vec<CheckpointEvaluation>],
+    env_steps: u64,
+) -> Option<Vec<&CheckpointEvaluation>> {
+    evals
+        .iter()
+        .map(|seed| seed.iter().find(|e| e.env_steps == env_steps))
+        .collect()
+}
+
 /// Writes `<out>/report/`: the plots, `report.md` and `summary.json`.
 pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()> {
     let dir = out.join("report");
@@ -256,6 +269,16 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
     let vmc_ret: Vec<Vec<f64>> = vmc_evals.iter().map(|e| at(e, &returns)).collect();
     let adv_ret: Vec<Vec<f64>> = adv_evals.iter().map(|e| at(e, &returns)).collect();
     let eval_episodes = config.experiment.eval_episodes;
+    // How sure the comparison is at each checkpoint (none for evaluations without per-episode
+    // outcomes).
+    let intervals: Vec<CheckpointIntervals> = grid
+        .iter()
+        .filter_map(|&s| {
+            let vmc = at_step(&vmc_evals, s)?;
+            let adv = at_step(&adv_evals, s)?;
+            checkpoint_intervals(s, &vmc, &adv)
+        })
+        .collect();
 
     line_plot(
         &dir.join("test_failures.svg"),
@@ -400,6 +423,7 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
         "checkpoints": grid,
         "eval_episodes": eval_episodes,
         "per_seed": per_seed,
+        "intervals": intervals,
         "average": {
             "failure_ratio": avg_ratio.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
             "return_difference": avg_diff.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
@@ -496,6 +520,30 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
             adv_ret_mean[k],
             avg_diff[k]
         ));
+    }
+    if let Some(last_interval) = intervals.last() {
+        md.push_str(&format!(
+            "\n## How sure: {:.0} % intervals\n\nFailure rates and the failure ratio from {} bootstrap resamples of the training seeds and, within each, their {} held-out episodes (the two arms paired by seed); IQM = interquartile mean of the held-out returns; P(ADV fails less) = the probability that a seed's ADV agent fails less often than a seed's VMC agent (ties half).\n\n**At the last checkpoint ({} steps) the failure ratio ADV/VMC is {}: {}.**\n\n| env steps | VMC failure rate | ADV failure rate | ADV / VMC | difference | VMC return IQM | ADV return IQM | P(ADV fails less) |\n|---|---|---|---|---|---|---|---|\n",
+            100.0 * CONFIDENCE,
+            BOOTSTRAP_REPS,
+            eval_episodes,
+            last_interval.env_steps,
+            interval_cell(&last_interval.failure_ratio, 2),
+            last_interval.verdict()
+        ));
+        for c in &intervals {
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
+                c.env_steps,
+                interval_cell(&c.vmc_failure_rate, 3),
+                interval_cell(&c.adv_failure_rate, 3),
+                interval_cell(&c.failure_ratio, 2),
+                c.verdict(),
+                interval_cell(&c.vmc_return_iqm, 1),
+                interval_cell(&c.adv_return_iqm, 1),
+                c.probability_adv_fails_less
+            ));
+        }
     }
     md.push_str(&format!(
         "\n## Last checkpoint, per seed ({} steps)\n\n| seed | VMC failures | ADV failures | VMC return | ADV return | VMC wall s | ADV wall s | ADV accepted steps |\n|---|---|---|---|---|---|---|---|\n",

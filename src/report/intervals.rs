@@ -1,0 +1,193 @@
+//! How sure the stage-2 comparison is at each checkpoint: failure rates and the IQM of the
+//! test return with 95 % intervals from a bootstrap over training seeds and their held-out
+//! episodes, the ADV/VMC failure ratio with its interval (seeds paired: both arms start from
+//! the same stage-1 agent), and the probability that ADV fails less than VMC over seeds.
+
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use serde::Serialize;
+
+use crate::stats::{
+    Interval, iqm, mean, nested_bootstrap, paired_nested_bootstrap, pooled_mean,
+    probability_of_improvement,
+};
+use crate::train::summary::CheckpointEvaluation;
+
+/// Bootstrap resamples per interval.
+pub const BOOTSTRAP_REPS: usize = 2000;
+/// Interval confidence.
+pub const CONFIDENCE: f64 = 0.95;
+/// The bootstrap's seed: the same runs give the same report.
+const BOOTSTRAP_SEED: u64 = 0x5eed_2021;
+
+/// The comparison at one checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CheckpointIntervals {
+    /// Stage-2 environment steps at the checkpoint.
+    pub env_steps: u64,
+    /// VMC's held-out failure rate.
+    pub vmc_failure_rate: Interval,
+    /// ADV's held-out failure rate.
+    pub adv_failure_rate: Interval,
+    /// ADV's failure rate over VMC's (below 1: ADV fails less); not finite when VMC never fails.
+    pub failure_ratio: Interval,
+    /// Interquartile mean of VMC's held-out returns.
+    pub vmc_return_iqm: Interval,
+    /// Interquartile mean of ADV's held-out returns.
+    pub adv_return_iqm: Interval,
+    /// The probability that a training seed's ADV agent fails less than a seed's VMC agent
+    /// (ties half): 0.5 when neither is better.
+    pub probability_adv_fails_less: f64,
+}
+
+impl CheckpointIntervals {
+    /// What the failure ratio's interval says, in words.
+    pub fn verdict(&self) -> &'static str {
+        let r = &self.failure_ratio;
+        if !(r.low.is_finite() && r.high.is_finite()) {
+            "not resolved (VMC did not fail)"
+        } else if r.high < 1.0 {
+            "ADV fails less, resolved at 95 %"
+        } else if r.low > 1.0 {
+            "ADV fails more, resolved at 95 %"
+        } else {
+            "not resolved at 95 % (the interval holds 1)"
+        }
+    }
+}
+
+/// Per training seed, the values of one checkpoint's held-out episodes.
+fn groups(
+    evals: &[&CheckpointEvaluation],
+    value: impl Fn(bool, f64) -> f64,
+) -> Option<Vec<Vec<f64>>> {
+    evals
+        .iter()
+        .map(|e| {
+            (!e.episodes.is_empty()).then(|| {
+                e.episodes
+                    .iter()
+                    .map(|ep| value(ep.failed, ep.episode_return))
+                    .collect()
+            })
+        })
+        .collect()
+}
+
+/// The comparison at one checkpoint from each seed's VMC and ADV evaluation there (in seed
+/// order); `None` when an evaluation holds no per-episode outcomes.
+pub fn checkpoint_intervals(
+    env_steps: u64,
+    vmc: &[&CheckpointEvaluation],
+    adv: &[&CheckpointEvaluation],
+) -> Option<CheckpointIntervals> {
+    let failed = |f: bool, _: f64| if f { 1.0 } else { 0.0 };
+    let returned = |_: bool, r: f64| r;
+    let (vmc_fail, adv_fail) = (groups(vmc, failed)?, groups(adv, failed)?);
+    let (vmc_ret, adv_ret) = (groups(vmc, returned)?, groups(adv, returned)?);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED ^ env_steps);
+    let rate = |g: &[Vec<f64>], rng: &mut Xoshiro256PlusPlus| {
+        nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, pooled_mean)
+    };
+    let return_iqm = |g: &[Vec<f64>], rng: &mut Xoshiro256PlusPlus| {
+        nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, |g| iqm(&g.concat()))
+    };
+    let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
+    Some(CheckpointIntervals {
+        env_steps,
+        vmc_failure_rate: rate(&vmc_fail, &mut rng),
+        adv_failure_rate: rate(&adv_fail, &mut rng),
+        failure_ratio: paired_nested_bootstrap(
+            &adv_fail,
+            &vmc_fail,
+            BOOTSTRAP_REPS,
+            CONFIDENCE,
+            &mut rng,
+            |a, v| pooled_mean(a) / pooled_mean(v),
+        ),
+        vmc_return_iqm: return_iqm(&vmc_ret, &mut rng),
+        adv_return_iqm: return_iqm(&adv_ret, &mut rng),
+        probability_adv_fails_less: probability_of_improvement(
+            &seed_rates(&adv_fail),
+            &seed_rates(&vmc_fail),
+        ),
+    })
+}
+
+/// `x [low, high]`, with `–` for what is not finite.
+pub fn cell(i: &Interval, digits: usize) -> String {
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.digits$}")
+        } else {
+            "–".into()
+        }
+    };
+    format!("{} [{}, {}]", f(i.estimate), f(i.low), f(i.high))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::EvalReport;
+    use crate::train::summary::HeldOutEpisode;
+
+    fn refs(v: &[CheckpointEvaluation]) -> Vec<&CheckpointEvaluation> {
+        v.iter().collect()
+    }
+
+    fn evaluation(failures: &[bool]) -> CheckpointEvaluation {
+        CheckpointEvaluation {
+            env_steps: 100,
+            env_steps_accepted: 100,
+            age: 100,
+            eval: EvalReport {
+                episodes: failures.len(),
+                failures: failures.iter().filter(|&&f| f).count(),
+                mean_return: 0.0,
+                std_return: 0.0,
+                mean_length: 0.0,
+                mean_forward_distance: None,
+            },
+            episodes: failures
+                .iter()
+                .enumerate()
+                .map(|(i, &failed)| HeldOutEpisode {
+                    seed: i as u64,
+                    failed,
+                    episode_return: if failed { 10.0 } else { 100.0 },
+                })
+                .collect(),
+        }
+    }
+
+    /// VMC fails on 4 of 8 episodes in each of three seeds, ADV on 1 of 8: rates 0.5 and
+    /// 0.125, ratio 0.25, every seed's ADV agent better than every seed's VMC agent.
+    #[test]
+    fn the_comparison_at_a_checkpoint_by_hand() {
+        let vmc: Vec<CheckpointEvaluation> = (0..3)
+            .map(|_| evaluation(&[true, true, true, true, false, false, false, false]))
+            .collect();
+        let adv: Vec<CheckpointEvaluation> = (0..3)
+            .map(|_| evaluation(&[true, false, false, false, false, false, false, false]))
+            .collect();
+        let c = checkpoint_intervals(100, &refs(&vmc), &refs(&adv)).unwrap();
+        assert_eq!(c.vmc_failure_rate.estimate, 0.5);
+        assert_eq!(c.adv_failure_rate.estimate, 0.125);
+        assert_eq!(c.failure_ratio.estimate, 0.25);
+        assert_eq!(c.probability_adv_fails_less, 1.0);
+        // Returns 10 on failures and 100 otherwise: VMC's pooled IQM is that of 12 tens and
+        // 12 hundreds (the middle 12: six of each), ADV's all hundreds.
+        assert_eq!(c.vmc_return_iqm.estimate, 55.0);
+        assert_eq!(c.adv_return_iqm.estimate, 100.0);
+        assert!(c.vmc_failure_rate.low < 0.5 && c.vmc_failure_rate.high > 0.5);
+        assert_eq!(
+            c,
+            checkpoint_intervals(100, &refs(&vmc), &refs(&adv)).unwrap()
+        );
+        // Old evaluations without per-episode outcomes give no intervals.
+        let mut bare = vmc[0].clone();
+        bare.episodes.clear();
+        assert!(checkpoint_intervals(100, &[&bare], &[&adv[0]]).is_none());
+    }
+}
