@@ -69,7 +69,7 @@ pub(crate) struct CoachEvalArgs {
     #[arg(long, default_value = "2000000..2000100")]
     pub(crate) seeds: String,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
     pub(crate) n_envs: usize,
     /// Also write the Markdown tables to this file (they always go to stderr).
     #[arg(long)]
@@ -88,10 +88,10 @@ pub(crate) struct PredictabilityArgs {
     #[arg(long, default_value = "5000000..5000030")]
     pub(crate) seeds: String,
     /// Episodes per scenario seed (each with its own action noise).
-    #[arg(long, default_value_t = 8, value_parser = at_least_two)]
+    #[arg(long, default_value_t = 8, value_parser = at_least::<usize>(2))]
     pub(crate) repeats: usize,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
     pub(crate) n_envs: usize,
     /// Act with the mean action (as at test time) instead of sampling: every repeat is then the
     /// same episode.
@@ -105,16 +105,16 @@ pub(crate) struct BenchArgs {
     #[arg(long)]
     pub(crate) env: String,
     /// Instances stepped in lock-step.
-    #[arg(long, default_value_t = 8, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 8, value_parser = at_least::<usize>(1))]
     pub(crate) n_envs: usize,
     /// Environment steps to time (after a warm-up of 200 control steps).
-    #[arg(long, default_value_t = 100_000, value_parser = at_least_one_step)]
+    #[arg(long, default_value_t = 100_000, value_parser = at_least::<u64>(1))]
     pub(crate) steps: u64,
     /// `separate` (one world per instance) or `shared`.
     #[arg(long, default_value = "separate")]
     pub(crate) worlds: String,
     /// Threads stepping separate worlds.
-    #[arg(long, default_value_t = 2, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 2, value_parser = at_least::<usize>(1))]
     pub(crate) threads: usize,
     /// Also record rapier's timers (slower; for profiling, not for headline figures).
     #[arg(long)]
@@ -152,13 +152,13 @@ pub(crate) struct EvalArgs {
     #[arg(long)]
     pub(crate) checkpoint: PathBuf,
     /// Number of episodes.
-    #[arg(long, default_value_t = 50, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 50, value_parser = at_least::<usize>(1))]
     pub(crate) episodes: usize,
     /// First scenario seed; episodes use seed-start .. seed-start + episodes.
     #[arg(long, default_value_t = 1_000_000)]
     pub(crate) seed_start: u64,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
     pub(crate) n_envs: usize,
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "off")]
@@ -177,7 +177,7 @@ pub(crate) struct ReplayArgs {
     #[arg(long)]
     pub(crate) hardest: Option<usize>,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
     pub(crate) n_envs: usize,
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "spawn")]
@@ -197,27 +197,16 @@ pub(crate) struct ConfigArgs {
     pub(crate) list: bool,
 }
 
-/// A count that must be at least 1 (episodes, instances, steps, threads).
-pub(crate) fn at_least_one(text: &str) -> std::result::Result<usize, String> {
-    match text.parse::<usize>() {
-        Ok(0) => Err("must be at least 1".into()),
-        Ok(n) => Ok(n),
+/// A count of at least `min`: instances, episodes, threads, steps, repeats (a scenario's failure
+/// rate needs two episodes).
+fn at_least<T: TryFrom<u64> + Clone + Send + Sync + 'static>(
+    min: u64,
+) -> impl Fn(&str) -> std::result::Result<T, String> + Clone + Send + Sync + 'static {
+    move |text| match text.parse::<u64>() {
+        Ok(n) if n < min => Err(format!("must be at least {min}")),
+        Ok(n) => T::try_from(n).map_err(|_| format!("{n} is too large")),
         Err(e) => Err(e.to_string()),
     }
-}
-
-/// Repeats per scenario: a scenario's failure rate needs two episodes at least.
-pub(crate) fn at_least_two(text: &str) -> std::result::Result<usize, String> {
-    match text.parse::<usize>() {
-        Ok(n) if n < 2 => Err("must be at least 2".into()),
-        Ok(n) => Ok(n),
-        Err(e) => Err(e.to_string()),
-    }
-}
-
-/// A step count that must be at least 1.
-pub(crate) fn at_least_one_step(text: &str) -> std::result::Result<u64, String> {
-    at_least_one(text).map(|n| n as u64)
 }
 
 /// Parses `1,2,3`, `1..4` (end exclusive) or a mix: `1..3,7`. Each seed may appear once: a seed

@@ -1,15 +1,6 @@
 //! The `coachnet` binary: config errors come before anything is written; eval prints JSON.
 
-use std::process::Command;
-
-use crate::support::temp_dir;
-
-fn coachnet(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_coachnet"))
-        .args(args)
-        .output()
-        .expect("run coachnet")
-}
+use crate::support::{coachnet, temp_dir};
 
 /// Fails with the command's stderr unless it exited with status 0.
 fn assert_succeeded(res: &std::process::Output) {

@@ -2,16 +2,27 @@
 //! any work is done or anything is written.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 
-use crate::support::temp_dir;
+use crate::support::{coachnet, temp_dir};
 
-fn coachnet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_coachnet"))
-        .args(args)
-        .output()
-        .expect("run coachnet")
+/// The smoke experiment on `seeds` into `out`, with `--set` overrides.
+fn smoke_experiment(seeds: &str, out: &Path, overrides: &[&str]) -> Output {
+    let mut args = vec![
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        seeds,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    for o in overrides {
+        args.extend(["--set", o]);
+    }
+    coachnet(&args)
 }
 
 /// Asserts that the command failed and that its stderr holds every one of `needles`; returns
@@ -99,16 +110,7 @@ fn zero_instances_steps_and_threads_are_refused() {
 #[test]
 fn an_experiment_with_a_repeated_seed_is_refused_before_it_runs() {
     let out = temp_dir("hostile-seeds");
-    let res = coachnet(&[
-        "experiment",
-        "--config",
-        "smoke",
-        "--seeds",
-        "1,1",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let res = smoke_experiment("1,1", &out, &[]);
     fails_saying(
         &res,
         &["seed 1 appears more than once", "list each seed once"],
@@ -195,18 +197,7 @@ fn a_budget_below_one_rollout_is_refused() {
 #[test]
 fn a_stage_1_that_cannot_start_collecting_says_why() {
     let out = temp_dir("hostile-stage1");
-    let res = coachnet(&[
-        "experiment",
-        "--config",
-        "smoke",
-        "--seeds",
-        "1",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "experiment.stage1_max_steps=512",
-    ]);
+    let res = smoke_experiment("1", &out, &["experiment.stage1_max_steps=512"]);
     fails_saying(
         &res,
         &[
@@ -222,20 +213,14 @@ fn a_stage_1_that_cannot_start_collecting_says_why() {
 #[test]
 fn a_stage_1_cut_short_by_its_cap_warns() {
     let out = temp_dir("hostile-cap");
-    let res = coachnet(&[
-        "experiment",
-        "--config",
-        "smoke",
-        "--seeds",
+    let res = smoke_experiment(
         "1",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "experiment.stage1_max_steps=10000",
-        "--set",
-        "coach.stage1_episodes=5000",
-    ]);
+        &out,
+        &[
+            "experiment.stage1_max_steps=10000",
+            "coach.stage1_episodes=5000",
+        ],
+    );
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(res.status.success(), "{stderr}");
     assert!(

@@ -79,3 +79,11 @@ pub fn instances(app: &mut App) -> Vec<Entity> {
     rows.sort();
     rows.into_iter().map(|(_, e)| e).collect()
 }
+
+/// Runs the `coachnet` binary with `args`.
+pub fn coachnet(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(args)
+        .output()
+        .expect("run coachnet")
+}
