@@ -51,6 +51,7 @@ fn main() -> coachnet::error::Result<()> {
             let started = Instant::now();
             let rec = open(&mode, "coachnet-bench")?;
             let outcome = run(RunSetup {
+                acceptance: None,
                 config: &config,
                 env: &env,
                 run_dir: &run_dir,

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
 use crate::env::{PhysicsSettings, ResetRequest};
+use crate::level_replay::LevelSampler;
 use crate::sampler::AcceptanceRule;
 use crate::seed::training_scenario_seed;
 
@@ -36,6 +37,14 @@ pub enum ScenarioSource {
     /// Evaluation or replay: an explicit list, handed out in order. Instances go idle when it
     /// runs out.
     Seeds(VecDeque<u64>),
+    /// Training with Prioritized Level Replay: each draw replays a scored seed or takes the
+    /// training seed the episode would have had.
+    Prioritized {
+        /// The run's master seed.
+        run_seed: u64,
+        /// The buffer and its draws.
+        sampler: Box<LevelSampler>,
+    },
 }
 
 impl ScenarioSource {
@@ -46,6 +55,25 @@ impl ScenarioSource {
                 Some(training_scenario_seed(*run_seed, instance, counter))
             }
             ScenarioSource::Seeds(queue) => queue.pop_front(),
+            ScenarioSource::Prioritized { run_seed, sampler } => {
+                Some(sampler.draw(training_scenario_seed(*run_seed, instance, counter)))
+            }
+        }
+    }
+
+    /// The level sampler, when scenarios are prioritized, to read.
+    pub fn level_sampler_ref(&self) -> Option<&LevelSampler> {
+        match self {
+            ScenarioSource::Prioritized { sampler, .. } => Some(sampler),
+            _ => None,
+        }
+    }
+
+    /// The level sampler, when scenarios are prioritized.
+    pub fn level_sampler(&mut self) -> Option<&mut LevelSampler> {
+        match self {
+            ScenarioSource::Prioritized { sampler, .. } => Some(sampler),
+            _ => None,
         }
     }
 }

@@ -98,6 +98,9 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// The run was stopped by Ctrl-C between two control steps.
+    #[error("interrupted {0}")]
+    Interrupted(String),
     /// A serialisation failure (JSON, TOML) on a named path.
     #[error("{}: {reason}", path.display())]
     Serde {

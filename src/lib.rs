@@ -23,11 +23,13 @@
 // Foundation: errors, seeds, and the config as pure data.
 pub mod config;
 pub mod error;
+pub mod interrupt;
 pub mod seed;
 
 // Maths, with no Bevy: the PPO learner, CoachNet's predictors and data, the acceptance rules,
 // and the statistics of a comparison.
 pub mod coach;
+pub mod level_replay;
 pub mod rl;
 pub mod sampler;
 pub mod stats;

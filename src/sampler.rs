@@ -2,8 +2,12 @@
 //!
 //! Every episode is judged once, after its first `prefix_len` steps (or earlier, if it ends
 //! before that: an episode that has already ended cannot be rejected). Vanilla Monte Carlo is
-//! the rule "always accept"; it goes through exactly the same message and bookkeeping as the
-//! CoachNet rule, so the two sampling schemes differ only in the acceptance probability.
+//! the rule "always accept"; it and every control rule go through exactly the same message and
+//! bookkeeping as the CoachNet rule, so the sampling schemes differ only in the acceptance
+//! probability.
+
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 use crate::config::{MuScheduleKind, SamplerConfig, SamplerRule};
 
@@ -11,6 +15,104 @@ use crate::config::{MuScheduleKind, SamplerConfig, SamplerRule};
 /// `alpha = 0` gives `p = 1` (f^0 = 1, even for f = 0); `mu = 1` gives `p = 1`.
 pub fn acceptance_probability(failure_probability: f32, alpha: f32, mu: f32) -> f32 {
     (failure_probability.clamp(0.0, 1.0).powf(alpha) + mu).min(1.0)
+}
+
+/// Sampling for learnability's weight of a prefix, `f (1 - f)` with `f` clamped to [0, 1]: 0.25
+/// at `f = 0.5`, 0 for a sure failure or a sure success.
+pub fn learnability_weight(failure_probability: f32) -> f32 {
+    let f = failure_probability.clamp(0.0, 1.0);
+    f * (1.0 - f)
+}
+
+/// The learnability rule's acceptance probability, `min(scale * f (1 - f), 1)`. A weight of 0
+/// gives 0 at any scale.
+pub fn learnability_probability(failure_probability: f32, scale: f32) -> f32 {
+    let w = learnability_weight(failure_probability);
+    if w <= 0.0 { 0.0 } else { (scale * w).min(1.0) }
+}
+
+/// The scale at which `mean(min(scale * w_i, 1))` over `weights` equals `target`: the learnability
+/// rule's scale that holds the acceptance rate at `target` on the recent prefixes. Infinite when
+/// the target is out of reach (more than the share of non-zero weights); 0 for a target of 0.
+pub fn matching_scale(weights: &[f32], target: f32) -> f32 {
+    let n = weights.len();
+    if n == 0 || target <= 0.0 {
+        return 0.0;
+    }
+    let mut w: Vec<f64> = weights.iter().map(|&x| x.max(0.0) as f64).collect();
+    w.sort_by(|a, b| b.total_cmp(a));
+    let goal = target as f64 * n as f64;
+    // With the k largest weights capped at 1, the mean is (k + scale * rest) / n; find the k
+    // whose scale is consistent (capped ones at or above 1, the rest below).
+    let mut rest: f64 = w.iter().sum();
+    for k in 0..n {
+        if rest > 0.0 {
+            let scale = (goal - k as f64) / rest;
+            if scale * w[k] < 1.0 && (k == 0 || scale * w[k - 1] >= 1.0) {
+                return scale.max(0.0) as f32;
+            }
+        }
+        rest -= w[k];
+    }
+    let reachable = w.iter().filter(|&&x| x > 0.0).count();
+    if goal <= reachable as f64 {
+        // Every non-zero weight capped: the smallest scale that caps them all.
+        (1.0 / w[reachable - 1]) as f32
+    } else {
+        f32::INFINITY
+    }
+}
+
+/// Prefixes the learnability rule matches its scale on.
+pub const LEARNABILITY_WINDOW: usize = 200;
+
+/// An acceptance rate over a run, as `(env_steps, rate)` points in step order: each the rate over
+/// the update window that ended at `env_steps` (in an experiment, ADV's `sampler/acceptance_rate`
+/// of the same seed).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AcceptanceCurve(pub Vec<(u64, f32)>);
+
+impl AcceptanceCurve {
+    /// The curve of a run's update windows, `(env_steps at the window's end, verdicts,
+    /// rejections)` in step order, merged until each point rests on at least `min_verdicts`
+    /// verdicts (a short tail joins the point before it), so that the rate followed is not that
+    /// of two or three episodes.
+    pub fn from_windows(windows: &[(u64, u64, u64)], min_verdicts: u64) -> AcceptanceCurve {
+        let mut points: Vec<(u64, u64, u64)> = Vec::new();
+        let (mut verdicts, mut rejected) = (0, 0);
+        for &(step, v, r) in windows {
+            verdicts += v;
+            rejected += r;
+            if verdicts >= min_verdicts.max(1) {
+                points.push((step, verdicts, rejected));
+                (verdicts, rejected) = (0, 0);
+            }
+        }
+        if verdicts > 0 {
+            let step = windows.last().map_or(0, |w| w.0);
+            match points.last_mut() {
+                Some(last) => *last = (step, last.1 + verdicts, last.2 + rejected),
+                None => points.push((step, verdicts, rejected)),
+            }
+        }
+        AcceptanceCurve(
+            points
+                .into_iter()
+                .map(|(step, v, r)| (step, 1.0 - r as f32 / v as f32))
+                .collect(),
+        )
+    }
+
+    /// The rate at `step`: that of the first window that ends at or after `step`, the last one
+    /// past the end, 1 for an empty curve.
+    pub fn rate_at(&self, step: u64) -> f32 {
+        let points = &self.0;
+        let i = points.partition_point(|&(s, _)| s < step);
+        points
+            .get(i)
+            .or(points.last())
+            .map_or(1.0, |&(_, rate)| rate.clamp(0.0, 1.0))
+    }
 }
 
 /// How `mu` moves from `mu0` to 1 over stage 2.
@@ -57,13 +159,46 @@ pub enum AcceptanceRule {
         /// `mu` now (set from the schedule every step).
         mu: f32,
     },
+    /// The control for rejecting at all: `p` = the curve's rate at this step, whatever the
+    /// prefix.
+    AtRandom {
+        /// The acceptance rate to follow.
+        curve: AcceptanceCurve,
+        /// The rate now (set every step).
+        rate: f32,
+    },
+    /// Sampling for learnability: `p = min(scale * f (1 - f), 1)`, the scale matched on the last
+    /// [`LEARNABILITY_WINDOW`] prefixes so that the acceptance rate follows the curve.
+    Learnability {
+        /// The acceptance rate to follow.
+        curve: AcceptanceCurve,
+        /// The target rate now (set every step).
+        rate: f32,
+        /// `f (1 - f)` of the most recent scored prefixes.
+        recent: VecDeque<f32>,
+    },
 }
 
 impl AcceptanceRule {
-    /// The rule of a sampler config; `total_steps` is the default ramp length.
-    pub fn from_config(config: &SamplerConfig, total_steps: u64) -> AcceptanceRule {
+    /// The rule of a sampler config; `total_steps` is the default ramp length, and `curve` the
+    /// acceptance rate that the random and learnability rules follow (`None` for the others).
+    pub fn from_config(
+        config: &SamplerConfig,
+        total_steps: u64,
+        curve: Option<AcceptanceCurve>,
+    ) -> AcceptanceRule {
+        let curve = curve.unwrap_or_default();
         match config.rule {
-            SamplerRule::Vmc => AcceptanceRule::AlwaysAccept,
+            SamplerRule::Vmc | SamplerRule::Plr => AcceptanceRule::AlwaysAccept,
+            SamplerRule::Random => AcceptanceRule::AtRandom {
+                rate: curve.rate_at(0),
+                curve,
+            },
+            SamplerRule::Learnability => AcceptanceRule::Learnability {
+                rate: curve.rate_at(0),
+                curve,
+                recent: VecDeque::with_capacity(LEARNABILITY_WINDOW),
+            },
             SamplerRule::Coachnet => {
                 let ramp_steps = if config.mu_ramp_steps == 0 {
                     total_steps
@@ -90,39 +225,69 @@ impl AcceptanceRule {
     /// predictor scored the episode: then it is accepted).
     pub fn acceptance_probability(&self, failure_probability: Option<f32>) -> f32 {
         match (self, failure_probability) {
-            (AcceptanceRule::AlwaysAccept, _) | (_, None) => 1.0,
+            (AcceptanceRule::AlwaysAccept, _) => 1.0,
+            (AcceptanceRule::AtRandom { rate, .. }, _) => *rate,
+            (_, None) => 1.0,
             (AcceptanceRule::CoachNet { alpha, mu, .. }, Some(f)) => {
                 acceptance_probability(f, *alpha, *mu)
+            }
+            (AcceptanceRule::Learnability { rate, recent, .. }, Some(f)) => {
+                if recent.is_empty() {
+                    *rate
+                } else {
+                    let recent: Vec<f32> = recent.iter().copied().collect();
+                    learnability_probability(f, matching_scale(&recent, *rate))
+                }
             }
         }
     }
 
-    /// Moves `mu` to its scheduled value after `step` environment steps.
+    /// Judges one prefix: its acceptance probability, after which the rule remembers it (the
+    /// learnability rule matches its scale on the recent prefixes).
+    pub fn judge(&mut self, failure_probability: Option<f32>) -> f32 {
+        let p = self.acceptance_probability(failure_probability);
+        if let (AcceptanceRule::Learnability { recent, .. }, Some(f)) = (self, failure_probability)
+        {
+            if recent.len() == LEARNABILITY_WINDOW {
+                recent.pop_front();
+            }
+            recent.push_back(learnability_weight(f));
+        }
+        p
+    }
+
+    /// Moves `mu` (or the followed rate) to its value after `step` environment steps.
     pub fn advance(&mut self, step: u64) {
-        if let AcceptanceRule::CoachNet { schedule, mu, .. } = self {
-            *mu = schedule.mu(step);
+        match self {
+            AcceptanceRule::AlwaysAccept => {}
+            AcceptanceRule::CoachNet { schedule, mu, .. } => *mu = schedule.mu(step),
+            AcceptanceRule::AtRandom { curve, rate }
+            | AcceptanceRule::Learnability { curve, rate, .. } => *rate = curve.rate_at(step),
         }
     }
 
-    /// `mu` now (1 for VMC).
+    /// `mu` now (1 for the rules without one).
     pub fn mu(&self) -> f32 {
         match self {
-            AcceptanceRule::AlwaysAccept => 1.0,
             AcceptanceRule::CoachNet { mu, .. } => *mu,
+            _ => 1.0,
         }
     }
 
     /// Whether episodes are scored by a predictor.
     pub fn needs_scores(&self) -> bool {
-        matches!(self, AcceptanceRule::CoachNet { .. })
+        matches!(
+            self,
+            AcceptanceRule::CoachNet { .. } | AcceptanceRule::Learnability { .. }
+        )
     }
 
-    /// The name used in configs and reports.
-    pub fn name(&self) -> &'static str {
-        match self {
-            AcceptanceRule::AlwaysAccept => "vmc",
-            AcceptanceRule::CoachNet { .. } => "coachnet",
-        }
+    /// Whether the rule follows an acceptance curve (random and learnability).
+    pub fn follows_curve(&self) -> bool {
+        matches!(
+            self,
+            AcceptanceRule::AtRandom { .. } | AcceptanceRule::Learnability { .. }
+        )
     }
 }
 
@@ -143,8 +308,11 @@ mod tests {
 
     #[test]
     fn vmc_accepts_with_probability_one() {
-        let rule =
-            AcceptanceRule::from_config(&sampler(SamplerRule::Vmc, MuScheduleKind::Linear), 100);
+        let rule = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Vmc, MuScheduleKind::Linear),
+            100,
+            None,
+        );
         assert_eq!(rule.acceptance_probability(None), 1.0);
         assert_eq!(rule.acceptance_probability(Some(0.0)), 1.0);
     }
@@ -192,6 +360,7 @@ mod tests {
         let mut rule = AcceptanceRule::from_config(
             &sampler(SamplerRule::Coachnet, MuScheduleKind::Linear),
             100,
+            None,
         );
         assert_eq!(rule.mu(), 0.2);
         assert!((rule.acceptance_probability(Some(0.5)) - 0.45).abs() < 1e-6);
@@ -208,5 +377,114 @@ mod tests {
             1.0,
             "mu = 1 at the end: VMC"
         );
+    }
+
+    #[test]
+    fn the_learnability_weight_and_probability_by_hand() {
+        assert_eq!(learnability_weight(0.5), 0.25);
+        assert!((learnability_weight(0.1) - 0.09).abs() < 1e-7);
+        assert_eq!(learnability_weight(0.0), 0.0);
+        assert_eq!(learnability_weight(1.0), 0.0);
+        assert_eq!(learnability_weight(1.7), 0.0, "clamped to 1");
+        assert!((learnability_probability(0.5, 2.0) - 0.5).abs() < 1e-7);
+        assert_eq!(learnability_probability(0.5, 8.0), 1.0, "capped at 1");
+        assert_eq!(
+            learnability_probability(0.0, f32::INFINITY),
+            0.0,
+            "w = 0: never"
+        );
+        assert_eq!(learnability_probability(0.2, f32::INFINITY), 1.0);
+    }
+
+    #[test]
+    fn the_matching_scale_by_hand() {
+        // Weights 0.25, 0.09, 0.16 (f = 0.5, 0.1, 0.2); target 0.5: no cap binds,
+        // scale = 0.5 * 3 / 0.5 = 3, giving 0.75 + 0.27 + 0.48 = 1.5 = 0.5 * 3.
+        let w = [0.25, 0.09, 0.16];
+        assert!((matching_scale(&w, 0.5) - 3.0).abs() < 1e-6);
+        // Target 0.8: 2.4 accepted of 3. Capping 0.25 (k = 1): scale = 1.4 / 0.25 = 5.6, and
+        // 5.6 * 0.25 = 1.4 >= 1, 5.6 * 0.16 = 0.896 < 1: consistent.
+        let s = matching_scale(&w, 0.8);
+        assert!((s - 5.6).abs() < 1e-5, "{s}");
+        let mean: f32 = w.iter().map(|&x| (s * x).min(1.0)).sum::<f32>() / 3.0;
+        assert!((mean - 0.8).abs() < 1e-6);
+        // A target the weights cannot reach: half are zero.
+        assert_eq!(matching_scale(&[0.25, 0.0], 0.75), f32::INFINITY);
+        // Exactly reachable: every non-zero weight capped.
+        assert_eq!(matching_scale(&[0.25, 0.0], 0.5), 4.0);
+        assert_eq!(matching_scale(&w, 0.0), 0.0);
+        assert_eq!(matching_scale(&[], 0.5), 0.0);
+    }
+
+    #[test]
+    fn an_acceptance_curve_gives_the_rate_of_the_window_holding_the_step() {
+        let curve = AcceptanceCurve(vec![(100, 0.9), (200, 0.6), (300, 0.8)]);
+        assert_eq!(curve.rate_at(0), 0.9);
+        assert_eq!(curve.rate_at(100), 0.9);
+        assert_eq!(curve.rate_at(101), 0.6);
+        assert_eq!(curve.rate_at(300), 0.8);
+        assert_eq!(curve.rate_at(10_000), 0.8, "past the end: the last");
+        assert_eq!(AcceptanceCurve::default().rate_at(5), 1.0);
+    }
+
+    #[test]
+    fn an_acceptance_curve_merges_windows_until_it_has_enough_verdicts() {
+        // (step, verdicts, rejected): 2 + 0 + 3 = 5 verdicts by step 300 (2 rejected), then 6 by
+        // step 400 (3 rejected), then a tail of 1 that joins the last point.
+        let windows = [
+            (100, 2, 2),
+            (200, 0, 0),
+            (300, 3, 0),
+            (400, 6, 3),
+            (500, 1, 1),
+        ];
+        let curve = AcceptanceCurve::from_windows(&windows, 5);
+        assert_eq!(curve.0, vec![(300, 0.6), (500, 1.0 - 4.0 / 7.0)]);
+        let single = AcceptanceCurve::from_windows(&[(100, 2, 1), (200, 1, 0)], 10);
+        assert_eq!(single.0, vec![(200, 1.0 - 1.0 / 3.0)]);
+        assert!(
+            AcceptanceCurve::from_windows(&[(100, 0, 0)], 10)
+                .0
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn the_random_rule_ignores_the_prefix_and_follows_its_curve() {
+        let curve = AcceptanceCurve(vec![(100, 0.9), (200, 0.6)]);
+        let mut rule = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Random, MuScheduleKind::Linear),
+            200,
+            Some(curve),
+        );
+        assert!(!rule.needs_scores());
+        assert_eq!(rule.judge(Some(0.99)), 0.9);
+        assert_eq!(rule.judge(None), 0.9);
+        rule.advance(150);
+        assert_eq!(rule.judge(Some(0.0)), 0.6);
+    }
+
+    #[test]
+    fn the_learnability_rule_matches_its_rate_on_recent_prefixes() {
+        let curve = AcceptanceCurve(vec![(1000, 0.5)]);
+        let mut rule = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Learnability, MuScheduleKind::Linear),
+            1000,
+            Some(curve),
+        );
+        assert!(rule.needs_scores());
+        // Nothing seen yet: the target rate itself.
+        assert_eq!(rule.judge(Some(0.5)), 0.5);
+        rule.judge(Some(0.1));
+        rule.judge(Some(0.2));
+        // Recent weights 0.25, 0.09, 0.16: scale 3, so f = 0.5 gets 0.75, f = 0.1 gets 0.27.
+        assert!((rule.acceptance_probability(Some(0.5)) - 0.75).abs() < 1e-6);
+        assert!((rule.acceptance_probability(Some(0.1)) - 0.27).abs() < 1e-6);
+        assert_eq!(
+            rule.acceptance_probability(Some(1.0)),
+            0.0,
+            "sure failures: never"
+        );
+        assert_eq!(rule.acceptance_probability(None), 1.0, "unscored: kept");
     }
 }

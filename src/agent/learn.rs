@@ -5,8 +5,9 @@ use std::time::Instant;
 
 use crate::agent::state::{Agent, AgentState, LearnerFault, UpdateLog, UpdateRecord};
 use crate::env::{EnvInstance, Observation};
-use crate::episode::StepCounters;
+use crate::episode::{ScenarioSource, StepCounters};
 use crate::error::Result;
+use crate::level_replay::{LevelSampler, segment_scores};
 use crate::rl::policy::{tensor2, to_vec1};
 use crate::rl::rollout::{Batch, Bootstrap, batch_with_gae, bootstrap_requests};
 
@@ -21,6 +22,7 @@ pub fn learn(
     counters: Res<StepCounters>,
     mut log: ResMut<UpdateLog>,
     mut fault: ResMut<LearnerFault>,
+    mut scenarios: ResMut<ScenarioSource>,
     instances: Query<(&EnvInstance, &Observation)>,
 ) {
     let agent = agent.state();
@@ -33,7 +35,7 @@ pub fn learn(
         current_obs[instance.index] = obs.0.clone();
     }
     let started = Instant::now();
-    match update(agent, &counters, &current_obs) {
+    match update(agent, &counters, &current_obs, scenarios.level_sampler()) {
         Ok(record) => log.records.push(UpdateRecord {
             seconds: started.elapsed().as_secs_f64(),
             ..record
@@ -53,14 +55,21 @@ pub fn annealed_learning_rate(base: f64, anneal: bool, env_steps: u64, budget: u
 }
 
 /// One PPO update on the full rollout: bootstrap and GAE, then the epochs of minibatches; clears
-/// the rollout and refreshes the acting model.
+/// the rollout and refreshes the acting model. With Prioritized Level Replay the scenarios of
+/// the batch are scored from its advantages first.
 fn update(
     agent: &mut AgentState,
     counters: &StepCounters,
     current_obs: &[Vec<f32>],
+    level_sampler: Option<&mut LevelSampler>,
 ) -> Result<UpdateRecord> {
     // Bootstrap values and GAE: advantages and returns for every accepted transition.
     let batch = build_batch(agent, current_obs);
+    if let Some(levels) = level_sampler {
+        for segment in segment_scores(&agent.rollout, &batch.advantages) {
+            levels.update(&segment);
+        }
+    }
     // Learning-rate annealing over the run's step budget (rejected prefixes included).
     let lr = annealed_learning_rate(
         agent.ppo.learning_rate,

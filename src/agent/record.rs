@@ -56,6 +56,7 @@ pub fn record_transitions(
                 terminated: episode.end == Some(EpisodeEnd::Terminated),
                 truncated,
                 final_obs: None,
+                scenario_seed: episode.seed,
             },
         };
         match judged[index] {

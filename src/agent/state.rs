@@ -323,6 +323,7 @@ mod tests {
                 terminated: false,
                 truncated: false,
                 final_obs: None,
+                scenario_seed: 0,
             },
         }
     }

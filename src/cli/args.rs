@@ -27,8 +27,15 @@ pub(crate) enum Command {
     Config(ConfigArgs),
     /// Throughput of the whole pipeline with random actions.
     Bench(BenchArgs),
-    /// The VMC-versus-ADV experiment, end to end, with its report.
+    /// The experiment, end to end, with its report: stage 1 per seed, then every stage-2 arm.
+    /// The same command continues a killed one.
     Experiment(ExperimentArgs),
+    /// Run one job of an experiment's plan (skipped if it has finished).
+    Job(JobArgs),
+    /// Write an experiment's report from whatever jobs have finished, naming the rest.
+    Report(ReportArgs),
+    /// Write an experiment's plan as Slurm job arrays (`<dir>/slurm/submit.sh`).
+    Slurm(SlurmArgs),
     /// CoachNet's predictor quality (Table 1) for a checkpoint that holds CoachNet.
     CoachEval(CoachEvalArgs),
     /// Re-run evaluation episodes from their seeds and log them to Rerun.
@@ -58,6 +65,58 @@ pub(crate) struct ExperimentArgs {
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "off")]
     pub(crate) rerun: String,
+    /// Write the config and the job list into the output directory, and run nothing.
+    #[arg(long)]
+    pub(crate) plan: bool,
+    /// Jobs at a time, each in a process of its own with the cores split between them; 1 runs
+    /// every job in this process.
+    #[arg(long, default_value_t = 1, value_parser = at_least::<usize>(1))]
+    pub(crate) jobs: usize,
+}
+
+#[derive(Args)]
+pub(crate) struct JobArgs {
+    /// The experiment directory (holding plan.json).
+    pub(crate) dir: PathBuf,
+    /// The job's id, as in plan.json (e.g. `stage1-seed-1`, `adv-seed-1`, `report`).
+    pub(crate) id: String,
+    /// Threads stepping the physics (`physics.threads`); results do not depend on it.
+    #[arg(long, value_parser = at_least::<usize>(1))]
+    pub(crate) physics_threads: Option<usize>,
+    /// Do not draw progress bars.
+    #[arg(long)]
+    pub(crate) quiet: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct ReportArgs {
+    /// The experiment directory (holding plan.json).
+    pub(crate) dir: PathBuf,
+    /// Fail unless the report's figures (timing aside) equal those of this experiment
+    /// directory's report: a cluster run against a local one, say.
+    #[arg(long, value_name = "DIR")]
+    pub(crate) same_as: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(crate) struct SlurmArgs {
+    /// The experiment directory (holding plan.json; write one with `experiment --plan`).
+    pub(crate) dir: PathBuf,
+    /// `--cpus-per-task` of every job (default: the config's `slurm.cpus_per_task`).
+    #[arg(long, value_parser = at_least::<usize>(1))]
+    pub(crate) cpus_per_task: Option<usize>,
+    /// `--mem` of every job, e.g. `8G` (default: `slurm.mem`).
+    #[arg(long)]
+    pub(crate) mem: Option<String>,
+    /// `--time` of every job, e.g. `12:00:00` (default: `slurm.time`).
+    #[arg(long)]
+    pub(crate) time: Option<String>,
+    /// `--partition` (default: `slurm.partition`; empty for the cluster's default).
+    #[arg(long)]
+    pub(crate) partition: Option<String>,
+    /// The binary the jobs run (default: this one).
+    #[arg(long)]
+    pub(crate) program: Option<PathBuf>,
 }
 
 #[derive(Args)]

@@ -1,24 +1,28 @@
 //! One function per subcommand: each resolves its inputs, refusing bad ones before any work,
 //! runs the job through the drivers and prints its result.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 
 use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
 use crate::cli::args::{
-    BenchArgs, CoachEvalArgs, ConfigArgs, EvalArgs, ExperimentArgs, PredictabilityArgs, ReplayArgs,
-    TrainArgs, parse_seeds,
+    BenchArgs, CoachEvalArgs, ConfigArgs, EvalArgs, ExperimentArgs, JobArgs, PredictabilityArgs,
+    ReplayArgs, ReportArgs, SlurmArgs, TrainArgs, parse_seeds,
 };
 use crate::coach::metrics::{CoachEvalReport, to_markdown};
 use crate::coach_eval::coach_eval;
 use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
+use crate::error::Error;
 use crate::eval::{EvalReport, evaluate};
-use crate::experiment;
+use crate::experiment::slurm::write_slurm_scripts;
+use crate::experiment::{self, JobContext, JobOutcome, Processes};
+use crate::interrupt;
 use crate::predictability::measure_predictability;
 use crate::registry::EnvRegistry;
 use crate::replay;
+use crate::report::{first_difference, report_figures};
 use crate::run_dir::fresh_run_dir;
 use crate::seed::MAX_EVAL_SEED;
 use crate::telemetry::layout::send_layout;
@@ -75,22 +79,175 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
             fresh_run_dir(std::path::Path::new("runs"), &format!("experiment-{stem}"))
         }
     };
+    if args.jobs > 1 && args.rerun != "off" {
+        bail!(
+            "--rerun records one process; with --jobs {} every job runs in its own. Drop --jobs \
+             to record the experiment, or --rerun to run it in parallel",
+            args.jobs
+        );
+    }
+    let plan = experiment::open_experiment(&out, &config, &seeds)
+        .with_context(|| format!("experiment into {}", out.display()))?;
+    if args.plan {
+        eprintln!(
+            "plan of {} jobs written to {}; run one with `coachnet job {} <id>`, all with the same \
+             `coachnet experiment` command (without --plan), or on Slurm with `coachnet slurm {}`",
+            plan.jobs.len(),
+            out.join("plan.json").display(),
+            out.display(),
+            out.display()
+        );
+        return Ok(());
+    }
     eprintln!(
-        "experiment on {} with seeds {:?} into {}",
+        "experiment on {} with seeds {:?} and arms {:?} into {}",
         config.env.name,
         seeds,
+        plan.arms.iter().map(|a| a.name()).collect::<Vec<_>>(),
         out.display()
     );
-    let options = TrainOptions {
-        progress: !args.quiet,
-    };
-    let rec = open_rerun(&args.rerun, &experiment::telemetry_roots(&seeds))?;
-    experiment::run_experiment(&config, &env, &seeds, &out, &options, rec.as_ref())
-        .with_context(|| format!("experiment into {}", out.display()))?;
-    flush(&rec);
+    interrupt::install_handler();
+    if args.jobs > 1 {
+        let program = std::env::current_exe().context("finding this program to run the jobs")?;
+        let procs = Processes::split_cores(program, args.jobs);
+        eprintln!(
+            "{} jobs at a time, {} physics thread(s) each; logs in {}",
+            procs.jobs,
+            procs.physics_threads,
+            out.join("jobs").display()
+        );
+        experiment::run_in_processes(&out, &plan, &procs)
+            .with_context(|| format!("experiment into {}", out.display()))?;
+    } else {
+        let options = TrainOptions {
+            progress: !args.quiet,
+        };
+        let rec = open_rerun(
+            &args.rerun,
+            &experiment::telemetry_roots(&seeds, &plan.arms),
+        )?;
+        let ctx = JobContext {
+            out: &out,
+            config: &config,
+            env: &env,
+            options,
+            telemetry: rec.as_ref(),
+        };
+        experiment::run_in_process(&ctx, &plan)
+            .with_context(|| format!("experiment into {}", out.display()))?;
+        flush(&rec);
+    }
     let report = out.join("report");
     eprintln!("report: {}", report.join("report.md").display());
     println!("{}", std::fs::read_to_string(report.join("summary.json"))?);
+    Ok(())
+}
+
+pub(crate) fn run_job(registry: &EnvRegistry, args: JobArgs) -> Result<()> {
+    let (mut config, plan) = experiment::load_experiment(&args.dir)?;
+    let stored = config.clone();
+    if let Some(threads) = args.physics_threads {
+        config.physics.threads = threads;
+    }
+    let env = registry.get(&config.env.name)?;
+    interrupt::install_handler();
+    let ctx = JobContext {
+        out: &args.dir,
+        config: &config,
+        env: &env,
+        options: TrainOptions {
+            progress: !args.quiet,
+        },
+        telemetry: None,
+    };
+    // The report is of the experiment as configured, not of this process's threads.
+    let outcome = if args.id == experiment::plan::REPORT_ID {
+        experiment::run_job(
+            &JobContext {
+                config: &stored,
+                ..ctx
+            },
+            &plan,
+            &args.id,
+        )
+    } else {
+        experiment::run_job(&ctx, &plan, &args.id)
+    };
+    match outcome {
+        Ok(JobOutcome::AlreadyDone) => eprintln!("job {}: finished before; nothing to do", args.id),
+        Ok(JobOutcome::Ran(seconds)) => eprintln!("job {}: done in {seconds:.1} s", args.id),
+        Err(Error::Interrupted(at)) => bail!(
+            "interrupted {at}; run `coachnet job {} {}` again to run it from its start",
+            args.dir.display(),
+            args.id
+        ),
+        Err(e) => return Err(e).with_context(|| format!("job {}", args.id)),
+    }
+    Ok(())
+}
+
+pub(crate) fn run_report(args: ReportArgs) -> Result<()> {
+    let (config, plan) = experiment::load_experiment(&args.dir)?;
+    let missing = experiment::report_finished(&args.dir, &config, &plan)?;
+    let report = args.dir.join("report");
+    if missing.is_empty() {
+        eprintln!("every job has finished");
+    } else {
+        eprintln!(
+            "{} of {} jobs have not finished, so the report leaves them out: {}",
+            missing.len(),
+            plan.jobs.len() - 1,
+            missing.join(", ")
+        );
+    }
+    eprintln!("report: {}", report.join("report.md").display());
+    let summary = std::fs::read_to_string(report.join("summary.json"))?;
+    if let Some(other) = &args.same_as {
+        let path = other.join("report/summary.json");
+        let theirs = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        let figures = |text: &str| -> Result<serde_json::Value> {
+            Ok(report_figures(&serde_json::from_str(text)?))
+        };
+        if let Some(at) = first_difference(&figures(&summary)?, &figures(&theirs)?) {
+            bail!(
+                "the reports of {} and {} differ at `{at}`",
+                args.dir.display(),
+                other.display()
+            );
+        }
+        eprintln!("the figures equal those of {}", other.display());
+    }
+    println!("{summary}");
+    Ok(())
+}
+
+pub(crate) fn run_slurm(args: SlurmArgs) -> Result<()> {
+    let (config, plan) = experiment::load_experiment(&args.dir)?;
+    let mut resources = config.slurm.clone();
+    if let Some(cpus) = args.cpus_per_task {
+        resources.cpus_per_task = cpus;
+    }
+    if let Some(mem) = args.mem {
+        resources.mem = mem;
+    }
+    if let Some(time) = args.time {
+        resources.time = time;
+    }
+    if let Some(partition) = args.partition {
+        resources.partition = partition;
+    }
+    let program = match args.program {
+        Some(p) => p,
+        None => std::env::current_exe().context("finding this program for the jobs to run")?,
+    };
+    let submit = write_slurm_scripts(&args.dir, &plan, &resources, &program)?;
+    eprintln!(
+        "submit the {} jobs with `bash {}`; it prints the report job's id",
+        plan.jobs.len(),
+        submit.display()
+    );
+    println!("{}", submit.display());
     Ok(())
 }
 
@@ -258,6 +415,7 @@ pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
     );
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let summary = train::run(RunSetup {
+        acceptance: None,
         config: &config,
         env: &env,
         run_dir: &out,

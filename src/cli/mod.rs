@@ -22,8 +22,8 @@ use clap::Parser;
 
 use crate::cli::args::{Cli, Command, ExperimentArgs};
 use crate::cli::commands::{
-    run_bench, run_coach_eval, run_config, run_eval, run_experiment, run_predictability,
-    run_replay, run_train,
+    run_bench, run_coach_eval, run_config, run_eval, run_experiment, run_job, run_predictability,
+    run_replay, run_report, run_slurm, run_train,
 };
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
@@ -53,6 +53,8 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
                 overrides: Vec::new(),
                 quiet: false,
                 rerun: "off".into(),
+                plan: false,
+                jobs: 1,
             },
         ),
         Some(Command::Train(args)) => run_train(registry, args),
@@ -60,6 +62,9 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Config(args)) => run_config(args),
         Some(Command::Bench(args)) => run_bench(registry, args),
         Some(Command::Experiment(args)) => run_experiment(registry, args),
+        Some(Command::Job(args)) => run_job(registry, args),
+        Some(Command::Report(args)) => run_report(args),
+        Some(Command::Slurm(args)) => run_slurm(args),
         Some(Command::CoachEval(args)) => run_coach_eval(registry, args),
         Some(Command::Replay(args)) => run_replay(registry, args),
         Some(Command::Predictability(args)) => run_predictability(registry, args),

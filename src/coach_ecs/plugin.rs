@@ -4,10 +4,9 @@ use bevy::prelude::*;
 
 use crate::coach_ecs::state::{CoachLog, CoachSettings, ScoreSource};
 use crate::coach_ecs::systems::{
-    advance_mu, attach_traces, finetune, score_prefixes, store_episodes, trace_states,
+    attach_traces, finetune, score_prefixes, store_episodes, trace_states,
 };
 use crate::pipeline::episodes::advance_episodes;
-use crate::pipeline::judge::judge_episodes;
 use crate::schedule::{RecordSet, Stage};
 
 /// CoachNet in the pipeline: traces states in Score, scores prefixes (when `scores` is set),
@@ -32,10 +31,6 @@ impl Plugin for CoachPlugin {
             .add_systems(
                 Update,
                 trace_states.in_set(Stage::Score).after(advance_episodes),
-            )
-            .add_systems(
-                Update,
-                advance_mu.in_set(Stage::Judge).before(judge_episodes),
             )
             .add_systems(Update, store_episodes.in_set(RecordSet::Transitions))
             .add_systems(Update, finetune.in_set(Stage::Learn));

@@ -8,7 +8,7 @@ use crate::coach_ecs::state::{
     CoachLog, CoachResource, CoachSettings, CoachTrace, ScoreSource, phi,
 };
 use crate::env::{EnvInstance, ResetRequest};
-use crate::episode::{Episode, EpisodeEnd, PipelineSettings, Sampler, StepCounters, is_running};
+use crate::episode::{Episode, EpisodeEnd, PipelineSettings, StepCounters, is_running};
 
 /// `Startup`: gives every instance a trace.
 pub fn attach_traces(mut commands: Commands, instances: Query<Entity, With<EnvInstance>>) {
@@ -78,11 +78,6 @@ pub fn score_prefixes(
         episode.failure_probability = Some(f);
         log.scores.push(f);
     }
-}
-
-/// Judge stage, first: `mu` follows its schedule.
-pub fn advance_mu(mut rule: ResMut<Sampler>, counters: Res<StepCounters>) {
-    rule.advance(counters.env_steps_total);
 }
 
 /// Record stage: finished episodes (terminated or truncated) become dataset records while

@@ -27,6 +27,10 @@ pub struct Config {
     pub checkpoint: CheckpointConfig,
     /// Physics world layout.
     pub physics: PhysicsConfig,
+    /// Prioritized Level Replay (used when `sampler.rule = "plr"`).
+    pub plr: PlrConfig,
+    /// Resources each job asks Slurm for (`coachnet slurm`).
+    pub slurm: SlurmConfig,
     /// The failure predictor.
     pub coach: CoachConfig,
     /// The VMC-versus-ADV experiment.
@@ -101,6 +105,46 @@ pub struct ExperimentConfig {
     pub eval_episodes: usize,
     /// Held-out seeds for CoachNet's predictor-quality table.
     pub coach_eval_episodes: usize,
+    /// The stage-2 arms, each run per training seed from the same stage-1 checkpoint. `vmc` is
+    /// the baseline every other arm is compared with, so it must be listed; `random` and
+    /// `learnability` follow ADV's acceptance rate, so they need `adv`.
+    pub arms: Vec<Arm>,
+}
+
+/// What each job of an experiment asks Slurm for.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmConfig {
+    /// `--cpus-per-task`; the job's `physics.threads` follows it.
+    pub cpus_per_task: usize,
+    /// `--mem`, e.g. `4G`.
+    pub mem: String,
+    /// `--time`, e.g. `24:00:00`.
+    pub time: String,
+    /// `--partition`; empty for the cluster's default.
+    pub partition: String,
+}
+
+/// Prioritized Level Replay (Jiang et al. 2021) over scenario seeds, as in the level sampler of
+/// `facebookresearch/dcd` for an unbounded seed space (`sample_full_distribution`): new seeds are
+/// staged until their first episode is scored, then enter a buffer of the best-scored seeds.
+/// A seed's score is its episodes' mean positive value loss, `mean(max(A_t, 0))` over its
+/// transitions' GAE advantages (dcd's `positive_value_loss`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlrConfig {
+    /// Probability of replaying a buffered seed instead of drawing a new one (dcd's
+    /// `level_replay_prob`), once the buffer is `rho` full; the proportionate schedule caps it
+    /// at the buffer's fill.
+    pub replay_prob: f64,
+    /// Fill of the buffer (0..1) before any replay (dcd's `level_replay_rho`).
+    pub rho: f64,
+    /// Seeds kept (dcd's `level_replay_seed_buffer_size`).
+    pub buffer_size: usize,
+    /// Temperature of the rank prioritisation: weight `(1 / rank)^(1 / temperature)`.
+    pub temperature: f64,
+    /// Weight of staleness (episodes since a seed was last drawn) in the replay distribution.
+    pub staleness_coef: f64,
 }
 
 /// How the physics of the instances is laid out and stepped.
@@ -303,6 +347,20 @@ impl Default for Config {
                 checkpoint_every: 50_000,
                 eval_episodes: 50,
                 coach_eval_episodes: 100,
+                arms: Arm::ALL.to_vec(),
+            },
+            slurm: SlurmConfig {
+                cpus_per_task: 2,
+                mem: "4G".into(),
+                time: "24:00:00".into(),
+                partition: String::new(),
+            },
+            plr: PlrConfig {
+                replay_prob: 0.5,
+                rho: 0.5,
+                buffer_size: 1000,
+                temperature: 0.1,
+                staleness_coef: 0.1,
             },
             telemetry: TelemetryConfig::default(),
         }
@@ -370,6 +428,15 @@ pub enum SamplerRule {
     Vmc,
     /// Adversarial sampling: keep an episode with `p = min(f^alpha + mu, 1)`.
     Coachnet,
+    /// The control for rejecting at all: keep an episode with a probability that follows a
+    /// given acceptance curve (in an experiment, ADV's of the same seed), ignoring the prefix.
+    Random,
+    /// Sampling for learnability: keep an episode with a probability proportional to
+    /// `f (1 - f)`, scaled so the acceptance rate follows a given curve.
+    Learnability,
+    /// Prioritized Level Replay over scenario seeds: every episode is kept, and the scenarios
+    /// are drawn by PLR (see [`PlrConfig`]).
+    Plr,
 }
 
 impl SamplerRule {
@@ -378,7 +445,66 @@ impl SamplerRule {
         match self {
             SamplerRule::Vmc => "vmc",
             SamplerRule::Coachnet => "coachnet",
+            SamplerRule::Random => "random",
+            SamplerRule::Learnability => "learnability",
+            SamplerRule::Plr => "plr",
         }
+    }
+}
+
+/// One stage-2 arm of an experiment. Every arm starts from the same stage-1 checkpoint of its
+/// seed and has the same environment-step budget, rejected prefixes included.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Arm {
+    /// Vanilla Monte Carlo: every episode is accepted. The baseline of every comparison.
+    Vmc,
+    /// Adversarial sampling with CoachNet, `p = min(f^alpha + mu, 1)`.
+    Adv,
+    /// Rejection at random, at ADV's acceptance rate at the same step (read from the ADV run of
+    /// the same seed): separates CoachNet's ranking from rejecting at all.
+    Random,
+    /// Prioritized Level Replay over scenario seeds.
+    Plr,
+    /// Sampling for learnability: acceptance peaks where CoachNet's `f` is near 0.5, at ADV's
+    /// acceptance rate.
+    Learnability,
+}
+
+impl Arm {
+    /// Every arm, in report order.
+    pub const ALL: [Arm; 5] = [Arm::Vmc, Arm::Adv, Arm::Random, Arm::Plr, Arm::Learnability];
+
+    /// The config, directory and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arm::Vmc => "vmc",
+            Arm::Adv => "adv",
+            Arm::Random => "random",
+            Arm::Plr => "plr",
+            Arm::Learnability => "learnability",
+        }
+    }
+
+    /// The acceptance rule the arm's stage 2 runs with.
+    pub fn rule(self) -> SamplerRule {
+        match self {
+            Arm::Vmc => SamplerRule::Vmc,
+            Arm::Adv => SamplerRule::Coachnet,
+            Arm::Random => SamplerRule::Random,
+            Arm::Plr => SamplerRule::Plr,
+            Arm::Learnability => SamplerRule::Learnability,
+        }
+    }
+
+    /// Whether the arm scores prefixes with CoachNet (and fine-tunes it as ADV does).
+    pub fn uses_coach(self) -> bool {
+        matches!(self, Arm::Adv | Arm::Learnability)
+    }
+
+    /// Whether the arm's acceptance rate is ADV's, so its run waits for ADV's of the same seed.
+    pub fn follows_adv(self) -> bool {
+        matches!(self, Arm::Random | Arm::Learnability)
     }
 }
 

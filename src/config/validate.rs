@@ -1,6 +1,6 @@
 //! Range checks of every config value, each naming its key and the allowed range.
 
-use crate::config::schema::Config;
+use crate::config::schema::{Arm, Config};
 use crate::error::{Error, Result};
 use crate::seed::MAX_EVAL_SEED;
 
@@ -167,6 +167,19 @@ impl Config {
             2,
             1_000_000,
         )?;
+        self.validate_arms()?;
+        let plr = &self.plr;
+        float_range("plr.replay_prob", plr.replay_prob, 0.0, 1.0)?;
+        float_range("plr.rho", plr.rho, 0.0, 1.0)?;
+        int_range("plr.buffer_size", plr.buffer_size as u64, 1, 10_000_000)?;
+        float_range_open_low("plr.temperature", plr.temperature, 0.0, 1e6)?;
+        float_range("plr.staleness_coef", plr.staleness_coef, 0.0, 1.0)?;
+        int_range(
+            "slurm.cpus_per_task",
+            self.slurm.cpus_per_task as u64,
+            1,
+            1024,
+        )?;
         int_range("eval.episodes", self.eval.episodes as u64, 1, 1_000_000)?;
         int_range("eval.seed_start", self.eval.seed_start, 0, MAX_EVAL_SEED)?;
         int_range("eval.n_envs", self.eval.n_envs as u64, 1, 4096)?;
@@ -174,6 +187,46 @@ impl Config {
         Ok(())
     }
 }
+impl Config {
+    /// The arms: at least VMC (every comparison is with it), each once, and ADV wherever an arm
+    /// follows ADV's acceptance rate.
+    fn validate_arms(&self) -> Result<()> {
+        let arms = &self.experiment.arms;
+        let listed = arms
+            .iter()
+            .map(|a| format!("\"{}\"", a.name()))
+            .collect::<Vec<_>>()
+            .join(", ");
+        if !arms.contains(&Arm::Vmc) {
+            return Err(out_of_range(
+                "experiment.arms",
+                &format!("[{listed}]"),
+                "a list that holds \"vmc\": every other arm is compared with it",
+            ));
+        }
+        for (i, arm) in arms.iter().enumerate() {
+            if arms[..i].contains(arm) {
+                return Err(out_of_range(
+                    "experiment.arms",
+                    &format!("[{listed}]"),
+                    &format!("each arm once (\"{}\" is listed twice)", arm.name()),
+                ));
+            }
+            if arm.follows_adv() && !arms.contains(&Arm::Adv) {
+                return Err(out_of_range(
+                    "experiment.arms",
+                    &format!("[{listed}]"),
+                    &format!(
+                        "\"adv\" listed too: \"{}\" accepts at ADV's rate, read from ADV's run",
+                        arm.name()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 fn out_of_range(key: &str, value: &str, allowed: &str) -> Error {
     Error::OutOfRange {
         key: key.to_string(),

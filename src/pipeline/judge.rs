@@ -14,12 +14,18 @@ use crate::episode::{
 #[derive(Resource)]
 pub struct JudgeRng(pub Xoshiro256PlusPlus);
 
+/// Judge stage, first: the rule's schedule (`mu`, or the followed acceptance rate) moves to
+/// the step count.
+pub fn advance_rule(mut rule: ResMut<Sampler>, counters: Res<StepCounters>) {
+    rule.advance(counters.env_steps_total);
+}
+
 /// Judges every running episode that has just completed its prefix, and accepts outright every
 /// episode that ended before it. Rejected episodes are marked ended, so the Record stage drops
 /// their prefix and the Reset stage restarts their instance at once.
 pub fn judge_episodes(
     settings: Res<PipelineSettings>,
-    rule: Res<Sampler>,
+    mut rule: ResMut<Sampler>,
     mut rng: ResMut<JudgeRng>,
     mut counters: ResMut<StepCounters>,
     mut verdicts: MessageWriter<EpisodeVerdict>,
@@ -38,7 +44,7 @@ pub fn judge_episodes(
         let (p, accepted, reason) = if episode.end.is_some() {
             (1.0, true, VerdictReason::EndedBeforePrefix)
         } else {
-            let p = rule.acceptance_probability(episode.failure_probability);
+            let p = rule.judge(episode.failure_probability);
             let accepted = p >= 1.0 || rng.0.random::<f32>() < p;
             (p, accepted, VerdictReason::Prefix)
         };

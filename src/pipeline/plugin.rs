@@ -10,7 +10,7 @@ use crate::episode::{
 };
 use crate::physics::plugin::PhysicsPlugin;
 use crate::pipeline::episodes::{advance_episodes, finish_episodes, spawn_instances};
-use crate::pipeline::judge::{JudgeRng, judge_episodes};
+use crate::pipeline::judge::{JudgeRng, advance_rule, judge_episodes};
 use crate::sampler::AcceptanceRule;
 use crate::schedule::{RecordSet, Stage, Telemetry};
 
@@ -74,7 +74,10 @@ impl Plugin for CoachNetPlugin {
             .configure_sets(Last, Telemetry)
             .add_systems(PreStartup, spawn_instances)
             .add_systems(Update, advance_episodes.in_set(Stage::Score))
-            .add_systems(Update, judge_episodes.in_set(Stage::Judge))
+            .add_systems(
+                Update,
+                (advance_rule, judge_episodes).chain().in_set(Stage::Judge),
+            )
             .add_systems(Update, finish_episodes.in_set(RecordSet::Episodes));
     }
 }

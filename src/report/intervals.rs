@@ -1,7 +1,7 @@
-//! How sure the stage-2 comparison is at each checkpoint: failure rates and the IQM of the
-//! test return with 95 % intervals from a bootstrap over training seeds and their held-out
-//! episodes, the ADV/VMC failure ratio with its interval (seeds paired: both arms start from
-//! the same stage-1 agent), and the probability that ADV fails less than VMC over seeds.
+//! How sure the stage-2 comparison of an arm with VMC is at each checkpoint: failure rates and
+//! the IQM of the test return with 95 % intervals from a bootstrap over training seeds and their
+//! held-out episodes, the arm/VMC failure ratio with its interval (seeds paired: both arms start
+//! from the same stage-1 agent), and the probability that the arm fails less than VMC over seeds.
 
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -20,40 +20,63 @@ pub const CONFIDENCE: f64 = 0.95;
 /// The bootstrap's seed: the same runs give the same report.
 const BOOTSTRAP_SEED: u64 = 0x5eed_2021;
 
-/// The comparison at one checkpoint.
+/// The comparison of one arm with VMC at one checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CheckpointIntervals {
+    /// The arm compared with VMC.
+    pub arm: String,
     /// Stage-2 environment steps at the checkpoint.
     pub env_steps: u64,
+    /// Training seeds in the comparison (those where both runs have finished).
+    pub seeds: usize,
     /// VMC's held-out failure rate.
     pub vmc_failure_rate: Interval,
-    /// ADV's held-out failure rate.
-    pub adv_failure_rate: Interval,
-    /// ADV's failure rate over VMC's (below 1: ADV fails less); not finite when VMC never fails.
+    /// The arm's held-out failure rate.
+    pub arm_failure_rate: Interval,
+    /// The arm's failure rate over VMC's (below 1: the arm fails less); not finite when VMC
+    /// never fails.
     pub failure_ratio: Interval,
     /// Interquartile mean of VMC's held-out returns.
     pub vmc_return_iqm: Interval,
-    /// Interquartile mean of ADV's held-out returns.
-    pub adv_return_iqm: Interval,
-    /// The probability that a training seed's ADV agent fails less than a seed's VMC agent
-    /// (ties half): 0.5 when neither is better.
-    pub probability_adv_fails_less: f64,
+    /// Interquartile mean of the arm's held-out returns.
+    pub arm_return_iqm: Interval,
+    /// The probability that a training seed's agent of the arm fails less than a seed's VMC
+    /// agent (ties half): 0.5 when neither is better.
+    pub probability_fails_less: f64,
 }
 
 impl CheckpointIntervals {
     /// What the failure ratio's interval says, in words.
-    pub fn verdict(&self) -> &'static str {
+    pub fn verdict(&self) -> String {
         let r = &self.failure_ratio;
+        let arm = self.arm.to_uppercase();
         if !(r.low.is_finite() && r.high.is_finite()) {
-            "not resolved (VMC did not fail)"
+            "not resolved (VMC did not fail)".into()
         } else if r.high < 1.0 {
-            "ADV fails less, resolved at 95 %"
+            format!("{arm} fails less, resolved at 95 %")
         } else if r.low > 1.0 {
-            "ADV fails more, resolved at 95 %"
+            format!("{arm} fails more, resolved at 95 %")
         } else {
-            "not resolved at 95 % (the interval holds 1)"
+            "not resolved at 95 % (the interval holds 1)".into()
         }
     }
+}
+
+/// One arm's own held-out failure rate and return IQM at a checkpoint, with their intervals
+/// (for the plots' bands); `None` when an evaluation holds no per-episode outcomes.
+pub fn arm_intervals(
+    env_steps: u64,
+    evals: &[&CheckpointEvaluation],
+) -> Option<(Interval, Interval)> {
+    let failed = groups(evals, |f, _| if f { 1.0 } else { 0.0 })?;
+    let returned = groups(evals, |_, r| r)?;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED ^ env_steps ^ 0xa7);
+    Some((
+        nested_bootstrap(&failed, BOOTSTRAP_REPS, CONFIDENCE, &mut rng, pooled_mean),
+        nested_bootstrap(&returned, BOOTSTRAP_REPS, CONFIDENCE, &mut rng, |g| {
+            iqm(&g.concat())
+        }),
+    ))
 }
 
 /// Per training seed, the values of one checkpoint's held-out episodes.
@@ -74,9 +97,10 @@ fn groups(
         .collect()
 }
 
-/// The comparison at one checkpoint from each seed's VMC and ADV evaluation there (in seed
-/// order); `None` when an evaluation holds no per-episode outcomes.
+/// The comparison at one checkpoint from each seed's VMC and `arm` evaluation there (in seed
+/// order, the same seeds); `None` when an evaluation holds no per-episode outcomes.
 pub fn checkpoint_intervals(
+    arm: &str,
     env_steps: u64,
     vmc: &[&CheckpointEvaluation],
     adv: &[&CheckpointEvaluation],
@@ -94,9 +118,11 @@ pub fn checkpoint_intervals(
     };
     let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
     Some(CheckpointIntervals {
+        arm: arm.to_string(),
         env_steps,
+        seeds: vmc.len(),
         vmc_failure_rate: rate(&vmc_fail, &mut rng),
-        adv_failure_rate: rate(&adv_fail, &mut rng),
+        arm_failure_rate: rate(&adv_fail, &mut rng),
         failure_ratio: paired_nested_bootstrap(
             &adv_fail,
             &vmc_fail,
@@ -106,8 +132,8 @@ pub fn checkpoint_intervals(
             |a, v| pooled_mean(a) / pooled_mean(v),
         ),
         vmc_return_iqm: return_iqm(&vmc_ret, &mut rng),
-        adv_return_iqm: return_iqm(&adv_ret, &mut rng),
-        probability_adv_fails_less: probability_of_improvement(
+        arm_return_iqm: return_iqm(&adv_ret, &mut rng),
+        probability_fails_less: probability_of_improvement(
             &seed_rates(&adv_fail),
             &seed_rates(&vmc_fail),
         ),
@@ -171,23 +197,30 @@ mod tests {
         let adv: Vec<CheckpointEvaluation> = (0..3)
             .map(|_| evaluation(&[true, false, false, false, false, false, false, false]))
             .collect();
-        let c = checkpoint_intervals(100, &refs(&vmc), &refs(&adv)).unwrap();
+        let c = checkpoint_intervals("adv", 100, &refs(&vmc), &refs(&adv)).unwrap();
         assert_eq!(c.vmc_failure_rate.estimate, 0.5);
-        assert_eq!(c.adv_failure_rate.estimate, 0.125);
+        assert_eq!(c.arm_failure_rate.estimate, 0.125);
         assert_eq!(c.failure_ratio.estimate, 0.25);
-        assert_eq!(c.probability_adv_fails_less, 1.0);
+        assert_eq!(c.probability_fails_less, 1.0);
+        assert_eq!(c.seeds, 3);
         // Returns 10 on failures and 100 otherwise: VMC's pooled IQM is that of 12 tens and
         // 12 hundreds (the middle 12: six of each), ADV's all hundreds.
         assert_eq!(c.vmc_return_iqm.estimate, 55.0);
-        assert_eq!(c.adv_return_iqm.estimate, 100.0);
+        assert_eq!(c.arm_return_iqm.estimate, 100.0);
         assert!(c.vmc_failure_rate.low < 0.5 && c.vmc_failure_rate.high > 0.5);
         assert_eq!(
             c,
-            checkpoint_intervals(100, &refs(&vmc), &refs(&adv)).unwrap()
+            checkpoint_intervals("adv", 100, &refs(&vmc), &refs(&adv)).unwrap()
         );
+        // An arm's own intervals are those of its side of the comparison, estimate for estimate.
+        let (rate, iqm) = arm_intervals(100, &refs(&adv)).unwrap();
+        assert_eq!(rate.estimate, 0.125);
+        assert_eq!(iqm.estimate, 100.0);
+        assert!(rate.low <= 0.125 && rate.high >= 0.125);
         // Old evaluations without per-episode outcomes give no intervals.
         let mut bare = vmc[0].clone();
         bare.episodes.clear();
-        assert!(checkpoint_intervals(100, &[&bare], &[&adv[0]]).is_none());
+        assert!(checkpoint_intervals("adv", 100, &[&bare], &[&adv[0]]).is_none());
+        assert!(arm_intervals(100, &[&bare]).is_none());
     }
 }

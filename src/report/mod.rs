@@ -4,4 +4,4 @@
 pub mod intervals;
 pub mod write;
 
-pub use write::{SeedRuns, write_report};
+pub use write::{REPORT_TIMING_KEYS, SeedRuns, first_difference, report_figures, write_report};

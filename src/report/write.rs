@@ -5,24 +5,24 @@ use serde_json::{Map, Value, json};
 use std::path::{Path, PathBuf};
 
 use crate::coach::metrics::CoachEvalReport;
-use crate::config::Config;
+use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
 use crate::report::intervals::{
-    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, cell as interval_cell, checkpoint_intervals,
+    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, arm_intervals, cell as interval_cell,
+    checkpoint_intervals,
 };
 use crate::run_dir::{read_jsonl, write_atomic};
+use crate::stats::Interval;
 use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
 
-/// The three runs of one training seed.
+/// The finished runs of one training seed.
 pub struct SeedRuns {
     /// The seed.
     pub seed: u64,
     /// Stage 1.
     pub stage1: PathBuf,
-    /// Vanilla Monte Carlo stage 2.
-    pub vmc: PathBuf,
-    /// Adversarial stage 2.
-    pub adv: PathBuf,
+    /// The stage-2 run directory of each finished arm (VMC among them).
+    pub arms: Vec<(Arm, PathBuf)>,
     /// CoachNet's quality after stage 1.
     pub coach_eval: CoachEvalReport,
 }
@@ -35,9 +35,30 @@ struct Curve {
     spread: Vec<(f64, f64, f64)>,
 }
 
-const VMC_COLOR: RGBColor = RGBColor(0x1f, 0x77, 0xb4);
-const ADV_COLOR: RGBColor = RGBColor(0xd6, 0x27, 0x28);
 const MU_COLOR: RGBColor = RGBColor(0x2c, 0xa0, 0x2c);
+const MEAN_F_COLOR: RGBColor = RGBColor(0x17, 0xbe, 0xcf);
+
+/// An arm's colour in every plot.
+fn arm_color(arm: Arm) -> RGBColor {
+    match arm {
+        Arm::Vmc => RGBColor(0x1f, 0x77, 0xb4),
+        Arm::Adv => RGBColor(0xd6, 0x27, 0x28),
+        Arm::Random => RGBColor(0x7f, 0x7f, 0x7f),
+        Arm::Plr => RGBColor(0x94, 0x67, 0xbd),
+        Arm::Learnability => RGBColor(0xff, 0x7f, 0x0e),
+    }
+}
+
+/// An arm's name in plots and tables.
+fn arm_label(arm: Arm) -> &'static str {
+    match arm {
+        Arm::Vmc => "VMC",
+        Arm::Adv => "ADV (CoachNet)",
+        Arm::Random => "random rejection",
+        Arm::Plr => "PLR",
+        Arm::Learnability => "learnability",
+    }
+}
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Serde {
@@ -217,188 +238,287 @@ fn fmt(x: Option<f64>) -> String {
     x.map_or("–".into(), |v| format!("{v:.3}"))
 }
 
-fn json_f(x: f64) -> Value {
-    if x.is_finite() { json!(x) } else { Value::Null }
+/// Keys of the report's `summary.json` that hold wall-clock times.
+pub const REPORT_TIMING_KEYS: &[&str] = &["wall_seconds", "wall_over_vmc", "coach_seconds"];
+
+/// A report's figures, timing aside: `summary` without [`REPORT_TIMING_KEYS`], at any depth.
+/// Two runs of the same experiment (in one process, in many, or on a cluster) agree on these.
+pub fn report_figures(summary: &Value) -> Value {
+    match summary {
+        Value::Object(map) => Value::Object(
+            map.iter()
+                .filter(|(k, _)| !REPORT_TIMING_KEYS.contains(&k.as_str()))
+                .map(|(k, v)| (k.clone(), report_figures(v)))
+                .collect(),
+        ),
+        Value::Array(items) => Value::Array(items.iter().map(report_figures).collect()),
+        other => other.clone(),
+    }
 }
 
-/// Each seed's evaluation at `env_steps`, in seed order; `None` if a seed has none there.
-fn at_step(
-    evals: &[Vec<CheckpointEvaluation>],
-    env_steps: u64,
-) -> Option<Vec<&CheckpointEvaluation>> {
-    evals
-        .iter()
-        .map(|seed| seed.iter().find(|e| e.env_steps == env_steps))
-        .collect()
+/// The first place where two JSON values differ, as a path like `per_arm.adv.seeds[1]`, or
+/// `None` when they are equal.
+pub fn first_difference(a: &Value, b: &Value) -> Option<String> {
+    fn walk(a: &Value, b: &Value, path: &str) -> Option<String> {
+        let here = || {
+            Some(if path.is_empty() {
+                "(the whole)".into()
+            } else {
+                path.to_string()
+            })
+        };
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                keys.into_iter().find_map(|k| {
+                    let sub = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    match (x.get(k), y.get(k)) {
+                        (Some(u), Some(v)) => walk(u, v, &sub),
+                        _ => Some(sub),
+                    }
+                })
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+                .iter()
+                .zip(y)
+                .enumerate()
+                .find_map(|(i, (u, v))| walk(u, v, &format!("{path}[{i}]"))),
+            _ if a == b => None,
+            _ => here(),
+        }
+    }
+    walk(a, b, "")
 }
 
-/// Writes `<out>/report/`: the plots, `report.md` and `summary.json`.
-pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()> {
+/// A curve of per-checkpoint intervals: the estimate as the line, the interval as the band.
+fn interval_curve(
+    name: &str,
+    color: RGBColor,
+    xs: &[f64],
+    intervals: &[Option<Interval>],
+) -> Curve {
+    let finite = |i: &&Interval| i.estimate.is_finite();
+    Curve {
+        name: name.to_string(),
+        color,
+        points: xs
+            .iter()
+            .zip(intervals)
+            .filter_map(|(&x, i)| i.as_ref().filter(finite).map(|i| (x, i.estimate)))
+            .collect(),
+        spread: xs
+            .iter()
+            .zip(intervals)
+            .filter_map(|(&x, i)| {
+                i.as_ref()
+                    .filter(|i| i.low.is_finite() && i.high.is_finite())
+                    .map(|i| (x, i.low, i.high))
+            })
+            .collect(),
+    }
+}
+
+/// One arm's finished runs, seed by seed.
+struct ArmRuns {
+    arm: Arm,
+    seeds: Vec<u64>,
+    evals: Vec<Vec<CheckpointEvaluation>>,
+    metrics: Vec<Vec<Value>>,
+    summaries: Vec<Summary>,
+}
+
+impl ArmRuns {
+    fn load(arm: Arm, runs: &[SeedRuns]) -> Result<ArmRuns> {
+        let mut loaded = ArmRuns {
+            arm,
+            seeds: Vec::new(),
+            evals: Vec::new(),
+            metrics: Vec::new(),
+            summaries: Vec::new(),
+        };
+        for r in runs {
+            let Some((_, dir)) = r.arms.iter().find(|(a, _)| *a == arm) else {
+                continue;
+            };
+            loaded.seeds.push(r.seed);
+            loaded
+                .evals
+                .push(read_evaluations(&dir.join("evaluations.jsonl"))?);
+            loaded.metrics.push(read_jsonl(&dir.join("metrics.jsonl"))?);
+            loaded.summaries.push(read_json(&dir.join("summary.json"))?);
+        }
+        Ok(loaded)
+    }
+
+    /// Each of `seeds`' evaluations at `env_steps`; `None` if one is missing.
+    fn at(&self, seeds: &[u64], env_steps: u64) -> Option<Vec<&CheckpointEvaluation>> {
+        seeds
+            .iter()
+            .map(|s| {
+                let k = self.seeds.iter().position(|x| x == s)?;
+                self.evals[k].iter().find(|e| e.env_steps == env_steps)
+            })
+            .collect()
+    }
+
+    fn wall_seconds(&self) -> f64 {
+        self.summaries.iter().map(|s| s.wall_seconds).sum()
+    }
+}
+
+/// Writes `<out>/report/`: the plots, `report.md` and `summary.json`, over the finished runs
+/// (`missing` names the jobs that have not finished; the report says so).
+pub fn write_report(
+    config: &Config,
+    out: &Path,
+    runs: &[SeedRuns],
+    missing: &[String],
+) -> Result<()> {
     let dir = out.join("report");
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    let mut vmc_evals: Vec<Vec<CheckpointEvaluation>> = Vec::new();
-    let mut adv_evals: Vec<Vec<CheckpointEvaluation>> = Vec::new();
-    let mut vmc_metrics = Vec::new();
-    let mut adv_metrics = Vec::new();
-    let mut vmc_summaries: Vec<Summary> = Vec::new();
-    let mut adv_summaries: Vec<Summary> = Vec::new();
-    for r in runs {
-        vmc_evals.push(read_evaluations(&r.vmc.join("evaluations.jsonl"))?);
-        adv_evals.push(read_evaluations(&r.adv.join("evaluations.jsonl"))?);
-        vmc_metrics.push(read_jsonl(&r.vmc.join("metrics.jsonl"))?);
-        adv_metrics.push(read_jsonl(&r.adv.join("metrics.jsonl"))?);
-        vmc_summaries.push(read_json(&r.vmc.join("summary.json"))?);
-        adv_summaries.push(read_json(&r.adv.join("summary.json"))?);
+    let mut arms = Vec::new();
+    for &arm in &config.experiment.arms {
+        let loaded = ArmRuns::load(arm, runs)?;
+        if !loaded.seeds.is_empty() {
+            arms.push(loaded);
+        }
     }
-    // The checkpoint grid: the steps every VMC and ADV run evaluated.
-    let mut grid: Vec<u64> = vmc_evals[0].iter().map(|e| e.env_steps).collect();
-    for evals in vmc_evals.iter().chain(&adv_evals) {
+    let vmc = arms
+        .iter()
+        .find(|a| a.arm == Arm::Vmc)
+        .ok_or_else(|| Error::InvalidConfig("the report needs VMC's runs".into()))?;
+    // The checkpoint grid: the steps every run evaluated.
+    let mut grid: Vec<u64> = vmc.evals[0].iter().map(|e| e.env_steps).collect();
+    for evals in arms.iter().flat_map(|a| &a.evals) {
         grid.retain(|s| evals.iter().any(|e| e.env_steps == *s));
     }
     let xs: Vec<f64> = grid.iter().map(|&s| s as f64).collect();
-    let at =
-        |evals: &Vec<CheckpointEvaluation>, f: &dyn Fn(&CheckpointEvaluation) -> f64| -> Vec<f64> {
-            grid.iter()
-                .map(|s| evals.iter().find(|e| e.env_steps == *s).map_or(f64::NAN, f))
-                .collect()
-        };
-    let failures = |e: &CheckpointEvaluation| e.eval.failures as f64;
-    let returns = |e: &CheckpointEvaluation| e.eval.mean_return;
-    let vmc_fail: Vec<Vec<f64>> = vmc_evals.iter().map(|e| at(e, &failures)).collect();
-    let adv_fail: Vec<Vec<f64>> = adv_evals.iter().map(|e| at(e, &failures)).collect();
-    let vmc_ret: Vec<Vec<f64>> = vmc_evals.iter().map(|e| at(e, &returns)).collect();
-    let adv_ret: Vec<Vec<f64>> = adv_evals.iter().map(|e| at(e, &returns)).collect();
     let eval_episodes = config.experiment.eval_episodes;
-    // How sure the comparison is at each checkpoint (none for evaluations without per-episode
-    // outcomes).
-    let intervals: Vec<CheckpointIntervals> = grid
+    let env_name = vmc.summaries[0].env.clone();
+
+    // Each arm's own failure rate and return IQM with intervals, at every checkpoint.
+    let own: Vec<Vec<Option<(Interval, Interval)>>> = arms
         .iter()
-        .filter_map(|&s| {
-            let vmc = at_step(&vmc_evals, s)?;
-            let adv = at_step(&adv_evals, s)?;
-            checkpoint_intervals(s, &vmc, &adv)
+        .map(|a| {
+            grid.iter()
+                .map(|&s| arm_intervals(s, &a.at(&a.seeds, s)?))
+                .collect()
         })
         .collect();
+    // Every other arm against VMC, over the seeds where both have finished.
+    let mut comparisons: Vec<Vec<CheckpointIntervals>> = Vec::new();
+    for a in arms.iter().filter(|a| a.arm != Arm::Vmc) {
+        let seeds: Vec<u64> = a
+            .seeds
+            .iter()
+            .copied()
+            .filter(|s| vmc.seeds.contains(s))
+            .collect();
+        comparisons.push(
+            grid.iter()
+                .filter_map(|&s| {
+                    checkpoint_intervals(a.arm.name(), s, &vmc.at(&seeds, s)?, &a.at(&seeds, s)?)
+                })
+                .collect(),
+        );
+    }
 
+    let rate_curves: Vec<Curve> = arms
+        .iter()
+        .zip(&own)
+        .map(|(a, own)| {
+            let rates: Vec<Option<Interval>> = own.iter().map(|o| o.map(|o| o.0)).collect();
+            interval_curve(arm_label(a.arm), arm_color(a.arm), &xs, &rates)
+        })
+        .collect();
     line_plot(
         &dir.join("test_failures.svg"),
-        &format!("Test-time failures out of {eval_episodes} held-out episodes"),
+        &format!("Test-time failure rate ({eval_episodes} held-out episodes per seed)"),
         "environment steps of stage 2 (rejected prefixes included)",
-        "failures",
-        &[
-            curve("VMC", VMC_COLOR, &xs, &vmc_fail),
-            curve("ADV (CoachNet)", ADV_COLOR, &xs, &adv_fail),
-        ],
+        "failure rate (band: 95 % bootstrap interval)",
+        &rate_curves,
     )?;
+    let iqm_curves: Vec<Curve> = arms
+        .iter()
+        .zip(&own)
+        .map(|(a, own)| {
+            let iqms: Vec<Option<Interval>> = own.iter().map(|o| o.map(|o| o.1)).collect();
+            interval_curve(arm_label(a.arm), arm_color(a.arm), &xs, &iqms)
+        })
+        .collect();
     line_plot(
         &dir.join("test_return.svg"),
-        "Test-time mean return (held-out episodes)",
+        "Test-time return, interquartile mean (held-out episodes)",
         "environment steps of stage 2 (rejected prefixes included)",
-        "mean return",
-        &[
-            curve("VMC", VMC_COLOR, &xs, &vmc_ret),
-            curve("ADV (CoachNet)", ADV_COLOR, &xs, &adv_ret),
-        ],
+        "IQM return (band: 95 % bootstrap interval)",
+        &iqm_curves,
     )?;
     let train_grid: Vec<f64> = xs.iter().copied().filter(|&x| x > 0.0).collect();
-    // Episode-weighted mean training return per seed, on the checkpoint grid.
-    let training_return = |runs: &[Vec<Value>]| -> Vec<Vec<f64>> {
-        runs.iter()
-            .map(|m| {
-                binned(
-                    m,
-                    &train_grid,
-                    "charts/episode_return",
-                    Some("charts/episodes"),
-                )
-            })
+    let per_seed_binned = |a: &ArmRuns, key: &str, weight: Option<&str>| -> Vec<Vec<f64>> {
+        a.metrics
+            .iter()
+            .map(|m| binned(m, &train_grid, key, weight))
             .collect()
     };
-    let vmc_train = training_return(&vmc_metrics);
-    let adv_train = training_return(&adv_metrics);
+    let training: Vec<Curve> = arms
+        .iter()
+        .map(|a| {
+            curve(
+                arm_label(a.arm),
+                arm_color(a.arm),
+                &train_grid,
+                &per_seed_binned(a, "charts/episode_return", Some("charts/episodes")),
+            )
+        })
+        .collect();
     line_plot(
         &dir.join("training_return.svg"),
         "Training episode return (accepted episodes)",
         "environment steps of stage 2 (rejected prefixes included)",
-        "mean return",
-        &[
-            curve("VMC", VMC_COLOR, &train_grid, &vmc_train),
-            curve("ADV (CoachNet)", ADV_COLOR, &train_grid, &adv_train),
-        ],
+        "mean return (band: range over seeds)",
+        &training,
     )?;
-    let acceptance: Vec<Vec<f64>> = adv_metrics
+    let mut sampler_curves: Vec<Curve> = arms
         .iter()
-        .map(|m| binned(m, &train_grid, "sampler/acceptance_rate", None))
+        .filter(|a| matches!(a.arm, Arm::Adv | Arm::Random | Arm::Learnability))
+        .map(|a| {
+            curve(
+                &format!("acceptance, {}", arm_label(a.arm)),
+                arm_color(a.arm),
+                &train_grid,
+                &per_seed_binned(a, "sampler/acceptance_rate", None),
+            )
+        })
         .collect();
-    let mu: Vec<Vec<f64>> = adv_metrics
-        .iter()
-        .map(|m| binned(m, &train_grid, "sampler/mu", None))
-        .collect();
-    let mean_f: Vec<Vec<f64>> = adv_metrics
-        .iter()
-        .map(|m| binned(m, &train_grid, "sampler/mean_f", None))
-        .collect();
+    if let Some(adv) = arms.iter().find(|a| a.arm == Arm::Adv) {
+        sampler_curves.push(curve(
+            "mu (ADV)",
+            MU_COLOR,
+            &train_grid,
+            &per_seed_binned(adv, "sampler/mu", None),
+        ));
+        sampler_curves.push(curve(
+            "mean f (ADV)",
+            MEAN_F_COLOR,
+            &train_grid,
+            &per_seed_binned(adv, "sampler/mean_f", None),
+        ));
+    }
     line_plot(
         &dir.join("sampler.svg"),
-        "Adversarial sampling: acceptance rate, mu and mean predicted f",
+        "Acceptance rates, ADV's mu and mean predicted f",
         "environment steps of stage 2",
-        "rate / probability",
-        &[
-            curve("acceptance rate", ADV_COLOR, &train_grid, &acceptance),
-            curve("mu", MU_COLOR, &train_grid, &mu),
-            curve("mean f", VMC_COLOR, &train_grid, &mean_f),
-        ],
+        "rate / probability (band: range over seeds)",
+        &sampler_curves,
     )?;
 
-    // Ratios at each checkpoint.
-    let ratio = |a: f64, v: f64| if v > 0.0 { a / v } else { f64::NAN };
-    let mut per_seed = Map::new();
-    for (i, r) in runs.iter().enumerate() {
-        let failure_ratio: Vec<Value> = adv_fail[i]
-            .iter()
-            .zip(&vmc_fail[i])
-            .map(|(&a, &v)| json_f(ratio(a, v)))
-            .collect();
-        let return_difference: Vec<Value> = adv_ret[i]
-            .iter()
-            .zip(&vmc_ret[i])
-            .map(|(&a, &v)| json_f(a - v))
-            .collect();
-        per_seed.insert(
-            r.seed.to_string(),
-            json!({
-                "failure_ratio": failure_ratio,
-                "return_difference": return_difference,
-                "vmc_failures": vmc_fail[i],
-                "adv_failures": adv_fail[i],
-                "vmc_return": vmc_ret[i],
-                "adv_return": adv_ret[i],
-                "wall_seconds": {"vmc": vmc_summaries[i].wall_seconds, "adv": adv_summaries[i].wall_seconds},
-                "env_steps_accepted": {"vmc": vmc_summaries[i].env_steps_accepted, "adv": adv_summaries[i].env_steps_accepted},
-                "coach_eval": r.coach_eval,
-            }),
-        );
-    }
-    let (vmc_fail_mean, _) = across_seeds(&vmc_fail);
-    let (adv_fail_mean, _) = across_seeds(&adv_fail);
-    let (vmc_ret_mean, _) = across_seeds(&vmc_ret);
-    let (adv_ret_mean, _) = across_seeds(&adv_ret);
-    let avg_ratio: Vec<f64> = adv_fail_mean
-        .iter()
-        .zip(&vmc_fail_mean)
-        .map(|(&a, &v)| ratio(a, v))
-        .collect();
-    let avg_diff: Vec<f64> = adv_ret_mean
-        .iter()
-        .zip(&vmc_ret_mean)
-        .map(|(&a, &v)| a - v)
-        .collect();
-    let wall_vmc: f64 = vmc_summaries.iter().map(|s| s.wall_seconds).sum();
-    let wall_adv: f64 = adv_summaries.iter().map(|s| s.wall_seconds).sum();
-    let coach_score: f64 = adv_summaries.iter().map(|s| s.coach_score_seconds).sum();
-    let coach_finetune: f64 = adv_summaries.iter().map(|s| s.coach_finetune_seconds).sum();
-    // The denominator of every share of VMC's time, kept off zero.
-    let vmc_time = wall_vmc.max(1e-9);
+    let vmc_time = vmc.wall_seconds().max(1e-9);
     let mean_of = |f: &dyn Fn(&SeedRuns) -> Option<f64>| -> Option<f64> {
         let v: Vec<f64> = runs.iter().filter_map(f).collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -417,23 +537,53 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
             "brier": mean_of(&|r| Some(r.coach_eval.mlp.brier)),
         },
     });
+    let mut per_arm = Map::new();
+    for (a, own) in arms.iter().zip(&own) {
+        let failures: Map<String, Value> = a
+            .seeds
+            .iter()
+            .zip(&a.evals)
+            .map(|(seed, evals)| {
+                let per_checkpoint: Vec<Value> = grid
+                    .iter()
+                    .map(|s| {
+                        evals
+                            .iter()
+                            .find(|e| e.env_steps == *s)
+                            .map_or(Value::Null, |e| json!(e.eval.failures))
+                    })
+                    .collect();
+                (seed.to_string(), json!(per_checkpoint))
+            })
+            .collect();
+        let coach_score: f64 = a.summaries.iter().map(|s| s.coach_score_seconds).sum();
+        let coach_finetune: f64 = a.summaries.iter().map(|s| s.coach_finetune_seconds).sum();
+        per_arm.insert(
+            a.arm.name().into(),
+            json!({
+                "seeds": a.seeds,
+                "failure_rate": own.iter().map(|o| o.map(|o| o.0)).collect::<Vec<_>>(),
+                "return_iqm": own.iter().map(|o| o.map(|o| o.1)).collect::<Vec<_>>(),
+                "failures_per_seed": failures,
+                "wall_seconds": a.wall_seconds(),
+                "wall_over_vmc": a.wall_seconds() / vmc_time,
+                "coach_seconds": {"score": coach_score, "finetune": coach_finetune},
+                "env_steps_accepted": a.summaries.iter().map(|s| s.env_steps_accepted).collect::<Vec<_>>(),
+            }),
+        );
+    }
     let summary = json!({
-        "env": vmc_summaries[0].env,
+        "env": env_name,
         "seeds": runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        "arms": arms.iter().map(|a| a.arm.name()).collect::<Vec<_>>(),
+        "missing_jobs": missing,
         "checkpoints": grid,
         "eval_episodes": eval_episodes,
-        "per_seed": per_seed,
-        "intervals": intervals,
-        "average": {
-            "failure_ratio": avg_ratio.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "return_difference": avg_diff.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "vmc_failures": vmc_fail_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "adv_failures": adv_fail_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "vmc_return": vmc_ret_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "adv_return": adv_ret_mean.iter().map(|&x| json_f(x)).collect::<Vec<_>>(),
-            "wall_seconds": {"vmc": wall_vmc, "adv": wall_adv, "adv_over_vmc": wall_adv / vmc_time},
-            "adv_coach_seconds": {"score": coach_score, "finetune": coach_finetune},
-            "coach_eval": table1,
+        "per_arm": per_arm,
+        "comparisons": comparisons,
+        "coach_eval": {
+            "mean": table1,
+            "per_seed": runs.iter().map(|r| (r.seed.to_string(), json!(r.coach_eval))).collect::<Map<_, _>>(),
         },
     });
     write_atomic(
@@ -444,35 +594,59 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
     )?;
 
     // report.md
-    let last = grid.len().saturating_sub(1);
     let mut md = String::new();
     md.push_str(&format!(
-        "# CoachNet on {}: vanilla Monte Carlo (VMC) against adversarial sampling (ADV)\n\n",
-        vmc_summaries[0].env
+        "# CoachNet on {env_name}: stage-2 arms against vanilla Monte Carlo (VMC)\n\n"
     ));
+    if !missing.is_empty() {
+        md.push_str(&format!(
+            "**Partial report.** These jobs have not finished, and their runs are not in it: {}.\n\n",
+            missing.join(", ")
+        ));
+    }
     md.push_str(&format!(
         "Training seeds: {}. Stage 1 trains PPO until the mean training return reaches {} and then \
-         collects {} episodes for CoachNet (horizon H = {}, prefix l = {}); both predictors are trained \
-         on them. From that same checkpoint, stage 2 runs twice for {} environment steps each \
-         (rejected prefixes count against ADV's budget): VMC accepts every episode, ADV keeps an \
-         episode after its prefix with probability p = min(f^{} + mu, 1), mu from {} ({} schedule), \
-         CoachNet-{} fine-tuned every {} steps. Every {} steps both are evaluated on {} held-out \
-         seeds with the deterministic policy.\n\n",
-        runs.iter().map(|r| r.seed.to_string()).collect::<Vec<_>>().join(", "),
+         collects {} episodes for CoachNet (horizon H = {}, prefix l = {}); both predictors are \
+         trained on them. From that same checkpoint, every arm runs stage 2 for {} environment \
+         steps (rejected prefixes count against its budget), evaluated every {} steps on {} \
+         held-out seeds with the deterministic policy. The arms: {}.\n\n",
+        runs.iter()
+            .map(|r| r.seed.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         config.coach.collect_after_return,
         config.coach.stage1_episodes,
         config.coach.horizon,
         config.sampler.prefix_len,
         config.experiment.stage2_steps,
-        config.sampler.alpha,
-        config.sampler.mu0,
-        config.sampler.mu_schedule.name(),
-        config.coach.model.name().to_uppercase(),
-        config.coach.finetune_every,
         config.experiment.checkpoint_every,
-        eval_episodes
+        eval_episodes,
+        arms.iter()
+            .map(|a| arm_description(a.arm, config))
+            .collect::<Vec<_>>()
+            .join("; ")
     ));
-    md.push_str("## How to read this report\n\n- **Test-time failures** (`test_failures.svg`): episodes out of the held-out set that terminated before the step limit, at each stage-2 checkpoint; lower is better. The line is the mean over training seeds, the band their range.\n- **Test-time return** (`test_return.svg`): mean return on the same episodes.\n- **Training return** (`training_return.svg`): mean return of the accepted training episodes. ADV is expected to be lower: it keeps the hard ones.\n- **Sampler** (`sampler.svg`): ADV's acceptance rate, `mu` and the mean predicted failure probability of scored prefixes.\n- **Failure ratio** = ADV failures / VMC failures at the same checkpoint (below 1: ADV fails less); **return difference** = ADV − VMC mean test return.\n- **Table 1**: CoachNet's mean predicted p(fail) on held-out episodes that failed within H and on those that did not (the paper's Table 1), plus ROC AUC and Brier score.\n\n");
+    md.push_str(&format!(
+        "## How to read this report\n\n\
+         - **Test-time failure rate** (`test_failures.svg`): the share of held-out episodes that \
+         terminated before the step limit, pooled over seeds; lower is better. The band is its \
+         {:.0} % interval from {} bootstrap resamples of the training seeds and, within each, \
+         their episodes.\n\
+         - **Test-time return** (`test_return.svg`): the interquartile mean (IQM) of the \
+         held-out returns, with its interval as the band.\n\
+         - **Training return** (`training_return.svg`): the mean return of the accepted \
+         training episodes, the band the range over seeds. Arms that reject keep the hard ones, \
+         so theirs is expected to be lower.\n\
+         - **Sampler** (`sampler.svg`): the acceptance rates of the arms that reject, ADV's `mu` \
+         and its mean predicted failure probability of scored prefixes.\n\
+         - **Failure ratio** = arm / VMC failure rate at the same checkpoint, seeds paired (below \
+         1: the arm fails less); **P(fails less)** = the probability that a seed's agent of the \
+         arm fails less often than a seed's VMC agent (ties half).\n\
+         - **Table 1**: CoachNet's mean predicted p(fail) on held-out episodes that failed within \
+         H and on those that did not (the paper's Table 1), plus ROC AUC.\n\n",
+        100.0 * CONFIDENCE,
+        BOOTSTRAP_REPS
+    ));
     md.push_str("![test-time failures](test_failures.svg)\n\n![test-time return](test_return.svg)\n\n![training return](training_return.svg)\n\n![sampler](sampler.svg)\n\n");
     md.push_str(&format!(
         "## Table 1: CoachNet after stage 1 ({} held-out episodes per seed, H = {})\n\n",
@@ -504,74 +678,146 @@ pub fn write_report(config: &Config, out: &Path, runs: &[SeedRuns]) -> Result<()
         t("mlp", "mean_p_fail_on_success"),
         t("mlp", "auc")
     ));
-    md.push_str("## Stage 2 at each checkpoint (mean over seeds)\n\n| env steps | VMC failures | ADV failures | failure ratio | VMC return | ADV return | return difference |\n|---|---|---|---|---|---|---|\n");
-    for k in 0..grid.len() {
+
+    md.push_str(&format!(
+        "## How sure: {:.0} % intervals, each arm against VMC\n\n",
+        100.0 * CONFIDENCE
+    ));
+    for c in comparisons.iter().filter_map(|c| c.last()) {
         md.push_str(&format!(
-            "| {} | {:.1} | {:.1} | {} | {:.1} | {:.1} | {:.1} |\n",
-            grid[k],
-            vmc_fail_mean[k],
-            adv_fail_mean[k],
-            if avg_ratio[k].is_finite() {
-                format!("{:.2}", avg_ratio[k])
-            } else {
-                "–".into()
-            },
-            vmc_ret_mean[k],
-            adv_ret_mean[k],
-            avg_diff[k]
+            "- **{}** at {} steps, over {} seeds: failure ratio {}: **{}**; P(fails less) {:.2}.\n",
+            arm_label(
+                Arm::ALL
+                    .into_iter()
+                    .find(|a| a.name() == c.arm)
+                    .unwrap_or(Arm::Vmc)
+            ),
+            c.env_steps,
+            c.seeds,
+            interval_cell(&c.failure_ratio, 2),
+            c.verdict(),
+            c.probability_fails_less
         ));
     }
-    if let Some(last_interval) = intervals.last() {
-        md.push_str(&format!(
-            "\n## How sure: {:.0} % intervals\n\nFailure rates and the failure ratio from {} bootstrap resamples of the training seeds and, within each, their {} held-out episodes (the two arms paired by seed); IQM = interquartile mean of the held-out returns; P(ADV fails less) = the probability that a seed's ADV agent fails less often than a seed's VMC agent (ties half).\n\n**At the last checkpoint ({} steps) the failure ratio ADV/VMC is {}: {}.**\n\n| env steps | VMC failure rate | ADV failure rate | ADV / VMC | difference | VMC return IQM | ADV return IQM | P(ADV fails less) |\n|---|---|---|---|---|---|---|---|\n",
-            100.0 * CONFIDENCE,
-            BOOTSTRAP_REPS,
-            eval_episodes,
-            last_interval.env_steps,
-            interval_cell(&last_interval.failure_ratio, 2),
-            last_interval.verdict()
-        ));
-        for c in &intervals {
+    md.push('\n');
+    md.push_str("| env steps | arm | failure rate | VMC failure rate | arm / VMC | verdict | IQM return | VMC IQM return | P(fails less) |\n|---|---|---|---|---|---|---|---|---|\n");
+    for &step in &grid {
+        for c in comparisons
+            .iter()
+            .filter_map(|c| c.iter().find(|c| c.env_steps == step))
+        {
             md.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
                 c.env_steps,
+                c.arm,
+                interval_cell(&c.arm_failure_rate, 3),
                 interval_cell(&c.vmc_failure_rate, 3),
-                interval_cell(&c.adv_failure_rate, 3),
                 interval_cell(&c.failure_ratio, 2),
                 c.verdict(),
+                interval_cell(&c.arm_return_iqm, 1),
                 interval_cell(&c.vmc_return_iqm, 1),
-                interval_cell(&c.adv_return_iqm, 1),
-                c.probability_adv_fails_less
+                c.probability_fails_less
             ));
         }
     }
+    let last = grid.last().copied().unwrap_or(0);
     md.push_str(&format!(
-        "\n## Last checkpoint, per seed ({} steps)\n\n| seed | VMC failures | ADV failures | VMC return | ADV return | VMC wall s | ADV wall s | ADV accepted steps |\n|---|---|---|---|---|---|---|---|\n",
-        grid.get(last).copied().unwrap_or(0)
+        "\n## Last checkpoint, per seed ({last} steps): held-out failures out of {eval_episodes}\n\n| seed | {} |\n|---|{}\n",
+        arms.iter().map(|a| a.arm.name()).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(arms.len())
     ));
-    for (i, r) in runs.iter().enumerate() {
+    for r in runs {
+        let cells: Vec<String> = arms
+            .iter()
+            .map(|a| {
+                a.at(&[r.seed], last)
+                    .and_then(|e| e.first().map(|e| e.eval.failures.to_string()))
+                    .unwrap_or_else(|| "–".into())
+            })
+            .collect();
+        md.push_str(&format!("| {} | {} |\n", r.seed, cells.join(" | ")));
+    }
+    md.push_str("\n## Cost\n\nWall time of stage 2 over all seeds (training only, evaluations excluded), and the share of the budget that reached the learner; the same run timed twice on a shared machine can differ by 10 % or more.\n\n| arm | wall s | over VMC | CoachNet scoring s | CoachNet fine-tuning s | accepted steps |\n|---|---|---|---|---|---|\n");
+    for a in &arms {
+        let accepted: u64 = a.summaries.iter().map(|s| s.env_steps_accepted).sum();
+        let total: u64 = a.summaries.iter().map(|s| s.env_steps_total).sum();
         md.push_str(&format!(
-            "| {} | {:.0} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {} of {} |\n",
-            r.seed,
-            vmc_fail[i].get(last).copied().unwrap_or(f64::NAN),
-            adv_fail[i].get(last).copied().unwrap_or(f64::NAN),
-            vmc_ret[i].get(last).copied().unwrap_or(f64::NAN),
-            adv_ret[i].get(last).copied().unwrap_or(f64::NAN),
-            vmc_summaries[i].wall_seconds,
-            adv_summaries[i].wall_seconds,
-            adv_summaries[i].env_steps_accepted,
-            adv_summaries[i].env_steps_total
+            "| {} | {:.1} | {:.3} | {:.2} | {:.2} | {:.3} |\n",
+            a.arm.name(),
+            a.wall_seconds(),
+            a.wall_seconds() / vmc_time,
+            a.summaries
+                .iter()
+                .map(|s| s.coach_score_seconds)
+                .sum::<f64>(),
+            a.summaries
+                .iter()
+                .map(|s| s.coach_finetune_seconds)
+                .sum::<f64>(),
+            accepted as f64 / total.max(1) as f64
         ));
     }
-    md.push_str(&format!(
-        "\nWall time of stage 2 over all seeds (training only, evaluations excluded): VMC {:.1} s, ADV {:.1} s, ratio {:.3}. Of ADV's, CoachNet's scoring took {:.2} s and its fine-tuning {:.2} s ({:.1} % of VMC's time); the same run timed twice on a shared machine can differ by 10 % or more.\n",
-        wall_vmc,
-        wall_adv,
-        wall_adv / vmc_time,
-        coach_score,
-        coach_finetune,
-        100.0 * (coach_score + coach_finetune) / vmc_time
-    ));
     write_atomic(&dir.join("report.md"), md.as_bytes())?;
     Ok(())
+}
+
+/// What an arm does, in a phrase for the report.
+fn arm_description(arm: Arm, config: &Config) -> String {
+    let s = &config.sampler;
+    match arm {
+        Arm::Vmc => "VMC accepts every episode".into(),
+        Arm::Adv => format!(
+            "ADV keeps an episode after its prefix with probability p = min(f^{} + mu, 1), mu from \
+             {} ({} schedule), CoachNet-{} fine-tuned every {} steps",
+            s.alpha,
+            s.mu0,
+            s.mu_schedule.name(),
+            config.coach.model.name().to_uppercase(),
+            config.coach.finetune_every
+        ),
+        Arm::Random => "random rejection keeps an episode with ADV's acceptance rate at the same \
+                        step (read from ADV's run of the seed), whatever its prefix"
+            .into(),
+        Arm::Plr => format!(
+            "PLR replays scenario seeds by the rank of their mean positive value loss \
+             (temperature {}, staleness weight {}, replay probability {}, buffer {})",
+            config.plr.temperature,
+            config.plr.staleness_coef,
+            config.plr.replay_prob,
+            config.plr.buffer_size
+        ),
+        Arm::Learnability => "learnability keeps an episode with probability proportional to \
+                              f (1 - f) of CoachNet's f, scaled to ADV's acceptance rate"
+            .into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn figures_leave_timing_out_and_differences_are_found_by_path() {
+        let a = json!({"per_arm": {"adv": {"seeds": [1, 2], "wall_seconds": 3.0,
+            "coach_seconds": {"score": 1.0}}}, "checkpoints": [0, 10]});
+        let b = json!({"per_arm": {"adv": {"seeds": [1, 2], "wall_seconds": 9.0}},
+            "checkpoints": [0, 10]});
+        assert_eq!(
+            first_difference(&report_figures(&a), &report_figures(&b)),
+            None
+        );
+        assert_eq!(
+            first_difference(&a, &b).as_deref(),
+            Some("per_arm.adv.coach_seconds")
+        );
+        let c = json!({"per_arm": {"adv": {"seeds": [1, 3]}}, "checkpoints": [0, 10]});
+        assert_eq!(
+            first_difference(&report_figures(&b), &c).as_deref(),
+            Some("per_arm.adv.seeds[1]")
+        );
+        assert_eq!(
+            first_difference(&json!([1]), &json!([1, 2])).as_deref(),
+            Some("(the whole)")
+        );
+    }
 }

@@ -24,6 +24,8 @@ pub struct Transition {
     pub truncated: bool,
     /// Normalised final observation, present exactly when `truncated`.
     pub final_obs: Option<Vec<f32>>,
+    /// The episode's scenario seed (for scoring scenarios, as Prioritized Level Replay does).
+    pub scenario_seed: u64,
 }
 
 impl Transition {
@@ -248,6 +250,7 @@ mod tests {
             terminated,
             truncated: final_obs.is_some(),
             final_obs: final_obs.map(|v| vec![v]),
+            scenario_seed: 0,
         }
     }
 

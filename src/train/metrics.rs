@@ -53,8 +53,8 @@ pub(crate) fn metrics_line(
     window: &EpisodeWindow,
     mu: f32,
     coach_records: Option<u64>,
-    sps: f64,
-    elapsed: f64,
+    levels: Option<((u64, u64), f64)>,
+    (sps, elapsed): (f64, f64),
 ) -> String {
     let s = &record.stats;
     let mut m = Map::new();
@@ -88,9 +88,15 @@ pub(crate) fn metrics_line(
     };
     m.insert("sampler/acceptance_rate".into(), acceptance);
     m.insert("sampler/rejected".into(), json!(window.rejected));
+    m.insert("sampler/verdicts".into(), json!(window.verdicts));
     m.insert("sampler/mu".into(), json!(mu));
     let scores: Vec<f64> = window.scores.iter().map(|&f| f as f64).collect();
     m.insert("sampler/mean_f".into(), mean(&scores));
+    if let Some(((draws, replays), fill)) = levels {
+        m.insert("plr/draws".into(), json!(draws));
+        m.insert("plr/replays".into(), json!(replays));
+        m.insert("plr/buffer_fill".into(), json!(fill));
+    }
     if let Some(records) = coach_records {
         m.insert("coach/records".into(), json!(records));
         m.insert("coach/stored".into(), json!(window.stored));

@@ -13,7 +13,7 @@ use crate::app::{add_agent, add_coach, build_app};
 use crate::checkpoint::{self, Checkpoint, CoachContent};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, ScoreSource};
-use crate::config::{CoachKind, Config};
+use crate::config::{CoachKind, Config, SamplerRule};
 use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
 use crate::episode::{
@@ -21,9 +21,11 @@ use crate::episode::{
 };
 use crate::error::{Error, Result};
 use crate::eval::evaluate_checkpoint;
+use crate::interrupt;
+use crate::level_replay::LevelSampler;
 use crate::pipeline::plugin::CoachNetPlugin;
 use crate::run_dir::{create_run_dir, write_atomic};
-use crate::sampler::AcceptanceRule;
+use crate::sampler::{AcceptanceCurve, AcceptanceRule};
 use crate::seed::splitmix64;
 use crate::telemetry::log::{Telemetry, log_metrics};
 use crate::telemetry::plugin::TelemetryPlugin;
@@ -76,6 +78,9 @@ pub struct RunSetup<'a> {
     pub evaluate_checkpoints: Option<usize>,
     /// Rerun telemetry, when a sink is open.
     pub telemetry: Option<TelemetrySink>,
+    /// The acceptance rate that `sampler.rule = "random"` and `"learnability"` follow (in an
+    /// experiment, ADV's of the same seed); `None` for the other rules.
+    pub acceptance: Option<AcceptanceCurve>,
 }
 
 /// What a run leaves besides its directory.
@@ -103,6 +108,7 @@ pub fn train(
         coach: None,
         evaluate_checkpoints: None,
         telemetry: None,
+        acceptance: None,
     })?;
     Ok(outcome.summary)
 }
@@ -126,14 +132,23 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
 /// The acceptance rule of the run, once the setup is known to be consistent.
 fn check(setup: &RunSetup<'_>) -> Result<AcceptanceRule> {
     setup.config.validate()?;
-    let rule = AcceptanceRule::from_config(&setup.config.sampler, setup.config.total_steps);
+    let sampler = &setup.config.sampler;
+    let rule =
+        AcceptanceRule::from_config(sampler, setup.config.total_steps, setup.acceptance.clone());
     let scored = setup.coach.as_ref().and_then(|c| c.scores).is_some();
     if rule.needs_scores() && !scored {
-        return Err(Error::InvalidConfig(
-            "sampler.rule = \"coachnet\" needs a trained CoachNet (run `coachnet experiment`, \
-             which trains one in stage 1)"
-                .into(),
-        ));
+        return Err(Error::InvalidConfig(format!(
+            "sampler.rule = \"{}\" needs a trained CoachNet (run `coachnet experiment`, which \
+             trains one in stage 1)",
+            sampler.rule.name()
+        )));
+    }
+    if rule.follows_curve() && setup.acceptance.is_none() {
+        return Err(Error::InvalidConfig(format!(
+            "sampler.rule = \"{}\" follows another run's acceptance rate; it runs as an arm of \
+             `coachnet experiment` (experiment.arms), which reads ADV's",
+            sampler.rule.name()
+        )));
     }
     Ok(rule)
 }
@@ -200,6 +215,7 @@ impl<'a> Session<'a> {
             coach,
             evaluate_checkpoints,
             telemetry,
+            acceptance: _,
         } = setup;
         let age_offset = resume.map_or(0, |c| c.manifest.age);
         let pipeline = CoachNetPlugin {
@@ -209,8 +225,18 @@ impl<'a> Session<'a> {
                 judge_seed: splitmix64(config.seed ^ 0x1d9e),
                 physics: PhysicsSettings::from_config(&config.physics),
             },
-            scenarios: ScenarioSource::Training {
-                run_seed: config.seed,
+            scenarios: if config.sampler.rule == SamplerRule::Plr {
+                ScenarioSource::Prioritized {
+                    run_seed: config.seed,
+                    sampler: Box::new(LevelSampler::new(
+                        config.plr.clone(),
+                        splitmix64(config.seed ^ 0x9e7e),
+                    )),
+                }
+            } else {
+                ScenarioSource::Training {
+                    run_seed: config.seed,
+                }
             },
             rule,
         };
@@ -339,6 +365,15 @@ impl<'a> Session<'a> {
             if counters.env_steps_total >= config.total_steps {
                 break;
             }
+            if interrupt::requested() {
+                state.bar.finish_and_clear();
+                return Err(Error::Interrupted(format!(
+                    "at {} of {} environment steps of {}",
+                    counters.env_steps_total,
+                    config.total_steps,
+                    self.run_dir.display()
+                )));
+            }
             if let Flow::Stop = self.step(&mut state)? {
                 break;
             }
@@ -435,14 +470,20 @@ impl<'a> Session<'a> {
         let dt = t0.elapsed().as_secs_f64().max(1e-9);
         let sps = (counters.env_steps_total - s0) as f64 / dt;
         state.sps_mark = (Instant::now(), counters.env_steps_total);
+        let levels = self
+            .app
+            .world()
+            .resource::<ScenarioSource>()
+            .level_sampler_ref()
+            .map(|l| (l.draws(), l.fill()));
         let line = metrics_line(
             record,
             counters,
             &state.window,
             mu,
             stored,
-            sps,
-            state.started.elapsed().as_secs_f64(),
+            levels,
+            (sps, state.started.elapsed().as_secs_f64()),
         );
         state.metrics.write_line(&line)?;
         if let (Some(sink), Ok(Value::Object(map))) =

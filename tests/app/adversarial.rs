@@ -44,7 +44,7 @@ fn coach_settings() -> CoachSettings {
 #[test]
 fn a_predictor_that_says_never_fails_rejects_nearly_everything() {
     let config = adversarial_config(0.02);
-    let rule = AcceptanceRule::from_config(&config.sampler, config.total_steps);
+    let rule = AcceptanceRule::from_config(&config.sampler, config.total_steps, None);
     let pipeline = CoachNetPlugin {
         settings: PipelineSettings {
             n_envs: config.n_envs,
@@ -154,6 +154,7 @@ fn a_predictor_that_says_always_fails_matches_vmc_exactly() {
     let vmc_config = Config::resolve("smoke", &[]).unwrap();
     let vmc_dir = temp_dir("vmc-equal");
     run(RunSetup {
+        acceptance: None,
         config: &vmc_config,
         env: &env,
         run_dir: &vmc_dir,
@@ -167,6 +168,7 @@ fn a_predictor_that_says_always_fails_matches_vmc_exactly() {
     let adv_config = adversarial_config(0.05);
     let adv_dir = temp_dir("adv-equal");
     run(RunSetup {
+        acceptance: None,
         config: &adv_config,
         env: &env,
         run_dir: &adv_dir,

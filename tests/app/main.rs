@@ -5,6 +5,7 @@ mod adversarial;
 mod cartpole_physics;
 mod cli;
 mod hostile;
+mod jobs;
 mod locomotion;
 mod pipeline;
 mod support;

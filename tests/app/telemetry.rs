@@ -61,6 +61,7 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
         .unwrap();
     send_layout(&rec, &[String::new()]);
     let outcome = run(RunSetup {
+        acceptance: None,
         config: &config,
         env: &builtin("cartpole").unwrap(),
         run_dir: &dir,

@@ -243,14 +243,14 @@ fn a_run_never_overwrites_an_existing_run_directory() {
 /// The smoke experiment on training seeds 1 and 2, run once per test binary into
 /// `CARGO_TARGET_TMPDIR` (left from the last run and replaced here) and shared by the tests
 /// below, each of which checks one thing about it.
-fn experiment() -> &'static Path {
+pub(crate) fn experiment() -> &'static Path {
     static OUT: OnceLock<PathBuf> = OnceLock::new();
     OUT.get_or_init(|| {
         let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("smoke-experiment");
         if out.exists() {
             std::fs::remove_dir_all(&out).unwrap();
         }
-        let runs = coachnet::experiment::run_experiment(
+        let plan = coachnet::experiment::run_experiment(
             &smoke(),
             &builtin("cartpole").unwrap(),
             &[1, 2],
@@ -259,7 +259,11 @@ fn experiment() -> &'static Path {
             None,
         )
         .unwrap();
-        assert_eq!(runs.len(), 2);
+        assert_eq!(
+            plan.jobs.len(),
+            2 + 2 * 5 + 1,
+            "stage 1 and five arms per seed, the report"
+        );
         out
     })
 }
@@ -276,7 +280,7 @@ fn read_lines(path: &Path) -> Vec<Value> {
 fn an_experiment_leaves_an_ordinary_run_directory_per_seed_and_stage() {
     let out = experiment();
     for seed in [1, 2] {
-        for run in ["stage1", "vmc", "adv"] {
+        for run in ["stage1", "vmc", "adv", "random", "plr", "learnability"] {
             let dir = out.join(format!("seed-{seed}")).join(run);
             assert!(dir.join("summary.json").is_file(), "{}", dir.display());
             assert!(checkpoint::load(&dir).is_ok(), "evaluation works on it");
@@ -288,7 +292,7 @@ fn an_experiment_leaves_an_ordinary_run_directory_per_seed_and_stage() {
 fn every_stage_2_arm_is_evaluated_at_the_start_and_at_every_checkpoint() {
     let out = experiment();
     for seed in [1, 2] {
-        for run in ["vmc", "adv"] {
+        for run in ["vmc", "adv", "random", "plr", "learnability"] {
             let path = out.join(format!("seed-{seed}/{run}/evaluations.jsonl"));
             let steps: Vec<u64> = coachnet::train::read_evaluations(&path)
                 .unwrap()
@@ -306,7 +310,7 @@ fn every_stage_2_arm_is_evaluated_at_the_start_and_at_every_checkpoint() {
 fn stage_2_runs_at_its_own_annealed_learning_rate() {
     let out = experiment();
     let config = smoke();
-    for run in ["vmc", "adv"] {
+    for run in ["vmc", "adv", "random", "plr", "learnability"] {
         let first_update = &read_lines(&out.join(format!("seed-1/{run}/metrics.jsonl")))[0];
         let step = first_update["global_step"].as_f64().unwrap();
         let expected = config.experiment.stage2_learning_rate
@@ -348,26 +352,31 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
             .unwrap();
-    for scope in [
-        &summary["per_seed"]["1"],
-        &summary["per_seed"]["2"],
-        &summary["average"],
-    ] {
-        assert_eq!(scope["failure_ratio"].as_array().unwrap().len(), 3);
-        assert_eq!(scope["return_difference"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        summary["arms"],
+        serde_json::json!(["vmc", "adv", "random", "plr", "learnability"])
+    );
+    assert_eq!(summary["missing_jobs"].as_array().unwrap().len(), 0);
+    for arm in ["vmc", "adv", "random", "plr", "learnability"] {
+        let scope = &summary["per_arm"][arm];
+        assert_eq!(scope["failure_rate"].as_array().unwrap().len(), 3, "{arm}");
+        assert_eq!(scope["return_iqm"].as_array().unwrap().len(), 3, "{arm}");
+        assert_eq!(scope["failures_per_seed"]["2"].as_array().unwrap().len(), 3);
     }
     // ADV's own CoachNet time is reported beside the wall times: it scored every prefix.
-    let coach_seconds = &summary["average"]["adv_coach_seconds"];
+    let coach_seconds = &summary["per_arm"]["adv"]["coach_seconds"];
     assert!(
         coach_seconds["score"].as_f64().unwrap() > 0.0,
         "{coach_seconds}"
     );
-    assert!(
-        coach_seconds["finetune"].as_f64().unwrap() >= 0.0,
-        "{coach_seconds}"
+    assert_eq!(
+        summary["per_arm"]["vmc"]["coach_seconds"]["score"].as_f64(),
+        Some(0.0)
     );
     let svg = std::fs::read_to_string(out.join("report/test_failures.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("VMC") && svg.contains("ADV"));
+    for label in ["VMC", "ADV", "random rejection", "PLR", "learnability"] {
+        assert!(svg.contains(label), "{label}");
+    }
 }
 
 /// At every checkpoint the report says how sure the comparison is, from each held-out episode
@@ -376,7 +385,7 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
 fn the_report_gives_intervals_at_every_checkpoint() {
     let out = experiment();
     let config = smoke();
-    for run in ["vmc", "adv"] {
+    for run in ["vmc", "adv", "random", "plr", "learnability"] {
         let evals =
             coachnet::train::read_evaluations(&out.join(format!("seed-2/{run}/evaluations.jsonl")))
                 .unwrap();
@@ -389,27 +398,84 @@ fn the_report_gives_intervals_at_every_checkpoint() {
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
             .unwrap();
-    let intervals = summary["intervals"].as_array().unwrap();
-    assert_eq!(intervals.len(), 3, "one per checkpoint");
-    for c in intervals {
-        for key in [
-            "vmc_failure_rate",
-            "adv_failure_rate",
-            "vmc_return_iqm",
-            "adv_return_iqm",
-        ] {
-            let (low, high) = (
-                c[key]["low"].as_f64().unwrap(),
-                c[key]["high"].as_f64().unwrap(),
-            );
-            assert!(low <= high, "{key}: {c}");
+    let comparisons = summary["comparisons"].as_array().unwrap();
+    assert_eq!(comparisons.len(), 4, "every arm but VMC against VMC");
+    for (arm, per_checkpoint) in ["adv", "random", "plr", "learnability"]
+        .iter()
+        .zip(comparisons)
+    {
+        let per_checkpoint = per_checkpoint.as_array().unwrap();
+        assert_eq!(per_checkpoint.len(), 3, "one per checkpoint");
+        for c in per_checkpoint {
+            assert_eq!(c["arm"], *arm);
+            assert_eq!(c["seeds"], 2);
+            for key in [
+                "vmc_failure_rate",
+                "arm_failure_rate",
+                "vmc_return_iqm",
+                "arm_return_iqm",
+            ] {
+                let (low, high) = (
+                    c[key]["low"].as_f64().unwrap(),
+                    c[key]["high"].as_f64().unwrap(),
+                );
+                assert!(low <= high, "{key}: {c}");
+            }
+            let p = c["probability_fails_less"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&p));
         }
-        let p = c["probability_adv_fails_less"].as_f64().unwrap();
-        assert!((0.0..=1.0).contains(&p));
+    }
+    // The bands of the plots are the intervals of each arm's own failure rate.
+    for arm in ["vmc", "plr"] {
+        for i in summary["per_arm"][arm]["failure_rate"].as_array().unwrap() {
+            assert!(i["low"].as_f64().unwrap() <= i["estimate"].as_f64().unwrap());
+            assert!(i["estimate"].as_f64().unwrap() <= i["high"].as_f64().unwrap());
+        }
     }
     let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
     assert!(md.contains("## How sure: 95 % intervals"), "{md}");
-    assert!(md.contains("At the last checkpoint (3000 steps) the failure ratio ADV/VMC is"));
+    for label in ["ADV (CoachNet)", "random rejection", "PLR", "learnability"] {
+        assert!(
+            md.contains(&format!(
+                "- **{label}** at 3000 steps, over 2 seeds: failure ratio"
+            )),
+            "{label}: {md}"
+        );
+    }
+}
+
+/// The controls do what they say: random rejection follows ADV's acceptance rate without
+/// scoring a prefix, learnability scores every prefix, PLR replays scenarios and rejects none.
+#[test]
+fn the_control_arms_reject_and_replay_as_they_should() {
+    let out = experiment();
+    let lines = |arm: &str| read_lines(&out.join(format!("seed-1/{arm}/metrics.jsonl")));
+    let sum = |lines: &[Value], key: &str| -> u64 {
+        lines.iter().map(|l| l[key].as_u64().unwrap_or(0)).sum()
+    };
+    let random = lines("random");
+    assert!(sum(&random, "sampler/rejected") > 0, "random rejects");
+    assert!(
+        random.iter().all(|l| l["sampler/mean_f"].is_null()),
+        "and scores nothing"
+    );
+    let learnability = lines("learnability");
+    assert!(learnability.iter().any(|l| l["sampler/mean_f"].is_number()));
+    let plr = lines("plr");
+    assert_eq!(sum(&plr, "sampler/rejected"), 0, "PLR rejects nothing");
+    let last = plr.last().unwrap();
+    assert!(
+        last["plr/replays"].as_u64().unwrap() > 0,
+        "PLR replays: {last}"
+    );
+    assert!(last["plr/buffer_fill"].as_f64().unwrap() > 0.0);
+    let plr_seeds: std::collections::HashSet<u64> =
+        coachnet::train::read_evaluations(&out.join("seed-1/plr/evaluations.jsonl")).unwrap()[0]
+            .episodes
+            .iter()
+            .map(|e| e.seed)
+            .collect();
+    assert_eq!(plr_seeds.len(), 5, "evaluation stays on the held-out seeds");
 }
 
 #[test]

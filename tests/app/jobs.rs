@@ -1,0 +1,171 @@
+//! An experiment as jobs: run in one process or several, killed and continued, interrupted,
+//! reported part-way, and run job by job. Each gives the figures of one uninterrupted run.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::support::{coachnet, temp_dir};
+use crate::training::experiment;
+
+/// The report's figures, timing aside.
+fn figures(out: &Path) -> Value {
+    let text = std::fs::read_to_string(out.join("report/summary.json")).unwrap();
+    coachnet::report::report_figures(&serde_json::from_str(&text).unwrap())
+}
+
+fn smoke_args<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1,2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    args
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits until `path` exists (or the child has ended).
+fn wait_for(path: &Path, child: &mut Child) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "ended before {}",
+            path.display()
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "{}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn succeeds(args: &[&str]) -> String {
+    let res = coachnet(args);
+    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
+    assert!(res.status.success(), "{args:?}: {stderr}");
+    stderr
+}
+
+#[test]
+fn a_run_by_jobs_in_two_processes_gives_the_figures_of_one_process() {
+    let out = temp_dir("jobs-two");
+    succeeds(&smoke_args(&out, &["--jobs", "2"]));
+    assert_eq!(figures(&out), figures(experiment()));
+    for id in ["stage1-seed-1", "random-seed-2", "report"] {
+        assert!(
+            out.join(format!("jobs/{id}.log")).is_file(),
+            "a log per job: {id}"
+        );
+        assert!(out.join(format!("jobs/{id}.done.json")).is_file());
+    }
+}
+
+#[test]
+fn a_killed_experiment_continues_to_the_figures_of_an_uninterrupted_one() {
+    let out = temp_dir("jobs-killed");
+    let mut child = spawn(&smoke_args(&out, &[]));
+    // Killed while seed 2's stage 1 runs: seed 1's is done, seed 2's half-written.
+    wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
+    wait_for(&out.join("seed-2/stage1/metrics.jsonl"), &mut child);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!out.join("jobs/stage1-seed-2.done.json").exists());
+    assert!(!out.join("report").exists());
+    let stderr = succeeds(&smoke_args(&out, &[]));
+    assert!(
+        stderr.contains("job stage1-seed-1: finished before"),
+        "{stderr}"
+    );
+    assert_eq!(figures(&out), figures(experiment()));
+}
+
+#[test]
+fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_missing() {
+    let out = temp_dir("jobs-interrupted");
+    let mut child = spawn(&smoke_args(&out, &[]));
+    wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("run the same command again to continue"),
+        "{stderr}"
+    );
+    let dir = out.to_str().unwrap();
+    // Seed 1's stage 1 alone: nothing to compare yet.
+    let res = coachnet(&["report", dir]);
+    assert!(!res.status.success());
+    assert!(String::from_utf8_lossy(&res.stderr).contains("nothing to report"));
+    // Seed 1's VMC and ADV by hand, then a partial report.
+    for id in ["vmc-seed-1", "adv-seed-1"] {
+        succeeds(&["job", dir, id, "--quiet"]);
+    }
+    let stderr = succeeds(&["report", dir]);
+    assert!(stderr.contains("have not finished"), "{stderr}");
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(
+        md.contains("**Partial report.**") && md.contains("stage1-seed-2"),
+        "{md}"
+    );
+    let summary = figures(&out);
+    assert_eq!(summary["arms"], serde_json::json!(["vmc", "adv"]));
+}
+
+#[test]
+fn a_plan_runs_nothing_and_its_jobs_run_only_in_order() {
+    let out = temp_dir("jobs-plan");
+    let stderr = succeeds(&smoke_args(&out, &["--plan"]));
+    assert!(stderr.contains("plan of 13 jobs"), "{stderr}");
+    let plan: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap();
+    assert_eq!(plan["jobs"].as_array().unwrap().len(), 13);
+    assert!(!out.join("seed-1").exists(), "nothing ran");
+    let dir = out.to_str().unwrap();
+    let res = coachnet(&["job", dir, "adv-seed-1"]);
+    assert!(!res.status.success());
+    assert!(
+        String::from_utf8_lossy(&res.stderr).contains("waits for `stage1-seed-1`"),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let res = coachnet(&["job", dir, "adv-seed-9"]);
+    assert!(String::from_utf8_lossy(&res.stderr).contains("the plan has no job `adv-seed-9`"));
+    // The same directory with another config or other seeds is refused, and left as it was.
+    let res = coachnet(&smoke_args(&out, &["--set", "seed=5"]));
+    assert!(String::from_utf8_lossy(&res.stderr).contains("another config"));
+    let mut other_seeds = smoke_args(&out, &[]);
+    other_seeds[4] = "1,3";
+    let res = coachnet(&other_seeds);
+    assert!(String::from_utf8_lossy(&res.stderr).contains("continue it with the same --seeds"));
+    // The Slurm scripts of the plan.
+    let res = coachnet(&["slurm", dir, "--mem", "3G"]);
+    assert!(res.status.success());
+    let layer = std::fs::read_to_string(out.join("slurm/layer-0.sbatch")).unwrap();
+    assert!(layer.contains("#SBATCH --mem=3G") && layer.contains("#SBATCH --cpus-per-task=2"));
+}
