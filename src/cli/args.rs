@@ -8,8 +8,8 @@ use crate::config::{DEFAULT_EXPERIMENT, DEFAULT_PRESET};
 
 /// CoachNet adversarial sampling for RL: train, evaluate and inspect agents.
 ///
-/// With no subcommand, runs the VMC-versus-ADV experiment on the built-in default config
-/// (`experiment` preset, seeds 1, 2, 3) into a new directory under runs/.
+/// With no subcommand, runs the experiment (VMC, ADV and the control arms) on the built-in
+/// default config (`experiment` preset, seeds 1, 2, 3) into a new directory under runs/.
 #[derive(Parser)]
 #[command(version, about)]
 pub(crate) struct Cli {

@@ -33,7 +33,7 @@ pub struct Config {
     pub slurm: SlurmConfig,
     /// The failure predictor.
     pub coach: CoachConfig,
-    /// The VMC-versus-ADV experiment.
+    /// The experiment: stage 1, then every stage-2 arm.
     pub experiment: ExperimentConfig,
     /// Rerun logging (when a `--rerun` sink is given).
     pub telemetry: TelemetryConfig,

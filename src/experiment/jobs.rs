@@ -16,7 +16,7 @@ use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
 use crate::experiment::plan::{
-    JobKind, Plan, arm_dir, done_marker, is_done, job_outputs, seed_dir, stage1_id,
+    JobKind, Plan, arm_dir, arm_id, done_marker, is_done, job_outputs, seed_dir, stage1_id,
 };
 use crate::experiment::{coach_eval_seeds, env_spec, telemetry_root};
 use crate::report::{SeedRuns, write_report};
@@ -136,7 +136,7 @@ pub fn finished_runs(out: &Path, plan: &Plan) -> Result<(Vec<SeedRuns>, Vec<Stri
         .collect();
     let mut runs = Vec::new();
     for &seed in &plan.seeds {
-        let done = |arm: Arm| is_done(out, &crate::experiment::plan::arm_id(arm, seed));
+        let done = |arm: Arm| is_done(out, &arm_id(arm, seed));
         if !is_done(out, &stage1_id(seed)) || !done(Arm::Vmc) {
             continue;
         }

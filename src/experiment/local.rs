@@ -43,7 +43,7 @@ pub fn run_in_process(ctx: &JobContext<'_>, plan: &Plan) -> Result<()> {
 #[derive(Debug, Clone)]
 pub struct Processes {
     /// The program that runs `job <dir> <id>` (the `coachnet` binary, or one of your own built
-    /// on [`crate::cli`]).
+    /// on the crate's command line).
     pub program: PathBuf,
     /// Jobs at a time.
     pub jobs: usize,
@@ -74,6 +74,7 @@ pub fn run_in_processes(out: &Path, plan: &Plan, procs: &Processes) -> Result<()
         for (id, mut child) in running.drain(..) {
             match child.try_wait().map_err(|e| Error::io(&procs.program, e))? {
                 Some(status) if status.success() => eprintln!("job {id}: done"),
+                Some(_) if interrupt::requested() => eprintln!("job {id}: stopped"),
                 Some(status) => {
                     eprintln!(
                         "job {id}: failed ({status}); see {}",

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
-use crate::run_dir::write_atomic;
+use crate::run_dir::{create_run_dir, write_atomic};
 
 /// What one job does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -238,7 +238,7 @@ pub fn open_experiment(out: &Path, config: &Config, seeds: &[u64]) -> Result<Pla
         }
         return Ok(stored);
     }
-    crate::run_dir::create_run_dir(out)?;
+    create_run_dir(out)?;
     std::fs::create_dir_all(out.join("jobs")).map_err(|e| Error::io(out.join("jobs"), e))?;
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     write_atomic(
