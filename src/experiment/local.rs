@@ -14,8 +14,8 @@ use crate::interrupt;
 /// How to say an interrupted experiment goes on.
 fn resume_hint(out: &Path) -> String {
     format!(
-        "run the same command again to continue {}: finished jobs are kept, and the one that was \
-         running starts again",
+        "run the same command again to continue {}: finished jobs are kept, and a job that was \
+         running starts again from its beginning",
         out.display()
     )
 }
@@ -110,7 +110,10 @@ pub fn run_in_processes(out: &Path, plan: &Plan, procs: &Processes) -> Result<()
         std::thread::sleep(Duration::from_millis(100));
     }
     if interrupt::requested() {
-        return Err(Error::Interrupted(resume_hint(out)));
+        return Err(Error::Interrupted(format!(
+            "while jobs ran; {}",
+            resume_hint(out)
+        )));
     }
     if !failed.is_empty() {
         return Err(Error::InvalidConfig(format!(

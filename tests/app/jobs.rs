@@ -169,3 +169,38 @@ fn a_plan_runs_nothing_and_its_jobs_run_only_in_order() {
     let layer = std::fs::read_to_string(out.join("slurm/layer-0.sbatch")).unwrap();
     assert!(layer.contains("#SBATCH --mem=3G") && layer.contains("#SBATCH --cpus-per-task=2"));
 }
+
+#[test]
+fn ctrl_c_stops_every_job_process_of_a_run_by_jobs() {
+    use std::os::unix::process::CommandExt;
+    let out = temp_dir("jobs-interrupted-processes");
+    // Its own process group, as a shell gives a foreground job: Ctrl-C reaches every process.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(smoke_args(&out, &["--jobs", "2"]))
+        .process_group(0)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
+    let group = format!("-{}", child.id());
+    assert!(
+        Command::new("kill")
+            .args(["-INT", "--", &group])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(stderr.contains("interrupted while jobs ran"), "{stderr}");
+    assert!(
+        !stderr.contains("failed"),
+        "stopped jobs are not failures: {stderr}"
+    );
+    assert!(!out.join("jobs/report.done.json").exists());
+    // It continues to the figures of an uninterrupted run.
+    succeeds(&smoke_args(&out, &["--jobs", "2"]));
+    assert_eq!(figures(&out), figures(experiment()));
+}
