@@ -34,12 +34,12 @@ pub fn learnability_probability(failure_probability: f32, scale: f32) -> f32 {
 /// The scale at which `mean(min(scale * w_i, 1))` over `weights` equals `target`: the learnability
 /// rule's scale that holds the acceptance rate at `target` on the recent prefixes. Infinite when
 /// the target is out of reach (more than the share of non-zero weights); 0 for a target of 0.
-pub fn matching_scale(weights: &[f32], target: f32) -> f32 {
-    let n = weights.len();
+pub fn matching_scale(weights: impl IntoIterator<Item = f32>, target: f32) -> f32 {
+    let mut w: Vec<f64> = weights.into_iter().map(|x| x.max(0.0) as f64).collect();
+    let n = w.len();
     if n == 0 || target <= 0.0 {
         return 0.0;
     }
-    let mut w: Vec<f64> = weights.iter().map(|&x| x.max(0.0) as f64).collect();
     w.sort_by(|a, b| b.total_cmp(a));
     let goal = target as f64 * n as f64;
     // With the k largest weights capped at 1, the mean is (k + scale * rest) / n; find the k
@@ -235,8 +235,7 @@ impl AcceptanceRule {
                 if recent.is_empty() {
                     *rate
                 } else {
-                    let recent: Vec<f32> = recent.iter().copied().collect();
-                    learnability_probability(f, matching_scale(&recent, *rate))
+                    learnability_probability(f, matching_scale(recent.iter().copied(), *rate))
                 }
             }
         }
@@ -401,19 +400,19 @@ mod tests {
         // Weights 0.25, 0.09, 0.16 (f = 0.5, 0.1, 0.2); target 0.5: no cap binds,
         // scale = 0.5 * 3 / 0.5 = 3, giving 0.75 + 0.27 + 0.48 = 1.5 = 0.5 * 3.
         let w = [0.25, 0.09, 0.16];
-        assert!((matching_scale(&w, 0.5) - 3.0).abs() < 1e-6);
+        assert!((matching_scale(w, 0.5) - 3.0).abs() < 1e-6);
         // Target 0.8: 2.4 accepted of 3. Capping 0.25 (k = 1): scale = 1.4 / 0.25 = 5.6, and
         // 5.6 * 0.25 = 1.4 >= 1, 5.6 * 0.16 = 0.896 < 1: consistent.
-        let s = matching_scale(&w, 0.8);
+        let s = matching_scale(w, 0.8);
         assert!((s - 5.6).abs() < 1e-5, "{s}");
         let mean: f32 = w.iter().map(|&x| (s * x).min(1.0)).sum::<f32>() / 3.0;
         assert!((mean - 0.8).abs() < 1e-6);
         // A target the weights cannot reach: half are zero.
-        assert_eq!(matching_scale(&[0.25, 0.0], 0.75), f32::INFINITY);
+        assert_eq!(matching_scale([0.25, 0.0], 0.75), f32::INFINITY);
         // Exactly reachable: every non-zero weight capped.
-        assert_eq!(matching_scale(&[0.25, 0.0], 0.5), 4.0);
-        assert_eq!(matching_scale(&w, 0.0), 0.0);
-        assert_eq!(matching_scale(&[], 0.5), 0.0);
+        assert_eq!(matching_scale([0.25, 0.0], 0.5), 4.0);
+        assert_eq!(matching_scale(w, 0.0), 0.0);
+        assert_eq!(matching_scale([], 0.5), 0.0);
     }
 
     #[test]

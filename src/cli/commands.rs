@@ -145,7 +145,6 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
 
 pub(crate) fn run_job(registry: &EnvRegistry, args: JobArgs) -> Result<()> {
     let (mut config, plan) = experiment::load_experiment(&args.dir)?;
-    let stored = config.clone();
     if let Some(threads) = args.physics_threads {
         config.physics.threads = threads;
     }
@@ -160,20 +159,7 @@ pub(crate) fn run_job(registry: &EnvRegistry, args: JobArgs) -> Result<()> {
         },
         telemetry: None,
     };
-    // The report is of the experiment as configured, not of this process's threads.
-    let outcome = if args.id == experiment::plan::REPORT_ID {
-        experiment::run_job(
-            &JobContext {
-                config: &stored,
-                ..ctx
-            },
-            &plan,
-            &args.id,
-        )
-    } else {
-        experiment::run_job(&ctx, &plan, &args.id)
-    };
-    match outcome {
+    match experiment::run_job(&ctx, &plan, &args.id) {
         Ok(JobOutcome::AlreadyDone) => eprintln!("job {}: finished before; nothing to do", args.id),
         Ok(JobOutcome::Ran(seconds)) => eprintln!("job {}: done in {seconds:.1} s", args.id),
         Err(Error::Interrupted(at)) => bail!(

@@ -143,7 +143,6 @@ pub fn finished_runs(out: &Path, plan: &Plan) -> Result<(Vec<SeedRuns>, Vec<Stri
         let coach_eval = read_coach_eval(&seed_dir(out, seed).join("coach_eval.json"))?;
         runs.push(SeedRuns {
             seed,
-            stage1: seed_dir(out, seed).join("stage1"),
             arms: plan
                 .arms
                 .iter()

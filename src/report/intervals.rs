@@ -7,6 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::Serialize;
 
+use crate::config::Arm;
 use crate::stats::{
     Interval, iqm, mean, nested_bootstrap, paired_nested_bootstrap, pooled_mean,
     probability_of_improvement,
@@ -24,7 +25,7 @@ const BOOTSTRAP_SEED: u64 = 0x5eed_2021;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CheckpointIntervals {
     /// The arm compared with VMC.
-    pub arm: String,
+    pub arm: Arm,
     /// Stage-2 environment steps at the checkpoint.
     pub env_steps: u64,
     /// Training seeds in the comparison (those where both runs have finished).
@@ -49,7 +50,7 @@ impl CheckpointIntervals {
     /// What the failure ratio's interval says, in words.
     pub fn verdict(&self) -> String {
         let r = &self.failure_ratio;
-        let arm = self.arm.to_uppercase();
+        let arm = self.arm.name().to_uppercase();
         if !(r.low.is_finite() && r.high.is_finite()) {
             "not resolved (VMC did not fail)".into()
         } else if r.high < 1.0 {
@@ -100,7 +101,7 @@ fn groups(
 /// The comparison at one checkpoint from each seed's VMC and `arm` evaluation there (in seed
 /// order, the same seeds); `None` when an evaluation holds no per-episode outcomes.
 pub fn checkpoint_intervals(
-    arm: &str,
+    arm: Arm,
     env_steps: u64,
     vmc: &[&CheckpointEvaluation],
     adv: &[&CheckpointEvaluation],
@@ -118,7 +119,7 @@ pub fn checkpoint_intervals(
     };
     let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
     Some(CheckpointIntervals {
-        arm: arm.to_string(),
+        arm,
         env_steps,
         seeds: vmc.len(),
         vmc_failure_rate: rate(&vmc_fail, &mut rng),
@@ -197,7 +198,7 @@ mod tests {
         let adv: Vec<CheckpointEvaluation> = (0..3)
             .map(|_| evaluation(&[true, false, false, false, false, false, false, false]))
             .collect();
-        let c = checkpoint_intervals("adv", 100, &refs(&vmc), &refs(&adv)).unwrap();
+        let c = checkpoint_intervals(Arm::Adv, 100, &refs(&vmc), &refs(&adv)).unwrap();
         assert_eq!(c.vmc_failure_rate.estimate, 0.5);
         assert_eq!(c.arm_failure_rate.estimate, 0.125);
         assert_eq!(c.failure_ratio.estimate, 0.25);
@@ -210,7 +211,7 @@ mod tests {
         assert!(c.vmc_failure_rate.low < 0.5 && c.vmc_failure_rate.high > 0.5);
         assert_eq!(
             c,
-            checkpoint_intervals("adv", 100, &refs(&vmc), &refs(&adv)).unwrap()
+            checkpoint_intervals(Arm::Adv, 100, &refs(&vmc), &refs(&adv)).unwrap()
         );
         // An arm's own intervals are those of its side of the comparison, estimate for estimate.
         let (rate, iqm) = arm_intervals(100, &refs(&adv)).unwrap();
@@ -220,7 +221,7 @@ mod tests {
         // Old evaluations without per-episode outcomes give no intervals.
         let mut bare = vmc[0].clone();
         bare.episodes.clear();
-        assert!(checkpoint_intervals("adv", 100, &[&bare], &[&adv[0]]).is_none());
+        assert!(checkpoint_intervals(Arm::Adv, 100, &[&bare], &[&adv[0]]).is_none());
         assert!(arm_intervals(100, &[&bare]).is_none());
     }
 }

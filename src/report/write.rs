@@ -19,8 +19,6 @@ use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
 pub struct SeedRuns {
     /// The seed.
     pub seed: u64,
-    /// Stage 1.
-    pub stage1: PathBuf,
     /// The stage-2 run directory of each finished arm (VMC among them).
     pub arms: Vec<(Arm, PathBuf)>,
     /// CoachNet's quality after stage 1.
@@ -423,41 +421,37 @@ pub fn write_report(
         comparisons.push(
             grid.iter()
                 .filter_map(|&s| {
-                    checkpoint_intervals(a.arm.name(), s, &vmc.at(&seeds, s)?, &a.at(&seeds, s)?)
+                    checkpoint_intervals(a.arm, s, &vmc.at(&seeds, s)?, &a.at(&seeds, s)?)
                 })
                 .collect(),
         );
     }
 
-    let rate_curves: Vec<Curve> = arms
-        .iter()
-        .zip(&own)
-        .map(|(a, own)| {
-            let rates: Vec<Option<Interval>> = own.iter().map(|o| o.map(|o| o.0)).collect();
-            interval_curve(arm_label(a.arm), arm_color(a.arm), &xs, &rates)
-        })
-        .collect();
+    // One curve per arm of one of its own intervals (failure rate or return IQM) at every
+    // checkpoint: the estimate as the line, the interval as the band.
+    let bands = |pick: fn(&(Interval, Interval)) -> Interval| -> Vec<Curve> {
+        arms.iter()
+            .zip(&own)
+            .map(|(a, own)| {
+                let picked: Vec<Option<Interval>> =
+                    own.iter().map(|o| o.as_ref().map(pick)).collect();
+                interval_curve(arm_label(a.arm), arm_color(a.arm), &xs, &picked)
+            })
+            .collect()
+    };
     line_plot(
         &dir.join("test_failures.svg"),
         &format!("Test-time failure rate ({eval_episodes} held-out episodes per seed)"),
         "environment steps of stage 2 (rejected prefixes included)",
         "failure rate (band: 95 % bootstrap interval)",
-        &rate_curves,
+        &bands(|o| o.0),
     )?;
-    let iqm_curves: Vec<Curve> = arms
-        .iter()
-        .zip(&own)
-        .map(|(a, own)| {
-            let iqms: Vec<Option<Interval>> = own.iter().map(|o| o.map(|o| o.1)).collect();
-            interval_curve(arm_label(a.arm), arm_color(a.arm), &xs, &iqms)
-        })
-        .collect();
     line_plot(
         &dir.join("test_return.svg"),
         "Test-time return, interquartile mean (held-out episodes)",
         "environment steps of stage 2 (rejected prefixes included)",
         "IQM return (band: 95 % bootstrap interval)",
-        &iqm_curves,
+        &bands(|o| o.1),
     )?;
     let train_grid: Vec<f64> = xs.iter().copied().filter(|&x| x > 0.0).collect();
     let per_seed_binned = |a: &ArmRuns, key: &str, weight: Option<&str>| -> Vec<Vec<f64>> {
@@ -686,12 +680,7 @@ pub fn write_report(
     for c in comparisons.iter().filter_map(|c| c.last()) {
         md.push_str(&format!(
             "- **{}** at {} steps, over {} seeds: failure ratio {}: **{}**; P(fails less) {:.2}.\n",
-            arm_label(
-                Arm::ALL
-                    .into_iter()
-                    .find(|a| a.name() == c.arm)
-                    .unwrap_or(Arm::Vmc)
-            ),
+            arm_label(c.arm),
             c.env_steps,
             c.seeds,
             interval_cell(&c.failure_ratio, 2),
@@ -709,7 +698,7 @@ pub fn write_report(
             md.push_str(&format!(
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
                 c.env_steps,
-                c.arm,
+                c.arm.name(),
                 interval_cell(&c.arm_failure_rate, 3),
                 interval_cell(&c.vmc_failure_rate, 3),
                 interval_cell(&c.failure_ratio, 2),

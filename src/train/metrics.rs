@@ -9,6 +9,7 @@ use crate::agent::state::UpdateRecord;
 use crate::coach::predictor::CoachTrainStats;
 use crate::episode::{EpisodeEnd, FinishedEpisode, StepCounters};
 use crate::error::{Error, Result};
+use crate::level_replay::LevelSampler;
 
 /// Episode figures accumulated between two metrics lines.
 #[derive(Debug, Default)]
@@ -53,7 +54,7 @@ pub(crate) fn metrics_line(
     window: &EpisodeWindow,
     mu: f32,
     coach_records: Option<u64>,
-    levels: Option<((u64, u64), f64)>,
+    levels: Option<&LevelSampler>,
     (sps, elapsed): (f64, f64),
 ) -> String {
     let s = &record.stats;
@@ -92,10 +93,11 @@ pub(crate) fn metrics_line(
     m.insert("sampler/mu".into(), json!(mu));
     let scores: Vec<f64> = window.scores.iter().map(|&f| f as f64).collect();
     m.insert("sampler/mean_f".into(), mean(&scores));
-    if let Some(((draws, replays), fill)) = levels {
+    if let Some(levels) = levels {
+        let (draws, replays) = levels.draws();
         m.insert("plr/draws".into(), json!(draws));
         m.insert("plr/replays".into(), json!(replays));
-        m.insert("plr/buffer_fill".into(), json!(fill));
+        m.insert("plr/buffer_fill".into(), json!(levels.fill()));
     }
     if let Some(records) = coach_records {
         m.insert("coach/records".into(), json!(records));

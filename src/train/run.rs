@@ -474,8 +474,7 @@ impl<'a> Session<'a> {
             .app
             .world()
             .resource::<ScenarioSource>()
-            .level_sampler_ref()
-            .map(|l| (l.draws(), l.fill()));
+            .level_sampler_ref();
         let line = metrics_line(
             record,
             counters,

@@ -39,6 +39,21 @@ fn spawn(args: &[&str]) -> Child {
         .unwrap()
 }
 
+/// Sends SIGINT to `target` (a pid, or `-pgid` for a process group), as Ctrl-C does, and
+/// waits for `child`: whether it succeeded, and its stderr.
+fn interrupt(child: Child, target: &str) -> (bool, String) {
+    let sent = Command::new("kill")
+        .args(["-INT", "--", target])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let output = child.wait_with_output().unwrap();
+    (
+        output.status.success(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
 /// Waits until `path` exists (or the child has ended).
 fn wait_for(path: &Path, child: &mut Child) {
     let start = Instant::now();
@@ -103,16 +118,8 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     let mut child = spawn(&smoke_args(&out, &[]));
     wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
     let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let output = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!output.status.success());
+    let (succeeded, stderr) = interrupt(child, &pid);
+    assert!(!succeeded);
     assert!(
         stderr.contains("run the same command again to continue"),
         "{stderr}"
@@ -184,16 +191,8 @@ fn ctrl_c_stops_every_job_process_of_a_run_by_jobs() {
         .unwrap();
     wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
     let group = format!("-{}", child.id());
-    assert!(
-        Command::new("kill")
-            .args(["-INT", "--", &group])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let output = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!output.status.success());
+    let (succeeded, stderr) = interrupt(child, &group);
+    assert!(!succeeded);
     assert!(stderr.contains("interrupted while jobs ran"), "{stderr}");
     assert!(
         !stderr.contains("failed"),
