@@ -1,6 +1,7 @@
 //! The environments a binary knows by name: the built-in ones, and any a user's own binary
 //! registers beside them.
 
+use crate::config::Config;
 use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
@@ -14,9 +15,12 @@ pub const BUILTIN_ENVS: &[&str] = &["cartpole", "hopper", "walker2d", "halfcheet
 pub fn builtin(name: &str) -> Result<EnvFactory> {
     match name {
         "cartpole" => Ok(EnvFactory::environment(CartPole::default())),
-        "hopper" | "walker2d" | "halfcheetah" => Ok(EnvFactory::environment(Locomotion::new(
-            builtin_robot(name)?,
-        ))),
+        "hopper" | "walker2d" | "halfcheetah" => {
+            let robot = builtin_robot(name)?;
+            Ok(EnvFactory::with_scenarios(move |scenario| {
+                Locomotion::with_scenario(robot.clone(), scenario.clone())
+            }))
+        }
         _ => Err(Error::UnknownEnv {
             name: name.to_string(),
             known: BUILTIN_ENVS.join(", "),
@@ -67,6 +71,11 @@ impl EnvRegistry {
                     self.names().join(", ")
                 },
             })
+    }
+
+    /// The environment of a run's config: `env.name`, with the config's scenario families.
+    pub fn for_config(&self, config: &Config) -> Result<EnvFactory> {
+        self.get(&config.env.name)?.configured(&config.scenario)
     }
 
     /// Registered names, in registration order.

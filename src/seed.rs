@@ -67,6 +67,13 @@ impl Scenario {
     pub fn rng(&mut self) -> &mut Xoshiro256PlusPlus {
         &mut self.rng
     }
+
+    /// A stream of this scenario of its own, for one family of draws (`family` tells the streams
+    /// apart): what a family draws does not depend on what the others draw, or whether they are
+    /// on.
+    pub fn family(&self, family: u64) -> Xoshiro256PlusPlus {
+        scenario_rng(splitmix64(self.seed ^ splitmix64(family)))
+    }
 }
 
 #[cfg(test)]
@@ -107,5 +114,15 @@ mod tests {
             assert_eq!(scenario.uniform(-0.1, 0.1), rng.random_range(-0.1..=0.1f32));
         }
         assert_eq!(scenario.seed(), 42);
+    }
+
+    #[test]
+    fn family_streams_are_functions_of_the_seed_and_apart_from_the_main_one() {
+        let scenario = Scenario::new(42);
+        let a: u64 = scenario.family(1).random();
+        assert_eq!(a, Scenario::new(42).family(1).random::<u64>());
+        assert_ne!(a, scenario.family(2).random::<u64>());
+        assert_ne!(a, Scenario::new(43).family(1).random::<u64>());
+        assert_ne!(a, scenario_rng(42).random::<u64>());
     }
 }

@@ -52,7 +52,7 @@ fn flush(rec: &Option<rerun::RecordingStream>) {
 pub(crate) fn run_replay(registry: &EnvRegistry, args: ReplayArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let env = registry.get(&checkpoint.manifest.env.name)?;
+    let env = registry.for_config(&checkpoint.config)?;
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let sink = rec.as_ref().map(|rec| TelemetrySink {
         rec: rec.clone(),
@@ -68,7 +68,7 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
     let config = Config::resolve(&args.config, &args.overrides)
         .with_context(|| format!("resolving config `{}`", args.config))?;
     let seeds = parse_seeds(&args.seeds)?;
-    let env = registry.get(&config.env.name)?;
+    let env = registry.for_config(&config)?;
     let out = match args.out {
         Some(out) => out,
         None => {
@@ -148,7 +148,7 @@ pub(crate) fn run_job(registry: &EnvRegistry, args: JobArgs) -> Result<()> {
     if let Some(threads) = args.physics_threads {
         config.physics.threads = threads;
     }
-    let env = registry.get(&config.env.name)?;
+    let env = registry.for_config(&config)?;
     interrupt::install_handler();
     let ctx = JobContext {
         out: &args.dir,
@@ -281,7 +281,7 @@ fn held_out_quality(
         "checkpoint {} holds no CoachNet; use a stage-1 or ADV checkpoint of `coachnet experiment`",
         coach.dir.display()
     );
-    let env = registry.get(&checkpoint.manifest.env.name)?;
+    let env = registry.for_config(&checkpoint.config)?;
     Ok(coach_eval(
         &env,
         &checkpoint,
@@ -295,7 +295,7 @@ fn held_out_quality(
 pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let env = registry.get(&checkpoint.manifest.env.name)?;
+    let env = registry.for_config(&checkpoint.config)?;
     let report = measure_predictability(
         &env,
         &checkpoint,
@@ -377,7 +377,7 @@ pub(crate) fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
 pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
     let config = Config::resolve(&args.config, &args.overrides)
         .with_context(|| format!("resolving config `{}`", args.config))?;
-    let env = registry.get(&config.env.name)?;
+    let env = registry.for_config(&config)?;
     let out = match args.out {
         Some(out) => out,
         None => {
@@ -434,7 +434,7 @@ pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
 
 pub(crate) fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let env = registry.get(&checkpoint.manifest.env.name)?;
+    let env = registry.for_config(&checkpoint.config)?;
     let physics = PhysicsSettings::from_config(&checkpoint.config.physics);
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let seeds = eval_seeds(args.seed_start, args.episodes)?;

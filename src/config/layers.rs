@@ -30,6 +30,14 @@ pub const PRESETS: &[(&str, &str)] = &[
         "experiment",
         include_str!("../../assets/experiments/experiment.toml"),
     ),
+    (
+        "hopper-terrain",
+        include_str!("../../assets/experiments/hopper-terrain.toml"),
+    ),
+    (
+        "walker2d-terrain",
+        include_str!("../../assets/experiments/walker2d-terrain.toml"),
+    ),
 ];
 
 /// The training preset of `coachnet train` without `--config`.

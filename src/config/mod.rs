@@ -7,8 +7,10 @@
 //! config is pure data: choices are serde enums, spelled in TOML as lower-case strings.
 
 pub mod layers;
+pub mod scenario;
 pub mod schema;
 pub mod validate;
 
 pub use layers::{DEFAULT_EXPERIMENT, DEFAULT_PRESET, PRESETS, preset_or_file};
+pub use scenario::{DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig};
 pub use schema::*;

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::scenario::ScenarioConfig;
+
 /// A whole run: environment, learner, sampler, evaluation and checkpoints.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -37,6 +39,8 @@ pub struct Config {
     pub experiment: ExperimentConfig,
     /// Rerun logging (when a `--rerun` sink is given).
     pub telemetry: TelemetryConfig,
+    /// Scenario families of the locomotion tasks (all off: Roboschool's reset).
+    pub scenario: ScenarioConfig,
 }
 
 /// CoachNet: data, architectures and training.
@@ -363,6 +367,7 @@ impl Default for Config {
                 staleness_coef: 0.1,
             },
             telemetry: TelemetryConfig::default(),
+            scenario: ScenarioConfig::default(),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Range checks of every config value, each naming its key and the allowed range.
 
-use crate::config::schema::{Arm, Config};
+use crate::config::schema::{Arm, Config, WorldLayout};
 use crate::error::{Error, Result};
 use crate::seed::MAX_EVAL_SEED;
 
@@ -184,6 +184,15 @@ impl Config {
         int_range("eval.seed_start", self.eval.seed_start, 0, MAX_EVAL_SEED)?;
         int_range("eval.n_envs", self.eval.n_envs as u64, 1, 4096)?;
         int_range("physics.threads", self.physics.threads as u64, 1, 64)?;
+        self.scenario.validate()?;
+        if self.scenario.changes_the_world() && self.physics.worlds == WorldLayout::Shared {
+            return Err(out_of_range(
+                "physics.worlds",
+                "\"shared\"",
+                "\"separate\" while scenario.terrain or scenario.dynamics is on: their colliders \
+                 and frictions belong to one instance's world",
+            ));
+        }
         Ok(())
     }
 }
@@ -227,7 +236,7 @@ impl Config {
     }
 }
 
-fn out_of_range(key: &str, value: &str, allowed: &str) -> Error {
+pub(crate) fn out_of_range(key: &str, value: &str, allowed: &str) -> Error {
     Error::OutOfRange {
         key: key.to_string(),
         value: value.to_string(),
@@ -235,7 +244,7 @@ fn out_of_range(key: &str, value: &str, allowed: &str) -> Error {
     }
 }
 
-fn int_range(key: &str, value: u64, lo: u64, hi: u64) -> Result<()> {
+pub(crate) fn int_range(key: &str, value: u64, lo: u64, hi: u64) -> Result<()> {
     if value < lo || value > hi {
         return Err(out_of_range(
             key,
@@ -246,7 +255,7 @@ fn int_range(key: &str, value: u64, lo: u64, hi: u64) -> Result<()> {
     Ok(())
 }
 
-fn float_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+pub(crate) fn float_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
     if !value.is_finite() || value < lo || value > hi {
         return Err(out_of_range(
             key,

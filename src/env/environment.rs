@@ -1,6 +1,8 @@
 //! The [`Environment`] trait: an environment in five methods, run by
 //! [`EnvironmentPlugin`](crate::envs::plugin::EnvironmentPlugin).
 
+use bevy::math::Vec3;
+
 use crate::env::spec::{EnvSpec, Visual};
 use crate::env::view::{InstanceBuilder, PhysicsView};
 use crate::error::Result;
@@ -79,6 +81,24 @@ pub trait Environment: Send + Sync + 'static {
     fn visual(&self, instance: &Self::Instance) -> Option<Visual> {
         let _ = instance;
         None
+    }
+
+    /// The boxes the current scenario put in the instance's world (terrain), as `(centre, half
+    /// extents)` in metres, world frame, for telemetry. Asked after every reset.
+    fn scenery_boxes(&self, instance: &Self::Instance) -> Vec<(Vec3, Vec3)> {
+        let _ = instance;
+        Vec::new()
+    }
+
+    /// The pushes `actuate` applied in this step, as `(point, impulse)` (m, N·s, world frame), for
+    /// telemetry. Asked after every `actuate`.
+    fn push_marks(
+        &self,
+        instance: &Self::Instance,
+        physics: &PhysicsView<'_>,
+    ) -> Vec<(Vec3, Vec3)> {
+        let _ = (instance, physics);
+        Vec::new()
     }
 
     /// Forward progress along the task direction, in metres, for locomotion-like tasks; `None`

@@ -145,3 +145,14 @@ pub struct Visual {
     /// The body whose path is drawn (the torso, the cart).
     pub tracked: Entity,
 }
+
+/// What the scenario put in an instance's world and did to it, for telemetry: the boxes of its
+/// scenery in this episode and the pushes of the step just taken. Empty for environments
+/// without scenario families.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct ScenarioMarks {
+    /// Scenery boxes, `(centre, half extents)`, m, world frame; set at every reset.
+    pub boxes: Vec<(Vec3, Vec3)>,
+    /// Pushes of the step just taken, `(point, impulse)`, m and N·s, world frame.
+    pub pushes: Vec<(Vec3, Vec3)>,
+}

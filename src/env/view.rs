@@ -89,6 +89,20 @@ impl<'a, 'w, 's> InstanceBuilder<'a, 'w, 's> {
         entity
     }
 
+    /// A fixed collider of this instance alone (terrain that its scenarios move): in the
+    /// scenery's collision group, in the instance's world, and never shared with another
+    /// instance. Only for instances with a world of their own (`physics.worlds = "separate"`):
+    /// in a shared world every instance's bodies would touch it. Returns its entity.
+    pub fn instance_scenery(&mut self, bundle: impl Bundle) -> Entity {
+        self.commands
+            .spawn((
+                bundle,
+                RapierContextEntityLink(self.world),
+                CollisionGroups::new(SCENERY_GROUP, INSTANCE_GROUP),
+            ))
+            .id()
+    }
+
     /// The bodies spawned so far, in spawn order.
     pub(crate) fn into_bodies(self) -> Vec<Entity> {
         self.bodies
@@ -239,6 +253,59 @@ impl<'a> PhysicsView<'a> {
         b.set_angvel(state.angular_velocity, false);
         self.bodies
             .propagate_modified_body_positions_to_colliders(self.colliders);
+        Ok(())
+    }
+
+    fn collider_mut(
+        &mut self,
+        entity: Entity,
+    ) -> Result<&mut bevy_rapier3d::rapier::geometry::Collider> {
+        let handle = *self
+            .colliders
+            .entity2collider()
+            .get(&entity)
+            .ok_or_else(|| Error::Physics(format!("{entity} has no collider in this world")))?;
+        self.colliders
+            .colliders
+            .get_mut(handle)
+            .ok_or_else(|| Error::Physics(format!("{entity}'s collider is gone")))
+    }
+
+    /// Makes the fixed collider of `entity` a box of half extents `half_size` (m) centred at
+    /// `center` (m, world frame), axis-aligned.
+    pub fn place_box(&mut self, entity: Entity, center: Vec3, half_size: Vec3) -> Result<()> {
+        let collider = self.collider_mut(entity)?;
+        collider.set_shape(bevy_rapier3d::rapier::geometry::SharedShape::cuboid(
+            half_size.x,
+            half_size.y,
+            half_size.z,
+        ));
+        collider.set_translation(center);
+        Ok(())
+    }
+
+    /// The friction coefficient of `entity`'s collider.
+    pub fn friction(&self, entity: Entity) -> Option<f32> {
+        let handle = self.colliders.entity2collider().get(&entity)?;
+        self.colliders.colliders.get(*handle).map(|c| c.friction())
+    }
+
+    /// Sets the friction coefficient of `entity`'s collider.
+    pub fn set_friction(&mut self, entity: Entity, coefficient: f32) -> Result<()> {
+        self.collider_mut(entity)?.set_friction(coefficient);
+        Ok(())
+    }
+
+    /// The density of `entity`'s collider, kg/m^3 (its body's mass follows from it).
+    pub fn density(&self, entity: Entity) -> Option<f32> {
+        let handle = self.colliders.entity2collider().get(&entity)?;
+        self.colliders.colliders.get(*handle).map(|c| c.density())
+    }
+
+    /// Sets the density of `entity`'s collider, kg/m^3; rapier recomputes the body's mass and
+    /// inertia before the next step.
+    pub fn set_density(&mut self, entity: Entity, density: f32) -> Result<()> {
+        self.collider_mut(entity)?.set_density(density);
         Ok(())
     }
 

@@ -3,8 +3,13 @@
 use bevy::prelude::*;
 use std::sync::Arc;
 
+use crate::config::ScenarioConfig;
 use crate::env::environment::Environment;
 use crate::envs::plugin::EnvironmentPlugin;
+use crate::error::{Error, Result};
+
+/// Builds an environment's factory for a `[scenario]` section.
+type ScenarioBuilder = Arc<dyn Fn(&ScenarioConfig) -> EnvFactory + Send + Sync>;
 
 /// How to add an environment's plugin to an App. Training, evaluation and replay each build
 /// their own App, so the environment is passed around as this factory.
@@ -12,9 +17,53 @@ use crate::envs::plugin::EnvironmentPlugin;
 pub struct EnvFactory {
     name: String,
     install: Arc<dyn Fn(&mut App) + Send + Sync>,
+    scenarios: Option<ScenarioBuilder>,
 }
 
 impl EnvFactory {
+    /// A factory for an environment that takes the config's scenario families: `build` makes
+    /// the environment for a `[scenario]` section ([`configured`](Self::configured)); as it
+    /// stands, the factory holds the environment with every family off.
+    pub fn with_scenarios<E: Environment + Clone>(
+        build: impl Fn(&ScenarioConfig) -> E + Send + Sync + 'static,
+    ) -> Self {
+        let build = Arc::new(build);
+        let scenarios: ScenarioBuilder = {
+            let build = build.clone();
+            Arc::new(move |scenario: &ScenarioConfig| {
+                let mut factory = EnvFactory::environment(build(scenario));
+                factory.scenarios = None;
+                factory
+            })
+        };
+        let mut factory = EnvFactory::environment(build(&ScenarioConfig::default()));
+        factory.scenarios = Some(scenarios);
+        factory
+    }
+
+    /// The factory for a run whose config has `scenario`: the environment with those families,
+    /// or this one when every family is off. An environment that takes no scenario families
+    /// refuses a section with any of them on.
+    pub fn configured(&self, scenario: &ScenarioConfig) -> Result<EnvFactory> {
+        match &self.scenarios {
+            Some(build) => {
+                let mut factory = build(scenario);
+                factory.scenarios = self.scenarios.clone();
+                Ok(factory)
+            }
+            None if scenario.any_enabled() => Err(Error::OutOfRange {
+                key: "scenario".into(),
+                value: "a section with a family on".into(),
+                allowed: format!(
+                    "every family off: environment `{}` takes no scenario families (the \
+                     locomotion tasks do)",
+                    self.name
+                ),
+            }),
+            None => Ok(self.clone()),
+        }
+    }
+
     /// A factory for an [`Environment`], run by [`EnvironmentPlugin`]; its name is its spec's.
     pub fn environment<E: Environment + Clone>(env: E) -> Self {
         let name = env.spec().name;
@@ -29,6 +78,7 @@ impl EnvFactory {
             install: Arc::new(move |app: &mut App| {
                 app.add_plugins(plugin.clone());
             }),
+            scenarios: None,
         }
     }
 

@@ -13,7 +13,7 @@ use crate::env::environment::Environment;
 use crate::env::pristine::PristineWorld;
 use crate::env::spec::{
     Action, EnvInstance, ForwardDistance, InstanceWorld, Observation, PhysicsSettings,
-    ResetRequest, StepOutcome,
+    ResetRequest, ScenarioMarks, StepOutcome,
 };
 use crate::env::view::{InstanceBuilder, PhysicsView};
 use crate::episode::{Episode, is_running};
@@ -56,7 +56,11 @@ pub fn spawn_instances<E: Environment>(
         let visual = env.0.visual(&state);
         let distance = env.0.forward_distance(&state);
         let mut entity = commands.entity(entity);
-        entity.insert((InstanceState(state), InstanceBodies(bodies)));
+        entity.insert((
+            InstanceState(state),
+            InstanceBodies(bodies),
+            ScenarioMarks::default(),
+        ));
         if let Some(distance) = distance {
             entity.insert(ForwardDistance(distance));
         }
@@ -118,17 +122,18 @@ pub fn capture_pristine_worlds(
 #[allow(clippy::type_complexity)]
 pub fn actuate<E: Environment>(
     env: Res<EnvironmentResource<E>>,
-    instances: Query<(
+    mut instances: Query<(
         &InstanceState<E::Instance>,
         &InstanceBodies,
         &InstanceWorld,
         &Action,
         &Episode,
         &ResetRequest,
+        &mut ScenarioMarks,
     )>,
     mut worlds: Query<WorldSets>,
 ) {
-    for (state, parts, world, action, episode, reset) in &instances {
+    for (state, parts, world, action, episode, reset, mut marks) in &mut instances {
         let Ok((mut bodies, mut joints, mut colliders, _, _)) = worlds.get_mut(world.0) else {
             continue;
         };
@@ -138,6 +143,12 @@ pub fn actuate<E: Environment>(
         }
         if is_running(episode, reset) {
             env.0.actuate(&state.0, &action.0, &mut view);
+            let pushes = env.0.push_marks(&state.0, &view);
+            if !(pushes.is_empty() && marks.pushes.is_empty()) {
+                marks.pushes = pushes;
+            }
+        } else if !marks.pushes.is_empty() {
+            marks.pushes.clear();
         }
     }
 }
@@ -210,11 +221,12 @@ pub fn reset<E: Environment>(
         &mut ResetRequest,
         &mut Observation,
         Option<&mut ForwardDistance>,
+        &mut ScenarioMarks,
     )>,
     mut worlds: Query<WorldSets>,
 ) {
     let restores = env.0.restores_world();
-    for (mut state, world, mut request, mut obs, distance) in &mut instances {
+    for (mut state, world, mut request, mut obs, distance, mut marks) in &mut instances {
         let Some(seed) = request.0 else {
             continue;
         };
@@ -236,6 +248,10 @@ pub fn reset<E: Environment>(
             request.0 = None;
             if let (Some(mut distance), Some(d)) = (distance, env.0.forward_distance(&state.0)) {
                 distance.0 = d;
+            }
+            let boxes = env.0.scenery_boxes(&state.0);
+            if !(boxes.is_empty() && marks.boxes.is_empty()) {
+                marks.boxes = boxes;
             }
         }
     }

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 
 use crate::coach::metrics::CoachEvalReport;
 use crate::config::TelemetryConfig;
-use crate::env::{BodyShape, EnvInstance, ResetRequest, Visual};
+use crate::env::{BodyShape, EnvInstance, ResetRequest, ScenarioMarks, Visual};
 use crate::episode::{Episode, EpisodeEnd, EpisodeLog, EpisodeVerdict, StepCounters, is_running};
 
 /// The open stream and what telemetry remembers between steps.
@@ -32,6 +32,7 @@ pub struct Telemetry {
     prefixes: HashMap<usize, Vec<[f32; 3]>>,
     ground_logged: bool,
     finished_logged: usize,
+    pushes_shown: std::collections::HashSet<usize>,
 }
 
 impl Telemetry {
@@ -55,6 +56,7 @@ impl Telemetry {
             prefixes: HashMap::new(),
             ground_logged: false,
             finished_logged: 0,
+            pushes_shown: std::collections::HashSet::new(),
         }
     }
 }
@@ -100,7 +102,13 @@ pub fn log_step(
     counters: Res<StepCounters>,
     log: Res<EpisodeLog>,
     mut verdicts: MessageReader<EpisodeVerdict>,
-    instances: Query<(&EnvInstance, &Episode, &ResetRequest, Option<&Visual>)>,
+    instances: Query<(
+        &EnvInstance,
+        &Episode,
+        &ResetRequest,
+        Option<&Visual>,
+        Option<&ScenarioMarks>,
+    )>,
     handles: Query<(&RapierRigidBodyHandle, &RapierContextEntityLink)>,
     worlds: Query<&RapierRigidBodySet>,
 ) {
@@ -211,7 +219,7 @@ pub fn log_step(
     }
     t.finished_logged = log.finished.len();
     // Prefix paths of every instance; bodies of the tracked ones.
-    for (instance, episode, reset, visual) in &instances {
+    for (instance, episode, reset, visual, marks) in &instances {
         let Some(visual) = visual else {
             continue;
         };
@@ -245,11 +253,21 @@ pub fn log_step(
             continue;
         }
         t.paths.entry(i).or_default().push(position);
-        if episode.step % t.config.every_steps.max(1) != 0 {
+        let pushed = marks.is_some_and(|m| !m.pushes.is_empty());
+        let pushes_shown = t.pushes_shown.contains(&i);
+        if episode.step % t.config.every_steps.max(1) != 0 && !pushed && !pushes_shown {
             continue;
         }
         rec.set_time_sequence("episode_step", episode.step as i64);
         let base = format!("{}world/instance_{i}", t.root);
+        if let Some(marks) = marks {
+            log_marks(&rec, &base, marks, offset(i), episode.step == 0);
+            if pushed {
+                t.pushes_shown.insert(i);
+            } else {
+                t.pushes_shown.remove(&i);
+            }
+        }
         if !t.shapes_logged.get(&i).copied().unwrap_or(false) {
             for (_, name, shapes) in &visual.bodies {
                 log_shapes(&rec, &format!("{base}/{name}"), shapes);
@@ -278,6 +296,52 @@ pub fn log_step(
         rec.set_time_sequence(
             "env_step",
             (counters.env_steps_total + t.step_offset) as i64,
+        );
+    }
+}
+
+/// Metres of arrow per N·s of push.
+const PUSH_ARROW_SCALE: f32 = 0.05;
+
+/// The scenario's scenery of an episode (logged at its first step) and the pushes of this step
+/// as arrows at the torso (cleared at the next logged step).
+fn log_marks(
+    rec: &RecordingStream,
+    base: &str,
+    marks: &ScenarioMarks,
+    offset: Vec3,
+    first_step: bool,
+) {
+    if first_step && !marks.boxes.is_empty() {
+        let (centers, half_sizes): (Vec<_>, Vec<_>) = marks
+            .boxes
+            .iter()
+            .map(|(c, h)| (to_rr(*c + offset), to_rr(*h)))
+            .unzip();
+        let _ = rec.log(
+            format!("{base}/terrain"),
+            &rerun::Boxes3D::from_centers_and_half_sizes(centers, half_sizes)
+                .with_colors([rerun::Color::from_rgb(150, 120, 80)]),
+        );
+    }
+    if marks.pushes.is_empty() {
+        let _ = rec.log(format!("{base}/push"), &rerun::Clear::flat());
+    } else {
+        let (origins, vectors): (Vec<_>, Vec<_>) = marks
+            .pushes
+            .iter()
+            .map(|(p, impulse)| (to_rr(*p + offset), to_rr(*impulse * PUSH_ARROW_SCALE)))
+            .unzip();
+        let labels = marks
+            .pushes
+            .iter()
+            .map(|(_, impulse)| format!("push {:.1} N·s", impulse.length()));
+        let _ = rec.log(
+            format!("{base}/push"),
+            &rerun::Arrows3D::from_vectors(vectors)
+                .with_origins(origins)
+                .with_labels(labels)
+                .with_colors([rerun::Color::from_rgb(230, 120, 20)]),
         );
     }
 }

@@ -8,6 +8,7 @@ mod hostile;
 mod jobs;
 mod locomotion;
 mod pipeline;
+mod scenario;
 mod support;
 mod telemetry;
 mod training;

@@ -4,32 +4,48 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
+use crate::config::ScenarioConfig;
 use crate::env::articulation::JointState;
 use crate::env::{BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Visual};
 use crate::envs::locomotion::measure::{
     RobotState, is_failure, observation, potential, reset_pose, reward_terms,
 };
-use crate::envs::locomotion::model::{GROUND_FRICTION, RobotModel};
+use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, RobotModel};
 use crate::envs::locomotion::robot::RobotDescription;
+use crate::envs::locomotion::scenario::{
+    BLOCK_HALF_WIDTH, ScenarioDraw, draw_scenario, extra_observation_dim, height_scan,
+};
 use crate::envs::systems::with_instance;
 use crate::error::{Error, Result};
 use crate::seed::Scenario;
 
-/// A locomotion environment for one robot description.
+/// A locomotion environment for one robot description, with its scenario families.
 #[derive(Debug, Clone)]
 pub struct Locomotion {
     /// The robot.
     pub model: RobotModel,
+    /// What varies from scenario to scenario beyond Roboschool's reset.
+    pub scenario: ScenarioConfig,
 }
 
 impl Locomotion {
-    /// The environment for `description`.
+    /// The environment for `description`, with Roboschool's reset.
     pub fn new(description: RobotDescription) -> Self {
+        Locomotion::with_scenario(description, ScenarioConfig::default())
+    }
+
+    /// The environment for `description` with the scenario families of `scenario`.
+    pub fn with_scenario(description: RobotDescription, scenario: ScenarioConfig) -> Self {
         Locomotion {
             model: RobotModel::new(description),
+            scenario,
         }
     }
 }
+
+/// Where terrain blocks wait before the first reset places them: far behind the start, below
+/// the ground.
+const PARKED_BLOCK: Vec3 = Vec3::new(-500.0, 0.0, -50.0);
 
 /// One robot instance: the entities of its bodies, and what carries from one step to the next.
 #[derive(Debug, Clone)]
@@ -40,10 +56,23 @@ pub struct Robot {
     pub anchor: Entity,
     /// The ground collider of the instance's physics world.
     pub ground: Entity,
+    /// The instance's terrain blocks (none without the terrain family).
+    pub terrain: Vec<Entity>,
     /// Roboschool's `potential`: `-distance to target / dt` at the last observation.
     pub potential: f32,
     /// Forward distance at the last observation, m.
     pub distance: f32,
+    /// Control steps taken in the current episode.
+    pub step: u32,
+    /// What the current scenario drew beyond the joint offsets.
+    pub draw: ScenarioDraw,
+}
+
+impl Robot {
+    /// Whether `entity` is ground the feet may stand on: the flat ground or a terrain block.
+    fn is_ground(&self, entity: Entity) -> bool {
+        entity == self.ground || self.terrain.contains(&entity)
+    }
 }
 
 /// Reads the state of one robot; contacts are those the view reports (none right after a
@@ -68,7 +97,7 @@ pub fn measure(model: &RobotModel, robot: &Robot, physics: &PhysicsView<'_>) -> 
     let touches = |body: usize| -> (bool, bool) {
         let (mut ground, mut other) = (false, false);
         for partner in physics.contacts(robot.bodies[body]) {
-            if partner == robot.ground {
+            if robot.is_ground(partner) {
                 ground = true;
             } else {
                 other = true;
@@ -96,11 +125,13 @@ pub fn measure(model: &RobotModel, robot: &Robot, physics: &PhysicsView<'_>) -> 
 }
 
 /// Puts one robot in the pose `joint_positions` (actuated joints) with the root at its nominal
-/// pose and every velocity zero.
+/// pose, the root's planar velocity `root_velocity` (forward m/s, up m/s, pitch rad/s) and every
+/// joint velocity zero.
 pub fn place_robot(
     model: &RobotModel,
     robot: &Robot,
     joint_positions: &[f32],
+    root_velocity: [f32; 3],
     physics: &mut PhysicsView<'_>,
 ) -> Result<()> {
     if joint_positions.len() != model.actuated.len() {
@@ -115,7 +146,7 @@ pub fn place_robot(
         JointState {
             dofs: 3,
             position: [0.0; 3],
-            velocity: [0.0; 3],
+            velocity: root_velocity,
         },
         0.0,
     )];
@@ -133,13 +164,16 @@ impl Environment for Locomotion {
     type Instance = Robot;
 
     fn spec(&self) -> EnvSpec {
-        self.model.spec()
+        let mut spec = self.model.spec();
+        spec.observation_dim += extra_observation_dim(&self.scenario);
+        spec
     }
 
     /// A ground box per world, a fixed anchor at the root's nominal origin, and the bodies
     /// (parents before children), each a capsule or a compound of capsules on its multibody
     /// joint: a planar root joint (slide x, slide z, hinge y) to the anchor, limited hinges
-    /// below it.
+    /// below it. With the terrain family, the instance's own blocks, parked until the first
+    /// reset places them.
     fn spawn(&self, builder: &mut InstanceBuilder<'_, '_, '_>) -> Robot {
         let model = &self.model;
         let d = &model.description;
@@ -222,13 +256,59 @@ impl Environment for Locomotion {
                 joint,
             ));
         }
+        let blocks = if self.scenario.terrain.enabled {
+            self.scenario.terrain.blocks
+        } else {
+            0
+        };
+        let terrain = (0..blocks)
+            .map(|k| {
+                builder.instance_scenery((
+                    Name::new(format!("terrain block {k}")),
+                    Transform::from_translation(PARKED_BLOCK - Vec3::X * (3 * k) as f32),
+                    Collider::cuboid(0.5, BLOCK_HALF_WIDTH, 0.5),
+                    Friction {
+                        coefficient: GROUND_FRICTION,
+                        combine_rule: CoefficientCombineRule::Max,
+                    },
+                ))
+            })
+            .collect();
         Robot {
             bodies,
             anchor,
             ground,
+            terrain,
             potential: 0.0,
             distance: 0.0,
+            step: 0,
+            draw: ScenarioDraw::default(),
         }
+    }
+
+    fn scenery_boxes(&self, robot: &Robot) -> Vec<(Vec3, Vec3)> {
+        let origin = Vec3::new(self.model.description.root_origin[0], 0.0, 0.0);
+        robot.draw.terrain.as_ref().map_or_else(Vec::new, |layout| {
+            layout
+                .blocks
+                .iter()
+                .map(|b| {
+                    let (center, half) = b.center_and_half_size();
+                    (origin + center, half)
+                })
+                .collect()
+        })
+    }
+
+    fn push_marks(&self, robot: &Robot, physics: &PhysicsView<'_>) -> Vec<(Vec3, Vec3)> {
+        let torso = robot.bodies[self.model.root];
+        robot
+            .draw
+            .pushes
+            .iter()
+            .filter(|p| p.step == robot.step)
+            .filter_map(|p| Some((physics.translation(torso)?, p.impulse)))
+            .collect()
     }
 
     fn visual(&self, robot: &Robot) -> Option<Visual> {
@@ -261,10 +341,17 @@ impl Environment for Locomotion {
     }
 
     /// Adds `+tau * axis` on each actuated joint's child and `-tau * axis` on its parent, with
-    /// the hinge axis turned by the parent's rotation: `tau = power * gear * clip(a, -1, 1)`.
+    /// the hinge axis turned by the parent's rotation: `tau = power * gear * strength *
+    /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
+    /// family). A push due at this step adds `impulse / control_dt` on the torso, which rapier
+    /// keeps over every substep of the step: the impulse, spread over one control period.
     fn actuate(&self, robot: &Robot, action: &[f32], physics: &mut PhysicsView<'_>) {
+        let strength = robot.draw.dynamics.strength;
+        for push in robot.draw.pushes.iter().filter(|p| p.step == robot.step) {
+            physics.add_force(robot.bodies[self.model.root], push.impulse / CONTROL_DT);
+        }
         for (k, joint) in self.model.actuated.iter().enumerate() {
-            let tau = joint.max_torque * action[k].clamp(-1.0, 1.0);
+            let tau = joint.max_torque * strength * action[k].clamp(-1.0, 1.0);
             let parent = robot.bodies[joint.parent];
             let child = robot.bodies[joint.child];
             let axis = physics
@@ -291,7 +378,8 @@ impl Environment for Locomotion {
         let terms = reward_terms(model, &state, action, robot.potential, failed);
         robot.potential = potential(&state);
         robot.distance = state.root.position[0];
-        obs.copy_from_slice(&observation(model, &state));
+        robot.step += 1;
+        self.write_observation(robot, &state, obs);
         Some(Outcome {
             reward: terms.iter().sum(),
             terminated: failed,
@@ -300,7 +388,9 @@ impl Environment for Locomotion {
 
     /// Roboschool's `robot_specific_reset`: the root at its nominal pose with zero velocity,
     /// every actuated joint at a uniform offset in +/- 0.1 rad (clipped to its range) with zero
-    /// velocity.
+    /// velocity. Then what the scenario families draw: a wider spread and a torso velocity, the
+    /// terrain blocks, the masses and frictions (set from the description's values times the
+    /// scenario's scales, so nothing compounds from one episode to the next).
     fn reset(
         &self,
         robot: &mut Robot,
@@ -309,13 +399,78 @@ impl Environment for Locomotion {
         obs: &mut [f32],
     ) -> Result<()> {
         let model = &self.model;
-        let pose = reset_pose(model, scenario);
-        place_robot(model, robot, &pose, physics)?;
+        let spread = if self.scenario.init.enabled {
+            self.scenario.init.joint_spread
+        } else {
+            RESET_NOISE
+        };
+        let pose = reset_pose(model, scenario, spread);
+        let draw = draw_scenario(&self.scenario, scenario);
+        place_robot(model, robot, &pose, draw.torso_velocity, physics)?;
+        if let Some(layout) = &draw.terrain {
+            let origin = Vec3::new(model.description.root_origin[0], 0.0, 0.0);
+            for (&entity, block) in robot.terrain.iter().zip(&layout.blocks) {
+                let (center, half) = block.center_and_half_size();
+                physics.place_box(entity, origin + center, half)?;
+            }
+        }
+        if self.scenario.dynamics.enabled {
+            self.scale_dynamics(robot, &draw, physics)?;
+        }
         let state = measure(model, robot, physics)
             .ok_or_else(|| Error::Physics("robot not built yet".into()))?;
         robot.potential = potential(&state);
         robot.distance = 0.0;
-        obs.copy_from_slice(&observation(model, &state));
+        robot.step = 0;
+        robot.draw = draw;
+        self.write_observation(robot, &state, obs);
+        Ok(())
+    }
+}
+
+impl Locomotion {
+    /// Roboschool's observation, then the height scan (terrain family) and the dynamics scales
+    /// (dynamics family with `observe`).
+    fn write_observation(&self, robot: &Robot, state: &RobotState, obs: &mut [f32]) {
+        let base = observation(&self.model, state);
+        obs[..base.len()].copy_from_slice(&base);
+        if obs.len() == base.len() {
+            return;
+        }
+        let mut extra = Vec::with_capacity(obs.len() - base.len());
+        if let Some(layout) = &robot.draw.terrain {
+            height_scan(
+                layout,
+                &self.scenario.terrain,
+                state.root.position[0],
+                &mut extra,
+            );
+        }
+        if self.scenario.dynamics.enabled && self.scenario.dynamics.observe {
+            let d = robot.draw.dynamics;
+            extra.extend_from_slice(&[d.mass, d.friction, d.strength]);
+        }
+        obs[base.len()..].copy_from_slice(&extra);
+    }
+
+    /// Every body's density and friction, the ground's and the terrain's friction: the
+    /// description's values times the scenario's scales.
+    fn scale_dynamics(
+        &self,
+        robot: &Robot,
+        draw: &ScenarioDraw,
+        physics: &mut PhysicsView<'_>,
+    ) -> Result<()> {
+        let d = &self.model.description;
+        let scales = draw.dynamics;
+        for (b, body) in d.bodies.iter().enumerate() {
+            let entity = robot.bodies[b];
+            physics.set_density(entity, body.density.unwrap_or(d.density) * scales.mass)?;
+            physics.set_friction(entity, body.friction * scales.friction)?;
+        }
+        for &entity in std::iter::once(&robot.ground).chain(&robot.terrain) {
+            physics.set_friction(entity, GROUND_FRICTION * scales.friction)?;
+        }
         Ok(())
     }
 }
@@ -327,7 +482,7 @@ pub fn force_pose(world: &mut World, instance: Entity, joint_positions: Vec<f32>
         world,
         instance,
         Box::new(move |env, robot, physics| {
-            place_robot(&env.model, robot, &joint_positions, physics).is_ok()
+            place_robot(&env.model, robot, &joint_positions, [0.0; 3], physics).is_ok()
         }),
     )
     .unwrap_or(false)

@@ -3,8 +3,8 @@
 
 use crate::env::articulation::JointState;
 use crate::envs::locomotion::model::{
-    CONTROL_DT, ELECTRICITY_COST, FOOT_COLLISION_COST, JOINTS_AT_LIMIT_COST, OBS_CLIP, RESET_NOISE,
-    RobotModel, STALL_TORQUE_COST, TARGET_DISTANCE,
+    CONTROL_DT, ELECTRICITY_COST, FOOT_COLLISION_COST, JOINTS_AT_LIMIT_COST, OBS_CLIP, RobotModel,
+    STALL_TORQUE_COST, TARGET_DISTANCE,
 };
 use crate::seed::Scenario;
 
@@ -128,23 +128,21 @@ pub fn reward_terms(
     ]
 }
 
-/// The reset pose of a scenario: per actuated joint, a uniform offset in +/- 0.1 rad clipped to
-/// its range.
-pub fn reset_pose(model: &RobotModel, scenario: &mut Scenario) -> Vec<f32> {
+/// The reset pose of a scenario: per actuated joint, a uniform offset in `±spread` rad clipped
+/// to its range (Roboschool's spread is
+/// [`RESET_NOISE`](crate::envs::locomotion::model::RESET_NOISE), 0.1 rad).
+pub fn reset_pose(model: &RobotModel, scenario: &mut Scenario, spread: f32) -> Vec<f32> {
     model
         .actuated
         .iter()
-        .map(|j| {
-            scenario
-                .uniform(-RESET_NOISE, RESET_NOISE)
-                .clamp(j.lower, j.upper)
-        })
+        .map(|j| scenario.uniform(-spread, spread).clamp(j.lower, j.upper))
         .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envs::locomotion::model::RESET_NOISE;
     use crate::envs::locomotion::robot::builtin_robot;
 
     #[test]
@@ -157,9 +155,9 @@ mod tests {
     #[test]
     fn reset_noise_is_seeded_and_within_range() {
         let model = RobotModel::new(builtin_robot("hopper").unwrap());
-        let a = reset_pose(&model, &mut Scenario::new(5));
-        assert_eq!(a, reset_pose(&model, &mut Scenario::new(5)));
-        assert_ne!(a, reset_pose(&model, &mut Scenario::new(6)));
+        let a = reset_pose(&model, &mut Scenario::new(5), RESET_NOISE);
+        assert_eq!(a, reset_pose(&model, &mut Scenario::new(5), RESET_NOISE));
+        assert_ne!(a, reset_pose(&model, &mut Scenario::new(6), RESET_NOISE));
         for (q, j) in a.iter().zip(&model.actuated) {
             assert!(q.abs() <= RESET_NOISE && *q >= j.lower && *q <= j.upper);
         }

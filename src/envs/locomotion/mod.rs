@@ -34,6 +34,12 @@
 //! the reset and a scenario seed always gives the same episode for the same actions. In a shared
 //! world the other robots keep running, so only the robot's own coordinates are reset.
 //!
+//! Scenario families ([`scenario`], `[scenario]` in the config, each off by default) vary more
+//! than the joint offsets: terrain blocks along the path with a forward height scan appended to
+//! the observation, pushes on the torso, a wider initial state with a torso velocity, and scales
+//! of mass, friction and actuator strength (optionally observed). Each family draws from its own
+//! stream of the scenario seed; with all of them off an episode is the paper's, bit for bit.
+//!
 //! [`model`] derives what the systems need from a [`robot`] description, [`measure`] holds the
 //! observation, reward and failure rules as pure functions, and [`env`](mod@env) is the environment.
 
@@ -41,3 +47,4 @@ pub mod env;
 pub mod measure;
 pub mod model;
 pub mod robot;
+pub mod scenario;

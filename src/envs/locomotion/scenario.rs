@@ -1,0 +1,401 @@
+//! What a scenario draws for a locomotion robot beyond Roboschool's reset, as pure functions of
+//! the config and the scenario's streams: the terrain, the pushes, the initial torso velocity and
+//! the dynamics scales (see [`ScenarioConfig`] for the distributions).
+
+use bevy::prelude::*;
+use rand::RngExt;
+use rand::rngs::Xoshiro256PlusPlus;
+
+use crate::config::{DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig};
+use crate::seed::Scenario;
+
+/// Stream tags of the families ([`Scenario::family`]).
+const TERRAIN_STREAM: u64 = 1;
+const PUSH_STREAM: u64 = 2;
+const INIT_STREAM: u64 = 3;
+const DYNAMICS_STREAM: u64 = 4;
+
+/// Half-width of a terrain block across the path, m.
+pub const BLOCK_HALF_WIDTH: f32 = 1.0;
+
+/// One block of terrain, in metres along the path from the robot's start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Block {
+    /// Near edge, m ahead of the start.
+    pub start: f32,
+    /// Length along the path, m.
+    pub length: f32,
+    /// Height above the flat ground, m.
+    pub height: f32,
+}
+
+impl Block {
+    /// The block's centre relative to the start (x along the path, z up) and its half sizes.
+    pub fn center_and_half_size(&self) -> (Vec3, Vec3) {
+        (
+            Vec3::new(self.start + 0.5 * self.length, 0.0, 0.5 * self.height),
+            Vec3::new(0.5 * self.length, BLOCK_HALF_WIDTH, 0.5 * self.height),
+        )
+    }
+}
+
+/// The terrain of one scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TerrainLayout {
+    /// Whether the scenario drew the hard heights.
+    pub hard: bool,
+    /// The blocks, nearest first; they never overlap.
+    pub blocks: Vec<Block>,
+}
+
+fn uniform(rng: &mut Xoshiro256PlusPlus, [lo, hi]: [f32; 2]) -> f32 {
+    if lo == hi {
+        lo
+    } else {
+        rng.random_range(lo..=hi)
+    }
+}
+
+/// Draws a scenario's terrain: hard with probability `hard_share`, then each block's length,
+/// height and the flat ground before it.
+pub fn draw_terrain(config: &TerrainConfig, scenario: &Scenario) -> TerrainLayout {
+    let mut rng = scenario.family(TERRAIN_STREAM);
+    let hard = rng.random_bool(config.hard_share);
+    let heights = if hard {
+        config.hard_height
+    } else {
+        config.easy_height
+    };
+    let mut start = uniform(&mut rng, config.first_block);
+    let mut blocks = Vec::with_capacity(config.blocks);
+    for k in 0..config.blocks {
+        if k > 0 {
+            start += uniform(&mut rng, config.gap);
+        }
+        let length = uniform(&mut rng, config.length);
+        let height = uniform(&mut rng, heights);
+        blocks.push(Block {
+            start,
+            length,
+            height,
+        });
+        start += length;
+    }
+    TerrainLayout { hard, blocks }
+}
+
+/// The terrain's height at `x` metres from the start: the top of the block that covers `x`
+/// (near edge included, far edge excluded), 0 on the flat ground.
+pub fn terrain_height(layout: &TerrainLayout, x: f32) -> f32 {
+    layout
+        .blocks
+        .iter()
+        .filter(|b| x >= b.start && x < b.start + b.length)
+        .map(|b| b.height)
+        .fold(0.0, f32::max)
+}
+
+/// The height scan from a torso `x` metres from the start: the terrain height at
+/// `x + scan_start + k * scan_spacing` for `k = 0..scan_rays`, m.
+pub fn height_scan(layout: &TerrainLayout, config: &TerrainConfig, x: f32, out: &mut Vec<f32>) {
+    out.extend((0..config.scan_rays).map(|k| {
+        terrain_height(
+            layout,
+            x + config.scan_start + k as f32 * config.scan_spacing,
+        )
+    }));
+}
+
+/// One push: at control step `step` of the episode, an impulse `impulse` (N·s, world frame) on
+/// the torso.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Push {
+    /// Control step at which the push acts (during the step from `step` to `step + 1`).
+    pub step: u32,
+    /// Impulse, N·s, in the x-z plane.
+    pub impulse: Vec3,
+}
+
+/// Draws a scenario's pushes, in the order of their steps.
+pub fn draw_pushes(config: &PushConfig, scenario: &Scenario) -> Vec<Push> {
+    let mut rng = scenario.family(PUSH_STREAM);
+    let [lo, hi] = config.count;
+    let count = rng.random_range(lo..=hi);
+    let mut pushes: Vec<Push> = (0..count)
+        .map(|_| {
+            let step = rng.random_range(config.step[0]..=config.step[1]);
+            let size = uniform(&mut rng, config.impulse);
+            let forward = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let elevation = uniform(&mut rng, [-config.max_elevation, config.max_elevation]);
+            Push {
+                step,
+                impulse: Vec3::new(
+                    forward * size * elevation.cos(),
+                    0.0,
+                    size * elevation.sin(),
+                ),
+            }
+        })
+        .collect();
+    pushes.sort_by_key(|p| p.step);
+    pushes
+}
+
+/// Draws the torso's initial planar velocity `[forward m/s, up m/s, pitch rad/s]`.
+pub fn draw_torso_velocity(config: &InitConfig, scenario: &Scenario) -> [f32; 3] {
+    let mut rng = scenario.family(INIT_STREAM);
+    config.torso_velocity.map(|h| uniform(&mut rng, [-h, h]))
+}
+
+/// The dynamics of one scenario: scales of mass, friction and actuator torque (1 when off).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicsScales {
+    /// Scale of every body's mass.
+    pub mass: f32,
+    /// Scale of every friction coefficient.
+    pub friction: f32,
+    /// Scale of every actuator's torque.
+    pub strength: f32,
+}
+
+impl Default for DynamicsScales {
+    fn default() -> Self {
+        DynamicsScales {
+            mass: 1.0,
+            friction: 1.0,
+            strength: 1.0,
+        }
+    }
+}
+
+/// Draws a scenario's dynamics scales.
+pub fn draw_dynamics(config: &DynamicsConfig, scenario: &Scenario) -> DynamicsScales {
+    let mut rng = scenario.family(DYNAMICS_STREAM);
+    DynamicsScales {
+        mass: uniform(&mut rng, config.mass_scale),
+        friction: uniform(&mut rng, config.friction_scale),
+        strength: uniform(&mut rng, config.strength_scale),
+    }
+}
+
+/// Everything a scenario draws beyond the joint offsets.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ScenarioDraw {
+    /// The terrain, when the family is on.
+    pub terrain: Option<TerrainLayout>,
+    /// The pushes (none when the family is off).
+    pub pushes: Vec<Push>,
+    /// The torso's initial velocity (zero when the family is off).
+    pub torso_velocity: [f32; 3],
+    /// The dynamics scales (all 1 when the family is off).
+    pub dynamics: DynamicsScales,
+}
+
+/// Draws every family that is on.
+pub fn draw_scenario(config: &ScenarioConfig, scenario: &Scenario) -> ScenarioDraw {
+    ScenarioDraw {
+        terrain: config
+            .terrain
+            .enabled
+            .then(|| draw_terrain(&config.terrain, scenario)),
+        pushes: if config.push.enabled {
+            draw_pushes(&config.push, scenario)
+        } else {
+            Vec::new()
+        },
+        torso_velocity: if config.init.enabled {
+            draw_torso_velocity(&config.init, scenario)
+        } else {
+            [0.0; 3]
+        },
+        dynamics: if config.dynamics.enabled {
+            draw_dynamics(&config.dynamics, scenario)
+        } else {
+            DynamicsScales::default()
+        },
+    }
+}
+
+/// Entries the families add to the observation, after Roboschool's.
+pub fn extra_observation_dim(config: &ScenarioConfig) -> usize {
+    let scan = if config.terrain.enabled {
+        config.terrain.scan_rays
+    } else {
+        0
+    };
+    let dynamics = if config.dynamics.enabled && config.dynamics.observe {
+        3
+    } else {
+        0
+    };
+    scan + dynamics
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn block(start: f32, length: f32, height: f32) -> Block {
+        Block {
+            start,
+            length,
+            height,
+        }
+    }
+
+    /// Two blocks by hand: heights at their edges, between and beyond them.
+    #[test]
+    fn terrain_height_and_scan_by_hand() {
+        let layout = TerrainLayout {
+            hard: false,
+            blocks: vec![block(1.0, 0.5, 0.1), block(2.0, 1.0, 0.25)],
+        };
+        assert_eq!(terrain_height(&layout, 0.99), 0.0);
+        assert_eq!(terrain_height(&layout, 1.0), 0.1);
+        assert_eq!(terrain_height(&layout, 1.49), 0.1);
+        assert_eq!(terrain_height(&layout, 1.5), 0.0);
+        assert_eq!(terrain_height(&layout, 2.5), 0.25);
+        assert_eq!(terrain_height(&layout, 3.0), 0.0);
+        let config = TerrainConfig {
+            scan_rays: 6,
+            scan_start: 0.5,
+            scan_spacing: 0.5,
+            ..TerrainConfig::default()
+        };
+        // From x = 0.25: points at 0.75, 1.25, 1.75, 2.25, 2.75, 3.25.
+        let mut scan = Vec::new();
+        height_scan(&layout, &config, 0.25, &mut scan);
+        assert_eq!(scan, vec![0.0, 0.1, 0.0, 0.25, 0.25, 0.0]);
+        let (center, half) = layout.blocks[1].center_and_half_size();
+        assert_eq!(center, Vec3::new(2.5, 0.0, 0.125));
+        assert_eq!(half, Vec3::new(0.5, BLOCK_HALF_WIDTH, 0.125));
+    }
+
+    #[test]
+    fn terrain_draws_stay_in_their_ranges_and_never_overlap() {
+        let config = TerrainConfig {
+            enabled: true,
+            hard_share: 0.3,
+            ..TerrainConfig::default()
+        };
+        let mut hard = 0;
+        for seed in 0..2000 {
+            let layout = draw_terrain(&config, &Scenario::new(seed));
+            assert_eq!(layout, draw_terrain(&config, &Scenario::new(seed)));
+            assert_eq!(layout.blocks.len(), config.blocks);
+            hard += layout.hard as usize;
+            let heights = if layout.hard {
+                config.hard_height
+            } else {
+                config.easy_height
+            };
+            let first = layout.blocks[0].start;
+            assert!((config.first_block[0]..=config.first_block[1]).contains(&first));
+            for (k, b) in layout.blocks.iter().enumerate() {
+                assert!((config.length[0]..=config.length[1]).contains(&b.length));
+                assert!((heights[0]..=heights[1]).contains(&b.height));
+                if k > 0 {
+                    let previous = layout.blocks[k - 1];
+                    let gap = b.start - (previous.start + previous.length);
+                    assert!(gap >= config.gap[0] - 1e-4 && gap <= config.gap[1] + 1e-4);
+                }
+            }
+        }
+        // 600 expected; 5 standard deviations (20.5) either side.
+        assert!((498..=702).contains(&hard), "{hard} hard scenarios of 2000");
+    }
+
+    #[test]
+    fn push_draws_stay_in_their_ranges() {
+        let config = PushConfig {
+            enabled: true,
+            count: [0, 3],
+            step: [10, 50],
+            impulse: [2.0, 8.0],
+            max_elevation: 0.4,
+        };
+        let mut counts = [0usize; 4];
+        let (mut forward, mut total) = (0, 0);
+        for seed in 0..1000 {
+            let pushes = draw_pushes(&config, &Scenario::new(seed));
+            assert_eq!(pushes, draw_pushes(&config, &Scenario::new(seed)));
+            counts[pushes.len()] += 1;
+            assert!(pushes.windows(2).all(|w| w[0].step <= w[1].step));
+            for p in &pushes {
+                assert!((10..=50).contains(&p.step));
+                let size = p.impulse.length();
+                assert!((2.0 - 1e-4..=8.0 + 1e-4).contains(&size), "{size}");
+                assert_eq!(p.impulse.y, 0.0);
+                let elevation = (p.impulse.z / size).asin();
+                assert!(elevation.abs() <= 0.4 + 1e-4);
+                forward += (p.impulse.x > 0.0) as usize;
+                total += 1;
+            }
+        }
+        assert!(counts.iter().all(|&c| c > 150), "{counts:?}");
+        let share = forward as f64 / total as f64;
+        assert!((0.43..=0.57).contains(&share), "{share}");
+    }
+
+    #[test]
+    fn init_and_dynamics_draws_stay_in_their_ranges() {
+        let init = InitConfig {
+            enabled: true,
+            joint_spread: 0.3,
+            torso_velocity: [0.5, 0.0, 1.0],
+        };
+        let dynamics = DynamicsConfig {
+            enabled: true,
+            mass_scale: [0.5, 1.5],
+            friction_scale: [0.2, 0.4],
+            strength_scale: [1.0, 1.0],
+            observe: true,
+        };
+        let mut max_forward = 0.0f32;
+        for seed in 0..1000 {
+            let scenario = Scenario::new(seed);
+            let v = draw_torso_velocity(&init, &scenario);
+            assert!(v[0].abs() <= 0.5 && v[1] == 0.0 && v[2].abs() <= 1.0);
+            max_forward = max_forward.max(v[0].abs());
+            let d = draw_dynamics(&dynamics, &scenario);
+            assert!((0.5..=1.5).contains(&d.mass));
+            assert!((0.2..=0.4).contains(&d.friction));
+            assert_eq!(d.strength, 1.0);
+            assert_eq!(d, draw_dynamics(&dynamics, &scenario));
+        }
+        assert!(max_forward > 0.45, "the draws fill their range");
+    }
+
+    #[test]
+    fn families_that_are_off_draw_nothing_and_add_no_observation() {
+        let config = ScenarioConfig::default();
+        let draw = draw_scenario(&config, &Scenario::new(7));
+        assert_eq!(draw, ScenarioDraw::default());
+        assert_eq!(draw.dynamics, DynamicsScales::default());
+        assert_eq!(extra_observation_dim(&config), 0);
+        let mut on = ScenarioConfig::default();
+        on.terrain.enabled = true;
+        on.dynamics.enabled = true;
+        assert_eq!(extra_observation_dim(&on), on.terrain.scan_rays);
+        on.dynamics.observe = true;
+        assert_eq!(extra_observation_dim(&on), on.terrain.scan_rays + 3);
+    }
+
+    /// Turning one family on does not change what another draws.
+    #[test]
+    fn a_family_draws_the_same_whatever_the_others_do() {
+        let mut terrain_only = ScenarioConfig::default();
+        terrain_only.terrain.enabled = true;
+        let mut all = terrain_only.clone();
+        all.push.enabled = true;
+        all.init.enabled = true;
+        all.dynamics.enabled = true;
+        for seed in 0..50 {
+            let scenario = Scenario::new(seed);
+            assert_eq!(
+                draw_scenario(&terrain_only, &scenario).terrain,
+                draw_scenario(&all, &scenario).terrain
+            );
+        }
+    }
+}
