@@ -96,8 +96,9 @@ pub fn store_episodes(
         };
         let recorder = std::mem::take(&mut trace.0);
         if settings.collect && matches!(end, EpisodeEnd::Terminated | EpisodeEnd::Truncated) {
-            let record =
+            let mut record =
                 recorder.finish(end == EpisodeEnd::Terminated, episode.step as usize, h, s);
+            record.seed = episode.seed;
             coach.add_record(record);
             log.stored += 1;
         }

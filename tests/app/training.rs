@@ -531,6 +531,11 @@ fn replay_ranks_the_hardest_scenarios_and_reproduces_each() {
     let env = builtin("cartpole").unwrap();
     let hardest = replay(&env, &adv_checkpoint, &seeds, Some(4), 5, None).unwrap();
     assert_eq!(hardest.len(), 4);
+    let mut picked: Vec<u64> = hardest.iter().map(|e| e.seed).collect();
+    assert!(picked.iter().all(|s| seeds.contains(s)), "{picked:?}");
+    picked.sort();
+    picked.dedup();
+    assert_eq!(picked.len(), 4, "four different scenarios: {hardest:?}");
     assert!(
         hardest
             .windows(2)
