@@ -35,6 +35,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../../assets/experiments/hopper-terrain.toml"),
     ),
     (
+        "hopper-init",
+        include_str!("../../assets/experiments/hopper-init.toml"),
+    ),
+    (
         "walker2d-terrain",
         include_str!("../../assets/experiments/walker2d-terrain.toml"),
     ),

@@ -261,7 +261,14 @@ pub fn log_step(
         rec.set_time_sequence("episode_step", episode.step as i64);
         let base = format!("{}world/instance_{i}", t.root);
         if let Some(marks) = marks {
-            log_marks(&rec, &base, marks, offset(i), episode.step == 0);
+            log_marks(
+                &rec,
+                &base,
+                marks,
+                offset(i),
+                episode.step == 0,
+                pushes_shown,
+            );
             if pushed {
                 t.pushes_shown.insert(i);
             } else {
@@ -304,19 +311,25 @@ pub fn log_step(
 const PUSH_ARROW_SCALE: f32 = 0.05;
 
 /// The scenario's scenery of an episode (logged at its first step) and the pushes of this step
-/// as arrows at the torso (cleared at the next logged step).
+/// as arrows at the torso (cleared at the next logged step, `pushes_shown`).
 fn log_marks(
     rec: &RecordingStream,
     base: &str,
     marks: &ScenarioMarks,
     offset: Vec3,
     first_step: bool,
+    pushes_shown: bool,
 ) {
     if first_step && !marks.boxes.is_empty() {
         let (centers, half_sizes): (Vec<_>, Vec<_>) = marks
             .boxes
             .iter()
-            .map(|(c, h)| (to_rr(*c + offset), to_rr(*h)))
+            // Drawn within the instance's lane: planar robots never leave y = 0, and the
+            // colliders' full width would cover the neighbouring lanes.
+            .map(|(c, h)| {
+                let half = Vec3::new(h.x, h.y.min(0.45 * LANE_WIDTH), h.z);
+                (to_rr(*c + offset), to_rr(half))
+            })
             .unzip();
         let _ = rec.log(
             format!("{base}/terrain"),
@@ -325,7 +338,9 @@ fn log_marks(
         );
     }
     if marks.pushes.is_empty() {
-        let _ = rec.log(format!("{base}/push"), &rerun::Clear::flat());
+        if pushes_shown {
+            let _ = rec.log(format!("{base}/push"), &rerun::Clear::flat());
+        }
     } else {
         let (origins, vectors): (Vec<_>, Vec<_>) = marks
             .pushes

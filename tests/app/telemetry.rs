@@ -193,3 +193,60 @@ fn an_unwritable_save_path_is_an_error_and_a_missing_viewer_only_a_warning() {
         RerunMode::Connect(None)
     );
 }
+
+/// A Hopper run on terrain with pushes shows each tracked episode's blocks and every push as an
+/// arrow at the step it acts.
+#[test]
+fn terrain_and_pushes_are_in_the_recording() {
+    let config = Config::resolve(
+        "smoke",
+        &[
+            "env.name=\"hopper\"".into(),
+            "total_steps=1024".into(),
+            "eval.episodes=2".into(),
+            "telemetry.instances=1".into(),
+            "telemetry.every_episodes=1".into(),
+            "telemetry.every_steps=3".into(),
+            "scenario.terrain.enabled=true".into(),
+            "scenario.push.enabled=true".into(),
+            "scenario.push.count=[1, 1]".into(),
+            "scenario.push.step=[2, 4]".into(),
+        ],
+    )
+    .unwrap();
+    let env = coachnet::registry::EnvRegistry::builtin()
+        .for_config(&config)
+        .unwrap();
+    let dir = temp_dir("rrd-terrain-run");
+    let rrd = temp_dir("rrd-terrain").with_extension("rrd");
+    let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
+        .unwrap()
+        .unwrap();
+    run(RunSetup {
+        acceptance: None,
+        config: &config,
+        env: &env,
+        run_dir: &dir,
+        options: TrainOptions::default(),
+        resume: None,
+        coach: None,
+        evaluate_checkpoints: None,
+        telemetry: Some(TelemetrySink {
+            rec: rec.clone(),
+            root: String::new(),
+        }),
+    })
+    .unwrap();
+    rec.flush_blocking().unwrap();
+    drop(rec);
+    let (rows, _, _) = rows_per_entity(&rrd);
+    let terrain = rows.get("/world/instance_0/terrain").copied().unwrap_or(0);
+    let push = rows.get("/world/instance_0/push").copied().unwrap_or(0);
+    // Episodes of an untrained Hopper last tens of steps: 1024 steps over 4 instances give
+    // instance 0 several episodes, each with its blocks and its push (an arrow, then a clear).
+    assert!(terrain >= 3, "{terrain} terrain rows");
+    assert!(
+        push >= 2 * terrain - 2,
+        "{push} push rows for {terrain} episodes"
+    );
+}
