@@ -3,10 +3,11 @@
 use coachnet::coach::predictor::Coach;
 use coachnet::coach_ecs::state::{CoachSettings, ScoreSource};
 use coachnet::config::Config;
+use coachnet::envs::factory::EnvFactory;
 use coachnet::registry::builtin;
 use coachnet::telemetry::layout::send_layout;
 use coachnet::telemetry::stream::{RerunMode, TelemetrySink, open};
-use coachnet::train::{CoachSetup, RunSetup, TrainOptions, run};
+use coachnet::train::{CoachSetup, RunOutcome, RunSetup, TrainOptions, run};
 use rerun::external::re_log_encoding::DecoderApp;
 use std::collections::HashMap;
 
@@ -39,6 +40,46 @@ fn rows_per_entity(
     (rows, blueprint_rows, activations)
 }
 
+/// Runs `config` on `env` with telemetry saved to an `.rrd` file, and decodes it: the outcome,
+/// the recording's and the blueprint's rows per entity path, and the blueprint activations.
+fn record_run(
+    config: &Config,
+    env: &EnvFactory,
+    coach: Option<CoachSetup>,
+    tag: &str,
+) -> (
+    RunOutcome,
+    HashMap<String, usize>,
+    HashMap<String, usize>,
+    usize,
+) {
+    let dir = temp_dir(&format!("{tag}-run"));
+    let rrd = temp_dir(&format!("{tag}-file")).with_extension("rrd");
+    let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
+        .unwrap()
+        .unwrap();
+    send_layout(&rec, &[String::new()]);
+    let outcome = run(RunSetup {
+        acceptance: None,
+        config,
+        env,
+        run_dir: &dir,
+        options: TrainOptions::default(),
+        resume: None,
+        coach,
+        evaluate_checkpoints: None,
+        telemetry: Some(TelemetrySink {
+            rec: rec.clone(),
+            root: String::new(),
+        }),
+    })
+    .unwrap();
+    rec.flush_blocking().unwrap();
+    drop(rec);
+    let (rows, blueprint, activations) = rows_per_entity(&rrd);
+    (outcome, rows, blueprint, activations)
+}
+
 #[test]
 fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
     // f = 0.3 and mu = 0.2: p = 0.5, so both accepted and rejected verdicts occur.
@@ -53,45 +94,22 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
         ],
     )
     .unwrap();
-    let dir = temp_dir("rrd-run");
-    let rrd_dir = temp_dir("rrd-file");
-    let rrd = rrd_dir.with_extension("rrd");
-    let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
-        .unwrap()
-        .unwrap();
-    send_layout(&rec, &[String::new()]);
-    let outcome = run(RunSetup {
-        acceptance: None,
-        config: &config,
-        env: &builtin("cartpole").unwrap(),
-        run_dir: &dir,
-        options: TrainOptions::default(),
-        resume: None,
-        coach: Some(CoachSetup {
-            coach: Coach::new(&config.coach, 4, 5, 1).unwrap(),
-            settings: CoachSettings {
-                age_offset: 0,
-                age_frozen: false,
-                phi_scale: 1e6,
-                collect: false,
-                finetune: None,
-            },
-            scores: Some(ScoreSource::Constant(0.3)),
-            collect_after_return: None,
-            stop_after_records: None,
-            train_at_end: None,
-        }),
-        evaluate_checkpoints: None,
-        telemetry: Some(TelemetrySink {
-            rec: rec.clone(),
-            root: String::new(),
-        }),
-    })
-    .unwrap();
-    rec.flush_blocking().unwrap();
-    drop(rec);
-
-    let (rows, blueprint, activations) = rows_per_entity(&rrd);
+    let coach = CoachSetup {
+        coach: Coach::new(&config.coach, 4, 5, 1).unwrap(),
+        settings: CoachSettings {
+            age_offset: 0,
+            age_frozen: false,
+            phi_scale: 1e6,
+            collect: false,
+            finetune: None,
+        },
+        scores: Some(ScoreSource::Constant(0.3)),
+        collect_after_return: None,
+        stop_after_records: None,
+        train_at_end: None,
+    };
+    let (outcome, rows, blueprint, activations) =
+        record_run(&config, &builtin("cartpole").unwrap(), Some(coach), "rrd");
     // The layout: one 3D view, one text log and five time-series views, activated once.
     assert_eq!(activations, 1);
     assert_eq!(
@@ -217,29 +235,7 @@ fn terrain_and_pushes_are_in_the_recording() {
     let env = coachnet::registry::EnvRegistry::builtin()
         .for_config(&config)
         .unwrap();
-    let dir = temp_dir("rrd-terrain-run");
-    let rrd = temp_dir("rrd-terrain").with_extension("rrd");
-    let rec = open(&RerunMode::Save(rrd.clone()), "coachnet-test")
-        .unwrap()
-        .unwrap();
-    run(RunSetup {
-        acceptance: None,
-        config: &config,
-        env: &env,
-        run_dir: &dir,
-        options: TrainOptions::default(),
-        resume: None,
-        coach: None,
-        evaluate_checkpoints: None,
-        telemetry: Some(TelemetrySink {
-            rec: rec.clone(),
-            root: String::new(),
-        }),
-    })
-    .unwrap();
-    rec.flush_blocking().unwrap();
-    drop(rec);
-    let (rows, _, _) = rows_per_entity(&rrd);
+    let (_, rows, _, _) = record_run(&config, &env, None, "rrd-terrain");
     let terrain = rows.get("/world/instance_0/terrain").copied().unwrap_or(0);
     let push = rows.get("/world/instance_0/push").copied().unwrap_or(0);
     // Episodes of an untrained Hopper last tens of steps: 1024 steps over 4 instances give
