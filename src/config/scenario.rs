@@ -183,6 +183,74 @@ impl Default for DynamicsConfig {
     }
 }
 
+fn span([lo, hi]: [f32; 2]) -> String {
+    if lo == hi {
+        format!("{lo}")
+    } else {
+        format!("{lo}-{hi}")
+    }
+}
+
+impl ScenarioConfig {
+    /// The scenario distribution in words, for reports: every family that is on, or the paper's
+    /// reset when none is.
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        let t = &self.terrain;
+        if t.enabled {
+            parts.push(format!(
+                "terrain ({} blocks, hard with probability {}: {} m high, else {} m; the first \
+                 {} m ahead, each {} m long, {} m apart; a {}-point height scan from {} m ahead \
+                 every {} m)",
+                t.blocks,
+                t.hard_share,
+                span(t.hard_height),
+                span(t.easy_height),
+                span(t.first_block),
+                span(t.length),
+                span(t.gap),
+                t.scan_rays,
+                t.scan_start,
+                t.scan_spacing
+            ));
+        }
+        let p = &self.push;
+        if p.enabled {
+            parts.push(format!(
+                "pushes ({} per episode at steps {}, {} N·s, within ±{} rad of the horizontal)",
+                span([p.count[0] as f32, p.count[1] as f32]),
+                span([p.step[0] as f32, p.step[1] as f32]),
+                span(p.impulse),
+                p.max_elevation
+            ));
+        }
+        let i = &self.init;
+        if i.enabled {
+            let [vx, vz, w] = i.torso_velocity;
+            parts.push(format!(
+                "a wider initial state (joints ±{} rad, torso ±{vx} m/s forward, ±{vz} m/s up, \
+                 ±{w} rad/s pitch)",
+                i.joint_spread
+            ));
+        }
+        let d = &self.dynamics;
+        if d.enabled {
+            parts.push(format!(
+                "dynamics (mass ×{}, friction ×{}, strength ×{}{})",
+                span(d.mass_scale),
+                span(d.friction_scale),
+                span(d.strength_scale),
+                if d.observe { ", observed" } else { "" }
+            ));
+        }
+        if parts.is_empty() {
+            "the paper's reset (joints ±0.1 rad, zero velocity, flat ground)".into()
+        } else {
+            parts.join("; ")
+        }
+    }
+}
+
 /// A `[lo, hi]` range within `[min, max]`, named by its key.
 fn range_within(key: &str, range: [f32; 2], min: f32, max: f32) -> Result<()> {
     let [lo, hi] = range;
@@ -277,5 +345,33 @@ impl ScenarioConfig {
             20.0,
         )?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_description_names_every_family_that_is_on() {
+        let mut config = ScenarioConfig::default();
+        assert_eq!(
+            config.describe(),
+            "the paper's reset (joints ±0.1 rad, zero velocity, flat ground)"
+        );
+        config.init.enabled = true;
+        config.init.joint_spread = 0.2;
+        config.init.torso_velocity = [0.5, 0.2, 0.5];
+        config.push.enabled = true;
+        config.push.count = [1, 1];
+        config.push.step = [20, 200];
+        config.push.impulse = [5.0, 15.0];
+        config.push.max_elevation = 0.3;
+        assert_eq!(
+            config.describe(),
+            "pushes (1 per episode at steps 20-200, 5-15 N·s, within ±0.3 rad of the \
+             horizontal); a wider initial state (joints ±0.2 rad, torso ±0.5 m/s forward, \
+             ±0.2 m/s up, ±0.5 rad/s pitch)"
+        );
     }
 }

@@ -603,7 +603,7 @@ pub fn write_report(
          collects {} episodes for CoachNet (horizon H = {}, prefix l = {}); both predictors are \
          trained on them. From that same checkpoint, every arm runs stage 2 for {} environment \
          steps (rejected prefixes count against its budget), evaluated every {} steps on {} \
-         held-out seeds with the deterministic policy. The arms: {}.\n\n",
+         held-out seeds with the deterministic policy. Scenarios: {}. The arms: {}.\n\n",
         runs.iter()
             .map(|r| r.seed.to_string())
             .collect::<Vec<_>>()
@@ -615,6 +615,7 @@ pub fn write_report(
         config.experiment.stage2_steps,
         config.experiment.checkpoint_every,
         eval_episodes,
+        config.scenario.describe(),
         arms.iter()
             .map(|a| arm_description(a.arm, config))
             .collect::<Vec<_>>()
