@@ -42,6 +42,18 @@ pub const PRESETS: &[(&str, &str)] = &[
         "walker2d-terrain",
         include_str!("../../assets/experiments/walker2d-terrain.toml"),
     ),
+    (
+        "hopper-paper",
+        include_str!("../../assets/experiments/hopper-paper.toml"),
+    ),
+    (
+        "walker2d-paper",
+        include_str!("../../assets/experiments/walker2d-paper.toml"),
+    ),
+    (
+        "halfcheetah-paper",
+        include_str!("../../assets/experiments/halfcheetah-paper.toml"),
+    ),
 ];
 
 /// The training preset of `coachnet train` without `--config`.

@@ -36,6 +36,146 @@ impl ScenarioConfig {
     pub fn changes_the_world(&self) -> bool {
         self.terrain.enabled || self.dynamics.enabled
     }
+
+    /// The scenario distribution in words, for reports: every family that is on, or the paper's
+    /// reset when none is.
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        let t = &self.terrain;
+        if t.enabled {
+            parts.push(format!(
+                "terrain ({} blocks, hard with probability {}: {} m high, else {} m; the first \
+                 {} m ahead, each {} m long, {} m apart; a {}-point height scan from {} m ahead \
+                 every {} m)",
+                t.blocks,
+                t.hard_share,
+                span(t.hard_height),
+                span(t.easy_height),
+                span(t.first_block),
+                span(t.length),
+                span(t.gap),
+                t.scan_rays,
+                t.scan_start,
+                t.scan_spacing
+            ));
+        }
+        let p = &self.push;
+        if p.enabled {
+            parts.push(format!(
+                "pushes ({} per episode at steps {}, {} N·s, within ±{} rad of the horizontal)",
+                span([p.count[0] as f32, p.count[1] as f32]),
+                span([p.step[0] as f32, p.step[1] as f32]),
+                span(p.impulse),
+                p.max_elevation
+            ));
+        }
+        let i = &self.init;
+        if i.enabled {
+            let [vx, vz, w] = i.torso_velocity;
+            parts.push(format!(
+                "a wider initial state (joints ±{} rad, torso ±{vx} m/s forward, ±{vz} m/s up, \
+                 ±{w} rad/s pitch)",
+                i.joint_spread
+            ));
+        }
+        let d = &self.dynamics;
+        if d.enabled {
+            parts.push(format!(
+                "dynamics (mass ×{}, friction ×{}, strength ×{}{})",
+                span(d.mass_scale),
+                span(d.friction_scale),
+                span(d.strength_scale),
+                if d.observe { ", observed" } else { "" }
+            ));
+        }
+        if parts.is_empty() {
+            "the paper's reset (joints ±0.1 rad, zero velocity, flat ground)".into()
+        } else {
+            parts.join("; ")
+        }
+    }
+
+    /// Checks every value of the section, naming the key on failure.
+    pub fn validate(&self) -> Result<()> {
+        let t = &self.terrain;
+        float_range("scenario.terrain.hard_share", t.hard_share, 0.0, 1.0)?;
+        int_range("scenario.terrain.blocks", t.blocks as u64, 1, 64)?;
+        range_within("scenario.terrain.first_block", t.first_block, -10.0, 100.0)?;
+        range_within("scenario.terrain.gap", t.gap, 0.0, 100.0)?;
+        range_within("scenario.terrain.length", t.length, 0.01, 100.0)?;
+        range_within("scenario.terrain.easy_height", t.easy_height, 0.0, 2.0)?;
+        range_within("scenario.terrain.hard_height", t.hard_height, 0.0, 2.0)?;
+        int_range("scenario.terrain.scan_rays", t.scan_rays as u64, 1, 256)?;
+        float_range(
+            "scenario.terrain.scan_start",
+            t.scan_start as f64,
+            -10.0,
+            10.0,
+        )?;
+        if !(t.scan_spacing.is_finite() && t.scan_spacing > 0.0 && t.scan_spacing <= 10.0) {
+            return Err(out_of_range(
+                "scenario.terrain.scan_spacing",
+                &t.scan_spacing.to_string(),
+                "a spacing in (0, 10] m",
+            ));
+        }
+        let p = &self.push;
+        let [lo, hi] = p.count;
+        if lo > hi || hi > 64 {
+            return Err(out_of_range(
+                "scenario.push.count",
+                &format!("[{lo}, {hi}]"),
+                "[lo, hi] with 0 <= lo <= hi <= 64",
+            ));
+        }
+        let [lo, hi] = p.step;
+        if lo > hi || hi > 1_000_000 {
+            return Err(out_of_range(
+                "scenario.push.step",
+                &format!("[{lo}, {hi}]"),
+                "[lo, hi] control steps with lo <= hi <= 1000000",
+            ));
+        }
+        range_within("scenario.push.impulse", p.impulse, 0.0, 10_000.0)?;
+        float_range(
+            "scenario.push.max_elevation",
+            p.max_elevation as f64,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+        )?;
+        let i = &self.init;
+        float_range(
+            "scenario.init.joint_spread",
+            i.joint_spread as f64,
+            0.0,
+            3.2,
+        )?;
+        for (k, name) in ["forward", "vertical", "pitch"].iter().enumerate() {
+            let v = i.torso_velocity[k];
+            if !(v.is_finite() && (0.0..=20.0).contains(&v)) {
+                return Err(out_of_range(
+                    "scenario.init.torso_velocity",
+                    &format!("{:?}", i.torso_velocity),
+                    &format!("three half-widths in [0, 20] (the {name} one is {v})"),
+                ));
+            }
+        }
+        let d = &self.dynamics;
+        range_within("scenario.dynamics.mass_scale", d.mass_scale, 0.05, 20.0)?;
+        range_within(
+            "scenario.dynamics.friction_scale",
+            d.friction_scale,
+            0.0,
+            20.0,
+        )?;
+        range_within(
+            "scenario.dynamics.strength_scale",
+            d.strength_scale,
+            0.0,
+            20.0,
+        )?;
+        Ok(())
+    }
 }
 
 /// Terrain: `blocks` boxes on the ground along the direction of travel (+x), each a step up onto
@@ -191,66 +331,6 @@ fn span([lo, hi]: [f32; 2]) -> String {
     }
 }
 
-impl ScenarioConfig {
-    /// The scenario distribution in words, for reports: every family that is on, or the paper's
-    /// reset when none is.
-    pub fn describe(&self) -> String {
-        let mut parts = Vec::new();
-        let t = &self.terrain;
-        if t.enabled {
-            parts.push(format!(
-                "terrain ({} blocks, hard with probability {}: {} m high, else {} m; the first \
-                 {} m ahead, each {} m long, {} m apart; a {}-point height scan from {} m ahead \
-                 every {} m)",
-                t.blocks,
-                t.hard_share,
-                span(t.hard_height),
-                span(t.easy_height),
-                span(t.first_block),
-                span(t.length),
-                span(t.gap),
-                t.scan_rays,
-                t.scan_start,
-                t.scan_spacing
-            ));
-        }
-        let p = &self.push;
-        if p.enabled {
-            parts.push(format!(
-                "pushes ({} per episode at steps {}, {} N·s, within ±{} rad of the horizontal)",
-                span([p.count[0] as f32, p.count[1] as f32]),
-                span([p.step[0] as f32, p.step[1] as f32]),
-                span(p.impulse),
-                p.max_elevation
-            ));
-        }
-        let i = &self.init;
-        if i.enabled {
-            let [vx, vz, w] = i.torso_velocity;
-            parts.push(format!(
-                "a wider initial state (joints ±{} rad, torso ±{vx} m/s forward, ±{vz} m/s up, \
-                 ±{w} rad/s pitch)",
-                i.joint_spread
-            ));
-        }
-        let d = &self.dynamics;
-        if d.enabled {
-            parts.push(format!(
-                "dynamics (mass ×{}, friction ×{}, strength ×{}{})",
-                span(d.mass_scale),
-                span(d.friction_scale),
-                span(d.strength_scale),
-                if d.observe { ", observed" } else { "" }
-            ));
-        }
-        if parts.is_empty() {
-            "the paper's reset (joints ±0.1 rad, zero velocity, flat ground)".into()
-        } else {
-            parts.join("; ")
-        }
-    }
-}
-
 /// A `[lo, hi]` range within `[min, max]`, named by its key.
 fn range_within(key: &str, range: [f32; 2], min: f32, max: f32) -> Result<()> {
     let [lo, hi] = range;
@@ -262,90 +342,6 @@ fn range_within(key: &str, range: [f32; 2], min: f32, max: f32) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-impl ScenarioConfig {
-    /// Checks every value of the section, naming the key on failure.
-    pub fn validate(&self) -> Result<()> {
-        let t = &self.terrain;
-        float_range("scenario.terrain.hard_share", t.hard_share, 0.0, 1.0)?;
-        int_range("scenario.terrain.blocks", t.blocks as u64, 1, 64)?;
-        range_within("scenario.terrain.first_block", t.first_block, -10.0, 100.0)?;
-        range_within("scenario.terrain.gap", t.gap, 0.0, 100.0)?;
-        range_within("scenario.terrain.length", t.length, 0.01, 100.0)?;
-        range_within("scenario.terrain.easy_height", t.easy_height, 0.0, 2.0)?;
-        range_within("scenario.terrain.hard_height", t.hard_height, 0.0, 2.0)?;
-        int_range("scenario.terrain.scan_rays", t.scan_rays as u64, 1, 256)?;
-        float_range(
-            "scenario.terrain.scan_start",
-            t.scan_start as f64,
-            -10.0,
-            10.0,
-        )?;
-        if !(t.scan_spacing.is_finite() && t.scan_spacing > 0.0 && t.scan_spacing <= 10.0) {
-            return Err(out_of_range(
-                "scenario.terrain.scan_spacing",
-                &t.scan_spacing.to_string(),
-                "a spacing in (0, 10] m",
-            ));
-        }
-        let p = &self.push;
-        let [lo, hi] = p.count;
-        if lo > hi || hi > 64 {
-            return Err(out_of_range(
-                "scenario.push.count",
-                &format!("[{lo}, {hi}]"),
-                "[lo, hi] with 0 <= lo <= hi <= 64",
-            ));
-        }
-        let [lo, hi] = p.step;
-        if lo > hi || hi > 1_000_000 {
-            return Err(out_of_range(
-                "scenario.push.step",
-                &format!("[{lo}, {hi}]"),
-                "[lo, hi] control steps with lo <= hi <= 1000000",
-            ));
-        }
-        range_within("scenario.push.impulse", p.impulse, 0.0, 10_000.0)?;
-        float_range(
-            "scenario.push.max_elevation",
-            p.max_elevation as f64,
-            0.0,
-            std::f64::consts::FRAC_PI_2,
-        )?;
-        let i = &self.init;
-        float_range(
-            "scenario.init.joint_spread",
-            i.joint_spread as f64,
-            0.0,
-            3.2,
-        )?;
-        for (k, name) in ["forward", "vertical", "pitch"].iter().enumerate() {
-            let v = i.torso_velocity[k];
-            if !(v.is_finite() && (0.0..=20.0).contains(&v)) {
-                return Err(out_of_range(
-                    "scenario.init.torso_velocity",
-                    &format!("{:?}", i.torso_velocity),
-                    &format!("three half-widths in [0, 20] (the {name} one is {v})"),
-                ));
-            }
-        }
-        let d = &self.dynamics;
-        range_within("scenario.dynamics.mass_scale", d.mass_scale, 0.05, 20.0)?;
-        range_within(
-            "scenario.dynamics.friction_scale",
-            d.friction_scale,
-            0.0,
-            20.0,
-        )?;
-        range_within(
-            "scenario.dynamics.strength_scale",
-            d.strength_scale,
-            0.0,
-            20.0,
-        )?;
-        Ok(())
-    }
 }
 
 #[cfg(test)]

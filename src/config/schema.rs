@@ -58,7 +58,9 @@ pub struct CoachConfig {
     pub capacity: usize,
     /// Stage 1 collects data once the mean training return (last 100 episodes) reaches this.
     pub collect_after_return: f64,
-    /// Episodes to collect in stage 1 before training CoachNet.
+    /// Episodes to collect in stage 1 before training CoachNet; stage 1 stops once they are
+    /// stored. 0: no count, stage 1 runs its whole `experiment.stage1_max_steps` (as in the
+    /// paper, which trains for a fixed number of steps), keeping the newest `capacity` episodes.
     pub stage1_episodes: usize,
     /// phi = agent age in environment steps / `phi_scale`.
     pub phi_scale: f64,

@@ -100,7 +100,7 @@ impl Config {
         int_range(
             "coach.stage1_episodes",
             c.stage1_episodes as u64,
-            1,
+            0,
             10_000_000,
         )?;
         float_range_open_low("coach.phi_scale", c.phi_scale, 0.0, 1e15)?;

@@ -11,7 +11,7 @@ use crate::coach::metrics::{CoachEvalReport, ScoredEpisodes, to_markdown};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachSettings, FinetuneSchedule, ScoreSource};
 use crate::coach_eval::score_episodes;
-use crate::config::{Arm, Config, SamplerRule};
+use crate::config::{Arm, CoachConfig, Config, SamplerRule};
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
@@ -211,7 +211,7 @@ fn run_stage1(ctx: &JobContext<'_>, seed: u64) -> Result<()> {
             },
             scores: None,
             collect_after_return: Some(config.coach.collect_after_return),
-            stop_after_records: Some(config.coach.stage1_episodes),
+            stop_after_records: stage1_record_target(&config.coach),
             train_at_end: Some(config.coach.train_steps),
         }),
         evaluate_checkpoints: None,
@@ -248,8 +248,9 @@ fn run_stage1(ctx: &JobContext<'_>, seed: u64) -> Result<()> {
             "seed {seed}: stage 1 collected no episode for CoachNet: {why}"
         )));
     }
-    let asked = config.coach.stage1_episodes.min(config.coach.capacity);
-    if records < asked {
+    if let Some(asked) = stage1_record_target(&config.coach)
+        && records < asked
+    {
         eprintln!(
             "warning: seed {seed}: stage 1 reached its cap of experiment.stage1_max_steps = \
              {} steps with {records} of the {asked} episodes coach.stage1_episodes asks for; \
@@ -417,4 +418,27 @@ fn last_training_return(run_dir: &Path) -> Result<Option<f64>> {
     Ok(lines
         .last()
         .and_then(|line| line["charts/episode_return"].as_f64()))
+}
+
+/// How many episodes stage 1 collects before it stops: `coach.stage1_episodes`, at most what the
+/// store holds; `None` when it is 0 (stage 1 runs its whole step budget).
+fn stage1_record_target(coach: &CoachConfig) -> Option<usize> {
+    (coach.stage1_episodes > 0).then(|| coach.stage1_episodes.min(coach.capacity))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stage1_stops_at_its_episode_count_unless_it_is_zero() {
+        let mut coach = Config::default().coach;
+        coach.capacity = 500;
+        coach.stage1_episodes = 300;
+        assert_eq!(stage1_record_target(&coach), Some(300));
+        coach.stage1_episodes = 800;
+        assert_eq!(stage1_record_target(&coach), Some(500));
+        coach.stage1_episodes = 0;
+        assert_eq!(stage1_record_target(&coach), None);
+    }
 }

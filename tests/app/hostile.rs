@@ -229,3 +229,31 @@ fn a_stage_1_cut_short_by_its_cap_warns() {
         "{stderr}"
     );
 }
+
+/// `coach.stage1_episodes = 0`: stage 1 runs its whole step budget (the paper's protocol) and
+/// trains CoachNet on what it stored, without the cap's warning.
+#[test]
+fn a_stage_1_without_an_episode_count_runs_its_whole_budget() {
+    let out = temp_dir("stage1-budget");
+    let res = smoke_experiment(
+        "1",
+        &out,
+        &[
+            "experiment.stage1_max_steps=10000",
+            "coach.stage1_episodes=0",
+            "experiment.arms=[\"vmc\"]",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("seed-1/stage1/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        summary["env_steps_total"].as_u64().unwrap() >= 10_000,
+        "{summary}"
+    );
+    assert!(stderr.contains("CoachNet trained on"), "{stderr}");
+}
