@@ -19,6 +19,8 @@ use crate::train::summary::{CheckpointEvaluation, HeldOutEpisode, read_evaluatio
 pub(crate) struct Evaluator {
     pub(crate) episodes: usize,
     pub(crate) path: PathBuf,
+    /// The last evaluation: the checkpoint's `env_steps_total` and the report.
+    pub(crate) last: Option<(u64, EvalReport)>,
 }
 
 impl Evaluator {
@@ -41,6 +43,7 @@ impl Evaluator {
         let eval = EvalReport::from_episodes(&finished);
         finished.sort_by_key(|e| e.seed);
         let counters = checkpoint.manifest.counters;
+        self.last = Some((counters.env_steps_total, eval.clone()));
         let line = CheckpointEvaluation {
             env_steps: counters.env_steps_total,
             env_steps_accepted: counters.env_steps_accepted,
@@ -67,6 +70,16 @@ impl Evaluator {
         )
         .map_err(|e| Error::io(&self.path, e))?;
         Ok(())
+    }
+
+    /// The report of the checkpoint at `env_steps` on `episodes` held-out episodes from the
+    /// config's first seed, if this evaluator has just made it: what the summary's evaluation
+    /// on the same episodes would give, so it is not run twice.
+    pub(crate) fn report_at(&self, env_steps: u64, episodes: usize) -> Option<EvalReport> {
+        self.last
+            .as_ref()
+            .filter(|(steps, _)| *steps == env_steps && episodes == self.episodes)
+            .map(|(_, report)| report.clone())
     }
 
     pub(crate) fn has(&self, env_steps: u64) -> Result<bool> {
@@ -135,4 +148,31 @@ pub(crate) fn save_checkpoint(
         world.insert_resource(coach);
     }
     result.map(|_| dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_last_evaluation_is_reused_only_for_its_checkpoint_and_episode_count() {
+        let report = EvalReport {
+            episodes: 20,
+            failures: 3,
+            mean_return: 812.5,
+            std_return: 40.0,
+            mean_length: 930.0,
+            mean_forward_distance: Some(4.2),
+        };
+        let mut evaluator = Evaluator {
+            episodes: 20,
+            path: PathBuf::from("evaluations.jsonl"),
+            last: None,
+        };
+        assert_eq!(evaluator.report_at(3000, 20), None);
+        evaluator.last = Some((3000, report.clone()));
+        assert_eq!(evaluator.report_at(3000, 20), Some(report));
+        assert_eq!(evaluator.report_at(1500, 20), None, "another checkpoint");
+        assert_eq!(evaluator.report_at(3000, 50), None, "other episodes");
+    }
 }

@@ -294,6 +294,7 @@ impl<'a> Session<'a> {
             evaluator: evaluate_checkpoints.map(|episodes| Evaluator {
                 episodes,
                 path: run_dir.join("evaluations.jsonl"),
+                last: None,
             }),
             collect_after_return,
             stop_after_records,
@@ -529,6 +530,10 @@ impl<'a> Session<'a> {
         {
             evaluator.evaluate(self.env, &final_dir, config, self.age_offset)?;
         }
+        let evaluated = self
+            .evaluator
+            .as_ref()
+            .and_then(|e| e.report_at(counters.env_steps_total, config.eval.episodes));
         let updates = self.app.world_mut().resource_mut::<Agent>().state().updates;
         let (coach_score_seconds, coach_finetune_seconds) = self
             .app
@@ -537,15 +542,17 @@ impl<'a> Session<'a> {
             .map_or((0.0, 0.0), |l| (l.score_seconds, l.finetune_seconds));
         drop(self.app);
 
-        let checkpoint = checkpoint::load(&final_dir)?;
-        let eval = evaluate_checkpoint(
-            self.env,
-            &checkpoint,
-            config.eval.episodes,
-            config.eval.seed_start,
-            config.eval.n_envs,
-            PhysicsSettings::from_config(&config.physics),
-        )?;
+        let eval = match evaluated {
+            Some(report) => report,
+            None => evaluate_checkpoint(
+                self.env,
+                &checkpoint::load(&final_dir)?,
+                config.eval.episodes,
+                config.eval.seed_start,
+                config.eval.n_envs,
+                PhysicsSettings::from_config(&config.physics),
+            )?,
+        };
         let wall_seconds = stepped.wall_seconds;
         let summary = Summary {
             env: self.spec.name.clone(),
