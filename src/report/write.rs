@@ -600,7 +600,7 @@ pub fn write_report(
     }
     md.push_str(&format!(
         "Training seeds: {}. Stage 1 trains PPO until the mean training return reaches {} and then \
-         collects {} episodes for CoachNet (horizon H = {}, prefix l = {}); both predictors are \
+         collects {} for CoachNet (horizon H = {}, prefix l = {}); both predictors are \
          trained on them. From that same checkpoint, every arm runs stage 2 for {} environment \
          steps (rejected prefixes count against its budget), evaluated every {} steps on {} \
          held-out seeds with the deterministic policy. Scenarios: {}. The arms: {}.\n\n",
@@ -609,7 +609,16 @@ pub fn write_report(
             .collect::<Vec<_>>()
             .join(", "),
         config.coach.collect_after_return,
-        config.coach.stage1_episodes,
+        match config.coach.stage1_episodes {
+            0 => format!(
+                "every finished episode until its {} steps are spent",
+                config.experiment.stage1_max_steps
+            ),
+            n => format!(
+                "{n} episodes, or what it has at its cap of {} steps",
+                config.experiment.stage1_max_steps
+            ),
+        },
         config.coach.horizon,
         config.sampler.prefix_len,
         config.experiment.stage2_steps,
