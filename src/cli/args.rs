@@ -8,8 +8,9 @@ use crate::config::{DEFAULT_EXPERIMENT, DEFAULT_PRESET};
 
 /// CoachNet adversarial sampling for RL: train, evaluate and inspect agents.
 ///
-/// With no subcommand, runs the experiment (VMC, ADV and the control arms) on the built-in
-/// default config (`experiment` preset, seeds 1, 2, 3) into a new directory under runs/.
+/// With no subcommand, runs the main job: the experiment (VMC, ADV and random rejection) on the
+/// built-in default config (`hopper-terrain-quick` preset, seeds 1 and 2), the seeds' jobs side
+/// by side where there are cores for them, into a new directory under runs/.
 #[derive(Parser)]
 #[command(version, about)]
 pub(crate) struct Cli {

@@ -26,6 +26,9 @@ use crate::cli::commands::{
     run_replay, run_report, run_slurm, run_train,
 };
 use crate::config::DEFAULT_EXPERIMENT;
+
+/// The training seeds of the main job (the run with no subcommand).
+const MAIN_JOB_SEEDS: &str = "1,2";
 use crate::registry::EnvRegistry;
 
 /// Parses the process's arguments and runs the subcommand on `registry`'s environments.
@@ -48,13 +51,17 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
             registry,
             ExperimentArgs {
                 config: DEFAULT_EXPERIMENT.into(),
-                seeds: "1,2,3".into(),
+                seeds: MAIN_JOB_SEEDS.into(),
                 out: None,
                 overrides: Vec::new(),
                 quiet: false,
                 rerun: "off".into(),
                 plan: false,
-                jobs: 1,
+                // A job per seed side by side, as far as there are cores, with the cores split
+                // between them: the figures are the same as in one process.
+                jobs: std::thread::available_parallelism()
+                    .map_or(1, |n| n.get())
+                    .min(MAIN_JOB_SEEDS.split(',').count()),
             },
         ),
         Some(Command::Train(args)) => run_train(registry, args),

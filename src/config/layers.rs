@@ -43,6 +43,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../../assets/experiments/walker2d-terrain.toml"),
     ),
     (
+        "hopper-terrain-quick",
+        include_str!("../../assets/experiments/hopper-terrain-quick.toml"),
+    ),
+    (
         "hopper-paper",
         include_str!("../../assets/experiments/hopper-paper.toml"),
     ),
@@ -60,7 +64,7 @@ pub const PRESETS: &[(&str, &str)] = &[
 pub const DEFAULT_PRESET: &str = "cartpole";
 
 /// The experiment that `coachnet` runs when it is given no arguments.
-pub const DEFAULT_EXPERIMENT: &str = "experiment";
+pub const DEFAULT_EXPERIMENT: &str = "hopper-terrain-quick";
 
 impl Config {
     /// Resolves `--config` (a preset name or a TOML file) and the `--set` overrides into a
