@@ -600,7 +600,7 @@ pub fn write_report(
     }
     md.push_str(&format!(
         "Training seeds: {}. Stage 1 trains PPO until the mean training return reaches {} and then \
-         collects {} for CoachNet (horizon H = {}, prefix l = {}); both predictors are \
+         collects for CoachNet {} (horizon H = {}, prefix l = {}); both predictors are \
          trained on them. From that same checkpoint, every arm runs stage 2 for {} environment \
          steps (rejected prefixes count against its budget), evaluated every {} steps on {} \
          held-out seeds with the deterministic policy. Scenarios: {}. The arms: {}.\n\n",
