@@ -26,10 +26,10 @@ use crate::cli::commands::{
     run_replay, run_report, run_slurm, run_train,
 };
 use crate::config::DEFAULT_EXPERIMENT;
+use crate::registry::EnvRegistry;
 
 /// The training seeds of the main job (the run with no subcommand).
 const MAIN_JOB_SEEDS: &str = "1,2";
-use crate::registry::EnvRegistry;
 
 /// Parses the process's arguments and runs the subcommand on `registry`'s environments.
 pub fn main(registry: EnvRegistry) -> Result<()> {

@@ -13,7 +13,7 @@ use crate::envs::factory::EnvFactory;
 use crate::episode::StepCounters;
 use crate::error::{Error, Result};
 use crate::eval::{EvalReport, evaluate_checkpoint_episodes};
-use crate::train::summary::{CheckpointEvaluation, HeldOutEpisode, read_evaluations};
+use crate::train::summary::{CheckpointEvaluation, HeldOutEpisode};
 
 /// Evaluates checkpoints as they are written.
 pub(crate) struct Evaluator {
@@ -82,10 +82,11 @@ impl Evaluator {
             .map(|(_, report)| report.clone())
     }
 
-    pub(crate) fn has(&self, env_steps: u64) -> Result<bool> {
-        Ok(read_evaluations(&self.path)?
-            .iter()
-            .any(|e| e.env_steps == env_steps))
+    /// Whether the last evaluation was of the checkpoint at `env_steps`.
+    pub(crate) fn has(&self, env_steps: u64) -> bool {
+        self.last
+            .as_ref()
+            .is_some_and(|(steps, _)| *steps == env_steps)
     }
 }
 

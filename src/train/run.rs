@@ -526,7 +526,7 @@ impl<'a> Session<'a> {
         )?;
         let counters = *self.app.world().resource::<StepCounters>();
         if let Some(evaluator) = &mut self.evaluator
-            && !evaluator.has(counters.env_steps_total)?
+            && !evaluator.has(counters.env_steps_total)
         {
             evaluator.evaluate(self.env, &final_dir, config, self.age_offset)?;
         }
