@@ -27,7 +27,7 @@ pub struct PipelineSettings {
 }
 
 /// Where the scenario seeds of new episodes come from.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, Serialize, Deserialize)]
 pub enum ScenarioSource {
     /// Training: seeds derived from (run seed, instance, episode counter).
     Training {
@@ -92,7 +92,7 @@ pub enum EpisodeEnd {
 }
 
 /// The episode an instance is running.
-#[derive(Component, Debug, Clone, PartialEq)]
+#[derive(Component, Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Episode {
     /// Scenario seed of the current episode.
     pub seed: u64,
@@ -185,13 +185,26 @@ pub struct EpisodeLog {
     pub finished: Vec<FinishedEpisode>,
 }
 
+/// The actions an instance has applied since its episode's reset, `[step, action_dim]`
+/// row-major: with the scenario seed, all it takes to bring the instance's physics back to
+/// where the episode is, since a reset leaves nothing of the episode before (see
+/// [`Resimulating`]).
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct ActionTape(pub Vec<f32>);
+
+/// While this resource exists, a control step runs only Actuate, Physics, Observe and Reset
+/// (and neither acts, scores, judges, records nor learns): the driver feeds recorded actions
+/// to re-simulate the episodes in flight when a run resumes from a resume point.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct Resimulating;
+
 /// Whether an instance took a step this update: active and not waiting for its reset.
 pub fn is_running(episode: &Episode, reset: &ResetRequest) -> bool {
     episode.active && !reset.is_pending()
 }
 
 /// The acceptance rule of the Judge stage, as a resource.
-#[derive(Resource, Debug, Clone, PartialEq, Deref, DerefMut)]
+#[derive(Resource, Debug, Clone, PartialEq, Deref, DerefMut, Serialize, Deserialize)]
 pub struct Sampler(pub AcceptanceRule);
 
 /// Why an episode got its verdict.

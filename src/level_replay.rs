@@ -17,6 +17,7 @@
 
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
 use crate::config::PlrConfig;
@@ -90,7 +91,7 @@ fn normalised(mut weights: Vec<f64>) -> Vec<f64> {
 }
 
 /// A seed in the buffer.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Buffered {
     seed: u64,
     score: f64,
@@ -99,7 +100,7 @@ struct Buffered {
 }
 
 /// The level sampler: the buffer, the staged seeds, and the draws.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LevelSampler {
     config: PlrConfig,
     buffer: Vec<Buffered>,

@@ -116,7 +116,7 @@ impl AcceptanceCurve {
 }
 
 /// How `mu` moves from `mu0` to 1 over stage 2.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum MuSchedule {
     /// `mu = mu0` throughout.
     Constant {
@@ -146,7 +146,7 @@ impl MuSchedule {
 }
 
 /// The acceptance rule applied by the Judge stage.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum AcceptanceRule {
     /// Vanilla Monte Carlo: every episode is accepted (p = 1).
     AlwaysAccept,

@@ -12,6 +12,7 @@ use bevy::prelude::*;
 use burn::tensor::Device;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{Config, PpoConfig};
 use crate::env::EnvSpec;
@@ -36,7 +37,7 @@ pub enum AgentMode {
 
 /// A transition waiting for its episode's verdict, with the raw values that the normalisers
 /// will see if it is accepted.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PendingTransition {
     /// Raw observation (before normalisation).
     pub raw_obs: Vec<f32>,

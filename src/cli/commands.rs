@@ -163,7 +163,7 @@ pub(crate) fn run_job(registry: &EnvRegistry, args: JobArgs) -> Result<()> {
         Ok(JobOutcome::AlreadyDone) => eprintln!("job {}: finished before; nothing to do", args.id),
         Ok(JobOutcome::Ran(seconds)) => eprintln!("job {}: done in {seconds:.1} s", args.id),
         Err(Error::Interrupted(at)) => bail!(
-            "interrupted {at}; run `coachnet job {} {}` again to run it from its start",
+            "interrupted {at}; run `coachnet job {} {}` again to go on from there",
             args.dir.display(),
             args.id
         ),

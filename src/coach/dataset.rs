@@ -31,7 +31,7 @@ pub struct EpisodeRecord {
 }
 
 /// Builds records from the states of an episode as it runs.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecorder {
     states: Vec<f32>,
     phi: Vec<f32>,

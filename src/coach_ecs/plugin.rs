@@ -2,7 +2,7 @@
 
 use bevy::prelude::*;
 
-use crate::coach_ecs::state::{CoachLog, CoachSettings, ScoreSource};
+use crate::coach_ecs::state::{CoachLog, CoachSettings, FinetuneClock, ScoreSource};
 use crate::coach_ecs::systems::{
     attach_traces, finetune, score_prefixes, store_episodes, trace_states,
 };
@@ -27,6 +27,7 @@ impl Plugin for CoachPlugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(self.settings.clone())
             .init_resource::<CoachLog>()
+            .init_resource::<FinetuneClock>()
             .add_systems(Startup, attach_traces)
             .add_systems(
                 Update,

@@ -3,6 +3,7 @@
 
 use bevy::platform::cell::SyncCell;
 use bevy::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::coach::dataset::EpisodeRecorder;
 use crate::coach::predictor::{Coach, CoachTrainStats};
@@ -75,6 +76,11 @@ impl FinetuneSchedule {
         env_steps_total < self.budget
     }
 }
+
+/// The step count at which fine-tuning is next due (`None` until the first step sets it to one
+/// period): a resource rather than a system's local, so that a resume point can hold it.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FinetuneClock(pub Option<u64>);
 
 /// Per-instance trace of the current episode.
 #[derive(Component, Debug, Clone, Default)]

@@ -5,7 +5,7 @@ use bevy::prelude::*;
 
 use crate::agent::state::{LearnerFault, PolicyStep};
 use crate::coach_ecs::state::{
-    CoachLog, CoachResource, CoachSettings, CoachTrace, ScoreSource, phi,
+    CoachLog, CoachResource, CoachSettings, CoachTrace, FinetuneClock, ScoreSource, phi,
 };
 use crate::env::{EnvInstance, ResetRequest};
 use crate::episode::{Episode, EpisodeEnd, PipelineSettings, StepCounters, is_running};
@@ -112,12 +112,12 @@ pub fn finetune(
     counters: Res<StepCounters>,
     mut log: ResMut<CoachLog>,
     mut fault: ResMut<LearnerFault>,
-    mut next: Local<Option<u64>>,
+    mut next: ResMut<FinetuneClock>,
 ) {
     let Some(schedule) = settings.finetune else {
         return;
     };
-    let due = next.get_or_insert(schedule.every);
+    let due = next.0.get_or_insert(schedule.every);
     if !schedule.is_due(counters.env_steps_total, due) {
         return;
     }

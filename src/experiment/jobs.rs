@@ -24,7 +24,7 @@ use crate::run_dir::{read_jsonl, write_atomic};
 use crate::sampler::AcceptanceCurve;
 use crate::telemetry::log::log_coach_quality;
 use crate::telemetry::stream::TelemetrySink;
-use crate::train::{CoachSetup, RunSetup, TrainOptions, run};
+use crate::train::{CoachSetup, RunSetup, TrainOptions, finished_run, resume, run};
 
 /// What a job needs besides its id: the experiment's directory, config and environment.
 pub struct JobContext<'a> {
@@ -71,8 +71,12 @@ pub fn run_job(ctx: &JobContext<'_>, plan: &Plan, id: &str) -> Result<JobOutcome
              whatever has finished)"
         )));
     }
+    // A run killed part-way continues from its resume point, and a finished run (killed in
+    // what its job does after it) is kept; anything else of an unfinished job is stale.
     for stale in job_outputs(ctx.out, job.kind) {
-        remove(&stale)?;
+        if resume::find(&stale).is_none() && !stale.join("summary.json").is_file() {
+            remove(&stale)?;
+        }
     }
     let started = Instant::now();
     match job.kind {
@@ -188,36 +192,42 @@ fn run_stage1(ctx: &JobContext<'_>, seed: u64) -> Result<()> {
     stage1.sampler.rule = SamplerRule::Vmc;
     stage1.checkpoint.every_steps = config.experiment.checkpoint_every;
     let stage1_dir = dir.join("stage1");
-    let coach = Coach::new(
-        &config.coach,
-        spec.observation_dim,
-        config.sampler.prefix_len,
-        seed,
-    )?;
-    let outcome = run(RunSetup {
-        config: &stage1,
-        env: ctx.env,
-        run_dir: &stage1_dir,
-        options: ctx.options.clone(),
-        resume: None,
-        coach: Some(CoachSetup {
-            coach,
-            settings: CoachSettings {
-                age_offset: 0,
-                age_frozen: false,
-                phi_scale: config.coach.phi_scale,
-                collect: false,
-                finetune: None,
-            },
-            scores: None,
-            collect_after_return: Some(config.coach.collect_after_return),
-            stop_after_records: stage1_record_target(&config.coach),
-            train_at_end: Some(config.coach.train_steps),
-        }),
-        evaluate_checkpoints: None,
-        telemetry: sink(ctx, seed, "stage1"),
-        acceptance: None,
-    })?;
+    // A job killed after its training (in the evaluation below) goes on from the finished run.
+    let outcome = match finished_run(&stage1_dir)? {
+        Some(outcome) => outcome,
+        None => {
+            let coach = Coach::new(
+                &config.coach,
+                spec.observation_dim,
+                config.sampler.prefix_len,
+                seed,
+            )?;
+            run(RunSetup {
+                config: &stage1,
+                env: ctx.env,
+                run_dir: &stage1_dir,
+                options: ctx.options.clone(),
+                resume: None,
+                coach: Some(CoachSetup {
+                    coach,
+                    settings: CoachSettings {
+                        age_offset: 0,
+                        age_frozen: false,
+                        phi_scale: config.coach.phi_scale,
+                        collect: false,
+                        finetune: None,
+                    },
+                    scores: None,
+                    collect_after_return: Some(config.coach.collect_after_return),
+                    stop_after_records: stage1_record_target(&config.coach),
+                    train_at_end: Some(config.coach.train_steps),
+                }),
+                evaluate_checkpoints: None,
+                telemetry: sink(ctx, seed, "stage1"),
+                acceptance: None,
+            })?
+        }
+    };
     let stage1_checkpoint = checkpoint::load(&outcome.final_checkpoint)?;
     let coach = stage1_checkpoint.to_coach(seed)?;
     let records = coach.dataset.len();
@@ -346,6 +356,9 @@ fn run_arm(ctx: &JobContext<'_>, seed: u64, arm: Arm) -> Result<()> {
         None
     };
     let run_dir = arm_dir(ctx.out, seed, arm);
+    if finished_run(&run_dir)?.is_some() {
+        return Ok(());
+    }
     run(RunSetup {
         config: &stage2,
         env: ctx.env,

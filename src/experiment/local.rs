@@ -15,7 +15,8 @@ use crate::interrupt;
 fn resume_hint(out: &Path) -> String {
     format!(
         "run the same command again to continue {}: finished jobs are kept, and a job that was \
-         running starts again from its beginning",
+         running goes on from where it stopped (with `physics.worlds = \"shared\"`, from its \
+         beginning)",
         out.display()
     )
 }

@@ -7,7 +7,7 @@ use crate::env::{
     StepOutcome,
 };
 use crate::episode::{
-    Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource,
+    ActionTape, Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource,
     StepCounters, is_running,
 };
 use crate::physics::worlds::spawn_worlds;
@@ -32,10 +32,25 @@ pub fn spawn_instances(
             Observation(vec![0.0; spec.observation_dim]),
             Action(vec![0.0; spec.action_dim]),
             StepOutcome::default(),
+            ActionTape::default(),
             reset,
             episode,
             InstanceWorld(world),
         ));
+    }
+}
+
+/// Actuate: appends each running instance's action to its episode's tape (emptied at the
+/// episode's first step).
+pub fn record_actions(mut instances: Query<(&Episode, &ResetRequest, &Action, &mut ActionTape)>) {
+    for (episode, reset, action, mut tape) in &mut instances {
+        if !is_running(episode, reset) {
+            continue;
+        }
+        if episode.step == 0 {
+            tape.0.clear();
+        }
+        tape.0.extend_from_slice(&action.0);
     }
 }
 

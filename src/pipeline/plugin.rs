@@ -6,10 +6,13 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 
 use crate::episode::{
-    EpisodeLog, EpisodeVerdict, PipelineSettings, Sampler, ScenarioSource, StepCounters,
+    EpisodeLog, EpisodeVerdict, PipelineSettings, Resimulating, Sampler, ScenarioSource,
+    StepCounters,
 };
 use crate::physics::plugin::PhysicsPlugin;
-use crate::pipeline::episodes::{advance_episodes, finish_episodes, spawn_instances};
+use crate::pipeline::episodes::{
+    advance_episodes, finish_episodes, record_actions, spawn_instances,
+};
 use crate::pipeline::judge::{JudgeRng, advance_rule, judge_episodes};
 use crate::sampler::AcceptanceRule;
 use crate::schedule::{RecordSet, Stage, Telemetry};
@@ -59,6 +62,17 @@ impl Plugin for CoachNetPlugin {
             .configure_sets(
                 Update,
                 (
+                    Stage::Act,
+                    Stage::Score,
+                    Stage::Judge,
+                    Stage::Record,
+                    Stage::Learn,
+                )
+                    .distributive_run_if(not(resource_exists::<Resimulating>)),
+            )
+            .configure_sets(
+                Update,
+                (
                     PhysicsSet::SyncBackend,
                     PhysicsSet::StepSimulation,
                     PhysicsSet::Writeback,
@@ -71,8 +85,9 @@ impl Plugin for CoachNetPlugin {
                     .chain()
                     .in_set(Stage::Record),
             )
-            .configure_sets(Last, Telemetry)
+            .configure_sets(Last, Telemetry.run_if(not(resource_exists::<Resimulating>)))
             .add_systems(PreStartup, spawn_instances)
+            .add_systems(Update, record_actions.in_set(Stage::Actuate))
             .add_systems(Update, advance_episodes.in_set(Stage::Score))
             .add_systems(
                 Update,

@@ -5,8 +5,10 @@
 //! segments are contiguous in time except across whole rejected episodes, which always start
 //! right after an episode end. GAE therefore never bootstraps across a gap.
 
+use serde::{Deserialize, Serialize};
+
 /// One environment step as the learner sees it.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Transition {
     /// Normalised observation fed to the policy, `[obs_dim]`.
     pub obs: Vec<f32>,
@@ -36,7 +38,7 @@ impl Transition {
 }
 
 /// Accepted transitions of every instance since the last update.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Rollout {
     /// One time-ordered segment per instance.
     pub segments: Vec<Vec<Transition>>,

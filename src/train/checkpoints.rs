@@ -131,12 +131,27 @@ pub(crate) fn save_checkpoint(
     if dir.exists() {
         return Ok(dir);
     }
+    save_checkpoint_to(app, &dir, spec, config, age_offset, content)?;
+    Ok(dir)
+}
+
+/// Saves the App's agent (and CoachNet, if there is one) as a checkpoint in `dir`, which must
+/// not exist yet.
+pub(crate) fn save_checkpoint_to(
+    app: &mut bevy::app::App,
+    dir: &Path,
+    spec: &EnvSpec,
+    config: &Config,
+    age_offset: u64,
+    content: checkpoint::CoachContent,
+) -> Result<()> {
+    let counters = *app.world().resource::<StepCounters>();
     let world = app.world_mut();
     let mut coach = world.remove_resource::<CoachResource>();
     let result = {
         let mut agent = world.resource_mut::<Agent>();
         checkpoint::save(
-            &dir,
+            dir,
             agent.state(),
             coach.as_mut().map(|c| (&*c.coach(), content)),
             spec,
@@ -148,7 +163,7 @@ pub(crate) fn save_checkpoint(
     if let Some(coach) = coach {
         world.insert_resource(coach);
     }
-    result.map(|_| dir)
+    result
 }
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! `metrics.jsonl`: one line per PPO update, with CleanRL's names, from the episodes that
 //! finished since the line before.
 
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -12,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::level_replay::LevelSampler;
 
 /// Episode figures accumulated between two metrics lines.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub(crate) struct EpisodeWindow {
     pub(crate) returns: Vec<f64>,
     pub(crate) lengths: Vec<f64>,
@@ -124,6 +125,19 @@ impl MetricsFile {
     /// Creates (or truncates) the file.
     pub(crate) fn create(path: &Path) -> Result<Self> {
         let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        Ok(MetricsFile {
+            path: path.to_path_buf(),
+            file: std::io::BufWriter::new(file),
+        })
+    }
+
+    /// Opens the file to append to (a resumed run's).
+    pub(crate) fn append(path: &Path) -> Result<Self> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| Error::io(path, e))?;
         Ok(MetricsFile {
             path: path.to_path_buf(),
             file: std::io::BufWriter::new(file),

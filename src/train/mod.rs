@@ -5,12 +5,14 @@
 //! <run>/metrics.jsonl        one line per PPO update
 //! <run>/checkpoints/<step>/  periodic and final checkpoints
 //! <run>/summary.json         totals, wall time and the held-out evaluation
+//! <run>/resume/              the latest resume point, until the run has finished
 //! ```
 
 pub mod checkpoints;
 pub mod metrics;
+pub mod resume;
 pub mod run;
 pub mod summary;
 
-pub use run::{CoachSetup, RunOutcome, RunSetup, TrainOptions, run, train};
+pub use run::{CoachSetup, RunOutcome, RunSetup, TrainOptions, finished_run, run, train};
 pub use summary::{CheckpointEvaluation, Summary, WALL_CLOCK_KEYS, read_evaluations};

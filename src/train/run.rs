@@ -32,6 +32,7 @@ use crate::telemetry::plugin::TelemetryPlugin;
 use crate::telemetry::stream::TelemetrySink;
 use crate::train::checkpoints::{Evaluator, final_checkpoint, save_checkpoint};
 use crate::train::metrics::{EpisodeWindow, MetricsFile, mean, metrics_line};
+use crate::train::resume::{self, DriverPoint, ResumePoint};
 use crate::train::summary::Summary;
 
 /// Options of a training run that are not part of its config.
@@ -116,17 +117,64 @@ pub fn train(
 /// Runs a training run as `setup` says, in four steps: check the setup (nothing is written for a
 /// bad one), build the App, step it until the budget is spent, then write the final checkpoint,
 /// evaluate it and write `summary.json`.
+///
+/// A run directory that holds a resume point (see [`resume`]) is continued from it, as if the
+/// run had never stopped; the setup must be the run's own.
 pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let rule = check(&setup)?;
-    create_run_dir(setup.run_dir)?;
-    write_atomic(
-        &setup.run_dir.join("config.toml"),
-        setup.config.to_toml().as_bytes(),
-    )?;
+    let point = match resume::find(setup.run_dir) {
+        Some(dir) => {
+            let point = resume::load(&dir, setup.config)?;
+            resume::rewind_run_dir(setup.run_dir, &point)?;
+            eprintln!(
+                "{}: resuming at {} of {} environment steps",
+                setup.run_dir.display(),
+                point.env_steps(),
+                setup.config.total_steps
+            );
+            Some(point)
+        }
+        None => {
+            create_run_dir(setup.run_dir)?;
+            write_atomic(
+                &setup.run_dir.join("config.toml"),
+                setup.config.to_toml().as_bytes(),
+            )?;
+            None
+        }
+    };
     let progress = setup.options.progress;
     let mut session = Session::build(setup, rule)?;
-    let stepped = session.train(progress)?;
+    let resumed = match point {
+        Some(point) => Some(session.restore(point)?),
+        None => None,
+    };
+    let stepped = session.train(progress, resumed)?;
     session.finish(stepped)
+}
+
+/// The outcome of the run in `run_dir` if it has finished (its `summary.json` is written and
+/// its final checkpoint is there), so that a job killed after its training goes on with what
+/// follows instead of training again.
+pub fn finished_run(run_dir: &Path) -> Result<Option<RunOutcome>> {
+    let path = run_dir.join("summary.json");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let summary: Summary = serde_json::from_str(&text).map_err(|e| Error::Serde {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    let final_checkpoint = run_dir.join(&summary.checkpoint);
+    if checkpoint::load(&final_checkpoint).is_err() {
+        return Ok(None);
+    }
+    resume::remove_all(run_dir)?;
+    Ok(Some(RunOutcome {
+        summary,
+        final_checkpoint,
+    }))
 }
 
 /// The acceptance rule of the run, once the setup is known to be consistent.
@@ -167,6 +215,8 @@ struct Session<'a> {
     collect_after_return: Option<f64>,
     stop_after_records: Option<usize>,
     train_at_end: Option<usize>,
+    /// Whether the run writes resume points.
+    resumable: bool,
 }
 
 /// What the training loop measured.
@@ -197,6 +247,8 @@ struct LoopState {
     collection_started_at: Option<u64>,
     /// Checkpoint writing and evaluation inside the loop: not training, not in `wall_seconds`.
     paused: Duration,
+    /// Time spent before the run resumed (training and pauses), carried into its figures.
+    carried: Duration,
     next_checkpoint: u64,
     /// Where the last steps-per-second figure was taken: time and total env steps.
     sps_mark: (Instant, u64),
@@ -299,7 +351,47 @@ impl<'a> Session<'a> {
             collect_after_return,
             stop_after_records,
             train_at_end,
+            resumable: resume::supported(config),
         })
+    }
+
+    /// Puts the run back at its resume point; returns the driver's state there.
+    fn restore(&mut self, point: ResumePoint) -> Result<DriverPoint> {
+        let driver = resume::restore(&mut self.app, point, &self.spec, self.config)?;
+        if let Some(evaluator) = &mut self.evaluator {
+            evaluator.last.clone_from(&driver.last_evaluation);
+        }
+        Ok(driver)
+    }
+
+    /// Writes a resume point at the current step, when the run can resume.
+    fn save_resume_point(&mut self, state: &LoopState) -> Result<bool> {
+        if !self.resumable {
+            return Ok(false);
+        }
+        let length = |name: &str| std::fs::metadata(self.run_dir.join(name)).map_or(0, |m| m.len());
+        let driver = DriverPoint {
+            window: state.window.clone(),
+            recent_returns: state.recent_returns.clone(),
+            last_return: state.last_return,
+            records_at_start: state.records_at_start,
+            collection_started_at: state.collection_started_at,
+            next_checkpoint: state.next_checkpoint,
+            metrics_bytes: length("metrics.jsonl"),
+            evaluations_bytes: length("evaluations.jsonl"),
+            last_evaluation: self.evaluator.as_ref().and_then(|e| e.last.clone()),
+            training_seconds: state.training_time().as_secs_f64(),
+            paused_seconds: state.paused.as_secs_f64(),
+        };
+        resume::save(
+            &mut self.app,
+            self.run_dir,
+            &self.spec,
+            self.config,
+            self.age_offset,
+            driver,
+        )?;
+        Ok(true)
     }
 
     /// Saves a checkpoint at the current step (see [`save_checkpoint`]).
@@ -325,9 +417,14 @@ impl<'a> Session<'a> {
 
     /// Steps the App until the budget is spent (or stage 1 has collected its episodes),
     /// writing `metrics.jsonl` and the periodic checkpoints on the way.
-    fn train(&mut self, progress: bool) -> Result<Stepped> {
+    fn train(&mut self, progress: bool, resumed: Option<DriverPoint>) -> Result<Stepped> {
         let config = self.config;
-        let metrics = MetricsFile::create(&self.run_dir.join("metrics.jsonl"))?;
+        let metrics_path = self.run_dir.join("metrics.jsonl");
+        let metrics = if resumed.is_some() {
+            MetricsFile::append(&metrics_path)?
+        } else {
+            MetricsFile::create(&metrics_path)?
+        };
         let bar = if progress {
             ProgressBar::new(config.total_steps)
         } else {
@@ -340,26 +437,38 @@ impl<'a> Session<'a> {
             .expect("valid template")
             .progress_chars("=> "),
         );
-        if self.evaluator.is_some() {
+        if self.evaluator.is_some() && resumed.is_none() {
             // The starting point, for the evaluation curve.
             self.checkpoint_and_evaluate()?;
         }
+        let first_checkpoint = if config.checkpoint.every_steps > 0 {
+            config.checkpoint.every_steps
+        } else {
+            u64::MAX
+        };
+        let driver = resumed.unwrap_or(DriverPoint {
+            next_checkpoint: first_checkpoint,
+            ..DriverPoint::default()
+        });
+        let steps_now = self
+            .app
+            .world()
+            .get_resource::<StepCounters>()
+            .map_or(0, |c| c.env_steps_total);
+        let paused = Duration::from_secs_f64(driver.paused_seconds);
         let mut state = LoopState {
             metrics,
             bar,
             started: Instant::now(),
-            window: EpisodeWindow::default(),
-            recent_returns: VecDeque::new(),
-            last_return: None,
-            records_at_start: None,
-            collection_started_at: None,
-            paused: Duration::ZERO,
-            next_checkpoint: if config.checkpoint.every_steps > 0 {
-                config.checkpoint.every_steps
-            } else {
-                u64::MAX
-            },
-            sps_mark: (Instant::now(), 0),
+            window: driver.window,
+            recent_returns: driver.recent_returns,
+            last_return: driver.last_return,
+            records_at_start: driver.records_at_start,
+            collection_started_at: driver.collection_started_at,
+            paused,
+            carried: Duration::from_secs_f64(driver.training_seconds) + paused,
+            next_checkpoint: driver.next_checkpoint,
+            sps_mark: (Instant::now(), steps_now),
         };
         loop {
             let counters = *self.app.world().resource::<StepCounters>();
@@ -368,18 +477,24 @@ impl<'a> Session<'a> {
             }
             if interrupt::requested() {
                 state.bar.finish_and_clear();
+                let saved = self.save_resume_point(&state)?;
                 return Err(Error::Interrupted(format!(
-                    "at {} of {} environment steps of {}",
+                    "at {} of {} environment steps of {}{}",
                     counters.env_steps_total,
                     config.total_steps,
-                    self.run_dir.display()
+                    self.run_dir.display(),
+                    if saved {
+                        " (a resume point was written there)"
+                    } else {
+                        ""
+                    }
                 )));
             }
             if let Flow::Stop = self.step(&mut state)? {
                 break;
             }
         }
-        let wall_seconds = (state.started.elapsed() - state.paused).as_secs_f64();
+        let wall_seconds = state.training_time().as_secs_f64();
         state.bar.finish_and_clear();
         Ok(Stepped {
             wall_seconds,
@@ -442,7 +557,8 @@ impl<'a> Session<'a> {
         state
             .bar
             .set_position(counters.env_steps_total.min(self.config.total_steps));
-        if counters.env_steps_total >= state.next_checkpoint {
+        let checkpointed = counters.env_steps_total >= state.next_checkpoint;
+        if checkpointed {
             let pause = Instant::now();
             self.checkpoint_and_evaluate()?;
             state.pause_since(pause);
@@ -453,6 +569,12 @@ impl<'a> Session<'a> {
             if stored - start >= limit as u64 {
                 return Ok(Flow::Stop);
             }
+        }
+        if checkpointed && counters.env_steps_total < self.config.total_steps {
+            // Last, so that the run resumes exactly where the next step begins.
+            let pause = Instant::now();
+            self.save_resume_point(state)?;
+            state.pause_since(pause);
         }
         Ok(Flow::Continue)
     }
@@ -483,7 +605,7 @@ impl<'a> Session<'a> {
             mu,
             stored,
             levels,
-            (sps, state.started.elapsed().as_secs_f64()),
+            (sps, (state.started.elapsed() + state.carried).as_secs_f64()),
         );
         state.metrics.write_line(&line)?;
         if let (Some(sink), Ok(Value::Object(map))) =
@@ -580,6 +702,7 @@ impl<'a> Session<'a> {
         };
         let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
         write_atomic(&self.run_dir.join("summary.json"), text.as_bytes())?;
+        resume::remove_all(self.run_dir)?;
         Ok(RunOutcome {
             summary,
             final_checkpoint: final_dir,
@@ -588,6 +711,11 @@ impl<'a> Session<'a> {
 }
 
 impl LoopState {
+    /// Training time so far: wall clock (with the time before a resume) less pauses.
+    fn training_time(&self) -> Duration {
+        (self.started.elapsed() + self.carried).saturating_sub(self.paused)
+    }
+
     /// Counts the time since `pause` as checkpointing, not training, for the wall time and for
     /// the next steps-per-second figure.
     fn pause_since(&mut self, pause: Instant) {

@@ -93,13 +93,38 @@ fn a_run_by_jobs_in_two_processes_gives_the_figures_of_one_process() {
     }
 }
 
+/// A run's `metrics.jsonl`, wall-clock figures aside.
+fn metrics(run: &Path) -> Vec<Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut value: Value = serde_json::from_str(line).unwrap();
+            for key in coachnet::train::WALL_CLOCK_KEYS {
+                value.as_object_mut().unwrap().remove(*key);
+            }
+            value
+        })
+        .collect()
+}
+
+/// Starts `args`, waits for `path` (a resume point being written) and kills the process with
+/// SIGKILL, as an out-of-memory killer or a cluster's preemption would.
+fn kill_after(args: &[&str], path: &Path) {
+    let mut child = spawn(args);
+    wait_for(path, &mut child);
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
 #[test]
-fn a_killed_experiment_continues_to_the_figures_of_an_uninterrupted_one() {
+fn a_killed_experiment_continues_from_its_resume_point_to_the_figures_of_an_uninterrupted_one() {
     let out = temp_dir("jobs-killed");
+    // Killed in the middle of seed 2's stage 1, once it has written a resume point: seed 1's
+    // stage 1 has finished, seed 2's is part-way.
     let mut child = spawn(&smoke_args(&out, &[]));
-    // Killed while seed 2's stage 1 runs: seed 1's is done, seed 2's half-written.
     wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
-    wait_for(&out.join("seed-2/stage1/metrics.jsonl"), &mut child);
+    wait_for(&out.join("seed-2/stage1/resume/state.cbor"), &mut child);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!out.join("jobs/stage1-seed-2.done.json").exists());
@@ -109,7 +134,121 @@ fn a_killed_experiment_continues_to_the_figures_of_an_uninterrupted_one() {
         stderr.contains("job stage1-seed-1: finished before"),
         "{stderr}"
     );
+    assert!(
+        stderr.contains("seed-2/stage1: resuming at"),
+        "the killed job goes on from its resume point: {stderr}"
+    );
     assert_eq!(figures(&out), figures(experiment()));
+    let stage1 = |root: &Path| metrics(&root.join("seed-2/stage1"));
+    assert_eq!(stage1(&out), stage1(experiment()), "update for update");
+    assert!(
+        !out.join("seed-2/stage1/resume").exists(),
+        "a finished run keeps no resume point"
+    );
+}
+
+#[test]
+fn killed_arms_resume_to_the_evaluations_of_uninterrupted_ones_and_a_corrupt_point_is_named() {
+    let whole = temp_dir("jobs-arms-whole");
+    let killed = temp_dir("jobs-arms-killed");
+    let set = [
+        "--set",
+        "experiment.stage2_steps=12000",
+        "--set",
+        "experiment.checkpoint_every=2000",
+        "--set",
+        r#"experiment.arms=["vmc", "adv", "plr"]"#,
+    ];
+    let args = |out: &Path, extra: &[&str]| -> Vec<String> {
+        let mut args: Vec<String> = smoke_args(out, extra)
+            .into_iter()
+            .map(str::to_string)
+            .collect();
+        args[4] = "1".into();
+        args.extend(set.iter().map(|s| s.to_string()));
+        args
+    };
+    let run = |args: &[String]| {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        succeeds(&args)
+    };
+    run(&args(&whole, &["--plan"]));
+    let dir = whole.to_str().unwrap();
+    succeeds(&["job", dir, "stage1-seed-1", "--quiet"]);
+    let copied = Command::new("cp")
+        .args(["-a", &format!("{dir}/."), killed.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    let job = |root: &Path, id: &str| -> Vec<String> {
+        ["job", root.to_str().unwrap(), id, "--quiet"]
+            .map(str::to_string)
+            .to_vec()
+    };
+    // Stage 1 as if killed after its training, in CoachNet's evaluation: the job goes on from
+    // the finished run instead of training again.
+    let stage1 = killed.join("seed-1/stage1");
+    let trained = std::fs::metadata(stage1.join("summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    std::fs::remove_file(killed.join("jobs/stage1-seed-1.done.json")).unwrap();
+    std::fs::remove_file(killed.join("seed-1/coach_eval.json")).unwrap();
+    let stderr = run(&job(&killed, "stage1-seed-1"));
+    assert!(!stderr.contains("resuming"), "{stderr}");
+    let modified = std::fs::metadata(stage1.join("summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(modified, trained, "stage 1 did not train again");
+    let pooled = |root: &Path| -> Value {
+        let text = std::fs::read_to_string(root.join("seed-1/coach_eval.json")).unwrap();
+        serde_json::from_str::<Value>(&text).unwrap()["pooled"].clone()
+    };
+    assert_eq!(pooled(&killed), pooled(&whole));
+    for arm in ["adv", "plr"] {
+        let id = format!("{arm}-seed-1");
+        run(&job(&whole, &id));
+        let args = job(&killed, &id);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        kill_after(
+            &args,
+            &killed.join(format!("seed-1/{arm}/resume/state.cbor")),
+        );
+        assert!(!killed.join(format!("jobs/{id}.done.json")).exists());
+        let stderr = succeeds(&args);
+        assert!(stderr.contains("resuming at"), "{stderr}");
+        let run_dir = |root: &Path| root.join(format!("seed-1/{arm}"));
+        assert_eq!(
+            std::fs::read(run_dir(&killed).join("evaluations.jsonl")).unwrap(),
+            std::fs::read(run_dir(&whole).join("evaluations.jsonl")).unwrap(),
+            "{arm}: every checkpoint's evaluation, byte for byte"
+        );
+        assert_eq!(
+            metrics(&run_dir(&killed)),
+            metrics(&run_dir(&whole)),
+            "{arm}"
+        );
+    }
+    // A resume point that cannot be read is an error that names it and says what to do; once
+    // it is removed, the job runs again from its start.
+    let args = job(&killed, "vmc-seed-1");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let point = killed.join("seed-1/vmc/resume");
+    kill_after(&args, &point.join("state.cbor"));
+    std::fs::write(point.join("state.cbor"), b"not a resume point").unwrap();
+    let res = coachnet(&args);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success());
+    assert!(
+        stderr.contains("state.cbor") && stderr.contains("corrupt") && stderr.contains("remove"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&point).unwrap();
+    succeeds(&args);
+    run(&job(&whole, "vmc-seed-1"));
+    let evaluations = |root: &Path| std::fs::read(root.join("seed-1/vmc/evaluations.jsonl"));
+    assert_eq!(evaluations(&killed).unwrap(), evaluations(&whole).unwrap());
 }
 
 #[test]

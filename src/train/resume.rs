@@ -1,0 +1,539 @@
+//! Resume points: what a training run needs to go on from a control step as if it had never
+//! stopped. One is written at every periodic checkpoint and when Ctrl-C stops a run, so a run
+//! killed at any moment continues from its last one.
+//!
+//! `<run>/resume/` holds
+//! - `checkpoint/`: a full checkpoint (the agent's networks, optimiser, normalisers and
+//!   generators; CoachNet with its optimisers, generator and episode store);
+//! - `state.cbor`: the rest of the run's state: the rollout and the transitions awaiting a
+//!   verdict, every instance's episode, CoachNet trace and action tape, the step counters, the
+//!   acceptance rule, the Judge's generator, the scenario source (PLR's buffer), CoachNet's
+//!   fine-tuning clock, and the driver's own state (the episode window, the last 100 returns,
+//!   the next checkpoint, how far `metrics.jsonl` and `evaluations.jsonl` had got).
+//!
+//! The physics of the episodes in flight is not stored. Each instance is reset to its episode's
+//! scenario and its recorded actions are applied again, which gives the same state bit for bit
+//! because a reset leaves nothing of the world's history in a world of its own (see
+//! [`Environment::restores_world`](crate::env::Environment::restores_world)). Re-simulation is
+//! checked: every instance's observation must come out equal to the stored one. With one shared
+//! world (`physics.worlds = "shared"`) the instances' histories mix, so such a run writes no
+//! resume point, and a killed one starts again from its beginning.
+//!
+//! A new point is written next to the old one and renamed into place; a run killed in between
+//! finds the old one under `resume.old/`.
+
+use bevy::app::App;
+use rand::rngs::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+use crate::agent::state::{Agent, AgentMode, PendingTransition};
+use crate::checkpoint::{self, Checkpoint, CoachContent};
+use crate::coach::dataset::EpisodeRecorder;
+use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, CoachTrace, FinetuneClock};
+use crate::config::{Config, WorldLayout};
+use crate::env::{Action, EnvInstance, EnvSpec, Observation, ResetRequest};
+use crate::episode::{ActionTape, Episode, Resimulating, Sampler, ScenarioSource, StepCounters};
+use crate::error::{Error, Result};
+use crate::eval::EvalReport;
+use crate::pipeline::judge::JudgeRng;
+use crate::rl::normalize::RewardScaler;
+use crate::rl::rollout::Rollout;
+use crate::train::checkpoints::save_checkpoint_to;
+use crate::train::metrics::EpisodeWindow;
+
+/// Version of the resume point layout.
+const FORMAT_VERSION: u32 = 1;
+const POINT_DIR: &str = "resume";
+const OLD_POINT_DIR: &str = "resume.old";
+const NEW_POINT_DIR: &str = "resume.new";
+const STATE_FILE: &str = "state.cbor";
+const CHECKPOINT_DIR: &str = "checkpoint";
+
+/// One instance at the resume point.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct InstancePoint {
+    episode: Episode,
+    reset: Option<u64>,
+    /// The actions since the episode's reset, `[episode.step, action_dim]`.
+    actions: Vec<f32>,
+    /// The observation the next action will be chosen on: what re-simulation must reproduce.
+    observation: Vec<f32>,
+    trace: Option<EpisodeRecorder>,
+}
+
+/// CoachNet's state outside its checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct CoachPoint {
+    collect: bool,
+    finetune_due: Option<u64>,
+    score_seconds: f64,
+    finetune_seconds: f64,
+}
+
+/// The driver's loop state at a resume point.
+#[derive(Debug, Default, Serialize, Deserialize)]
+pub(crate) struct DriverPoint {
+    pub(crate) window: EpisodeWindow,
+    pub(crate) recent_returns: VecDeque<f64>,
+    pub(crate) last_return: Option<f64>,
+    pub(crate) records_at_start: Option<u64>,
+    pub(crate) collection_started_at: Option<u64>,
+    pub(crate) next_checkpoint: u64,
+    /// Bytes of `metrics.jsonl` written by then.
+    pub(crate) metrics_bytes: u64,
+    /// Bytes of `evaluations.jsonl` written by then (0 when checkpoints are not evaluated).
+    pub(crate) evaluations_bytes: u64,
+    /// The evaluator's last evaluation.
+    pub(crate) last_evaluation: Option<(u64, EvalReport)>,
+    /// Training seconds (checkpointing and evaluation excluded) by then.
+    pub(crate) training_seconds: f64,
+    /// Checkpointing and evaluation seconds by then.
+    pub(crate) paused_seconds: f64,
+}
+
+/// `state.cbor`.
+#[derive(Debug, Serialize, Deserialize)]
+struct ResumeState {
+    format_version: u32,
+    /// The run's config as TOML, `physics.threads` aside (threads do not change the figures,
+    /// and a job may resume with another share of the cores).
+    config: String,
+    counters: StepCounters,
+    rollout: Rollout,
+    pending: Vec<Vec<PendingTransition>>,
+    reward_scaler: RewardScaler,
+    committed: u64,
+    instances: Vec<InstancePoint>,
+    sampler: Sampler,
+    judge_rng: Xoshiro256PlusPlus,
+    scenarios: ScenarioSource,
+    coach: Option<CoachPoint>,
+    driver: DriverPoint,
+}
+
+/// A resume point read from disk, ready to be restored into an App.
+pub(crate) struct ResumePoint {
+    dir: PathBuf,
+    state: ResumeState,
+    checkpoint: Checkpoint,
+}
+
+impl ResumePoint {
+    /// The step the run resumes at.
+    pub(crate) fn env_steps(&self) -> u64 {
+        self.state.counters.env_steps_total
+    }
+}
+
+/// Whether a run on `config` can write resume points: only when every instance has a world of
+/// its own.
+pub(crate) fn supported(config: &Config) -> bool {
+    config.physics.worlds == WorldLayout::Separate
+}
+
+fn config_text(config: &Config) -> String {
+    let mut config = config.clone();
+    config.physics.threads = 0;
+    config.to_toml()
+}
+
+/// The resume point in `run_dir`, if it holds one.
+pub fn find(run_dir: &Path) -> Option<PathBuf> {
+    [POINT_DIR, OLD_POINT_DIR]
+        .into_iter()
+        .map(|name| run_dir.join(name))
+        .find(|dir| dir.join(STATE_FILE).is_file() && dir.join(CHECKPOINT_DIR).is_dir())
+}
+
+/// Writes a resume point of the App's run into `run_dir`, replacing the one before.
+pub(crate) fn save(
+    app: &mut App,
+    run_dir: &Path,
+    spec: &EnvSpec,
+    config: &Config,
+    age_offset: u64,
+    driver: DriverPoint,
+) -> Result<()> {
+    let new = run_dir.join(NEW_POINT_DIR);
+    if new.exists() {
+        std::fs::remove_dir_all(&new).map_err(|e| Error::io(&new, e))?;
+    }
+    std::fs::create_dir_all(&new).map_err(|e| Error::io(&new, e))?;
+    save_checkpoint_to(
+        app,
+        &new.join(CHECKPOINT_DIR),
+        spec,
+        config,
+        age_offset,
+        CoachContent::Everything,
+    )?;
+    let state = capture(app, config, spec, driver)?;
+    let path = new.join(STATE_FILE);
+    let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
+    ciborium::into_writer(&state, std::io::BufWriter::new(file))
+        .map_err(|e| Error::checkpoint(&path, e.to_string()))?;
+
+    let current = run_dir.join(POINT_DIR);
+    let old = run_dir.join(OLD_POINT_DIR);
+    if current.exists() {
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
+        }
+        std::fs::rename(&current, &old).map_err(|e| Error::io(&current, e))?;
+    }
+    std::fs::rename(&new, &current).map_err(|e| Error::io(&new, e))?;
+    remove(run_dir, &[OLD_POINT_DIR])
+}
+
+/// Removes the run's resume points (once the run has finished, they are of no use).
+pub(crate) fn remove_all(run_dir: &Path) -> Result<()> {
+    remove(run_dir, &[POINT_DIR, OLD_POINT_DIR, NEW_POINT_DIR])
+}
+
+fn remove(run_dir: &Path, names: &[&str]) -> Result<()> {
+    for name in names {
+        let dir = run_dir.join(name);
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// The run's state outside its checkpoint.
+fn capture(
+    app: &mut App,
+    config: &Config,
+    spec: &EnvSpec,
+    driver: DriverPoint,
+) -> Result<ResumeState> {
+    let world = app.world_mut();
+    let mut rows: Vec<_> = world
+        .query::<(
+            &EnvInstance,
+            &Episode,
+            &ResetRequest,
+            &ActionTape,
+            &Observation,
+            Option<&CoachTrace>,
+        )>()
+        .iter(world)
+        .map(|(instance, episode, reset, tape, obs, trace)| {
+            let taken = episode.step as usize * spec.action_dim;
+            (
+                instance.index,
+                InstancePoint {
+                    episode: episode.clone(),
+                    reset: reset.0,
+                    actions: tape.0.get(..taken).map(<[f32]>::to_vec).unwrap_or_default(),
+                    observation: obs.0.clone(),
+                    trace: trace.map(|t| t.0.clone()),
+                },
+                tape.0.len() >= taken,
+            )
+        })
+        .collect();
+    rows.sort_by_key(|row| row.0);
+    if let Some((index, point, _)) = rows.iter().find(|row| !row.2) {
+        return Err(Error::checkpoint(
+            Path::new(POINT_DIR),
+            format!(
+                "instance {index} has taken {} steps but recorded fewer actions",
+                point.episode.step
+            ),
+        ));
+    }
+    let coach = world.get_resource::<CoachSettings>().map(|settings| {
+        let log = world.resource::<CoachLog>();
+        CoachPoint {
+            collect: settings.collect,
+            finetune_due: world.resource::<FinetuneClock>().0,
+            score_seconds: log.score_seconds,
+            finetune_seconds: log.finetune_seconds,
+        }
+    });
+    let counters = *world.resource::<StepCounters>();
+    let sampler = world.resource::<Sampler>().clone();
+    let judge_rng = world.resource::<JudgeRng>().0.clone();
+    let scenarios = world.resource::<ScenarioSource>().clone();
+    let mut agent = world.resource_mut::<Agent>();
+    let agent = agent.state();
+    Ok(ResumeState {
+        format_version: FORMAT_VERSION,
+        config: config_text(config),
+        counters,
+        rollout: agent.rollout.clone(),
+        pending: agent.pending.clone(),
+        reward_scaler: agent.reward_scaler.clone(),
+        committed: agent.committed,
+        instances: rows.into_iter().map(|row| row.1).collect(),
+        sampler,
+        judge_rng,
+        scenarios,
+        coach,
+        driver,
+    })
+}
+
+/// Reads the resume point at `dir` and checks that it belongs to a run of `config`.
+pub(crate) fn load(dir: &Path, config: &Config) -> Result<ResumePoint> {
+    let path = dir.join(STATE_FILE);
+    let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
+    let state: ResumeState = ciborium::from_reader(std::io::BufReader::new(file)).map_err(|e| {
+        Error::checkpoint(
+            &path,
+            format!(
+                "corrupt ({e}); remove {} to start the run again",
+                dir.display()
+            ),
+        )
+    })?;
+    if state.format_version != FORMAT_VERSION {
+        return Err(Error::checkpoint(
+            &path,
+            format!(
+                "format version {} is not supported (expected {FORMAT_VERSION}); remove {} to \
+                 start the run again",
+                state.format_version,
+                dir.display()
+            ),
+        ));
+    }
+    if state.config != config_text(config) {
+        return Err(Error::InvalidConfig(format!(
+            "{} is a resume point of a run with another config; continue it with the config it \
+             was started with, or remove it to start the run again",
+            dir.display()
+        )));
+    }
+    let checkpoint = checkpoint::load(&dir.join(CHECKPOINT_DIR))?;
+    Ok(ResumePoint {
+        dir: dir.to_path_buf(),
+        state,
+        checkpoint,
+    })
+}
+
+/// Puts `run_dir` back as it was at the resume point: `metrics.jsonl` and `evaluations.jsonl`
+/// cut to what they held then, and checkpoints written after it removed.
+pub(crate) fn rewind_run_dir(run_dir: &Path, point: &ResumePoint) -> Result<()> {
+    let driver = &point.state.driver;
+    for (name, bytes) in [
+        ("metrics.jsonl", driver.metrics_bytes),
+        ("evaluations.jsonl", driver.evaluations_bytes),
+    ] {
+        let path = run_dir.join(name);
+        if path.exists() {
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&path)
+                .map_err(|e| Error::io(&path, e))?;
+            file.set_len(bytes).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    let checkpoints = run_dir.join("checkpoints");
+    if checkpoints.is_dir() {
+        for entry in std::fs::read_dir(&checkpoints).map_err(|e| Error::io(&checkpoints, e))? {
+            let entry = entry.map_err(|e| Error::io(&checkpoints, e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let later = name
+                .parse::<u64>()
+                .map_or(name.starts_with(".tmp-"), |step| step > point.env_steps());
+            if later {
+                let path = entry.path();
+                std::fs::remove_dir_all(&path).map_err(|e| Error::io(&path, e))?;
+            }
+        }
+    }
+    // A run killed after its summary but before its resume point was removed.
+    let summary = run_dir.join("summary.json");
+    if summary.exists() {
+        std::fs::remove_file(&summary).map_err(|e| Error::io(&summary, e))?;
+    }
+    Ok(())
+}
+
+/// Restores the resume point into `app`, a freshly built App of the same run that has not been
+/// updated yet: the physics of every episode in flight is re-simulated from its scenario and
+/// actions, then every other part of the state is put back. Returns the driver's state.
+pub(crate) fn restore(
+    app: &mut App,
+    point: ResumePoint,
+    spec: &EnvSpec,
+    config: &Config,
+) -> Result<DriverPoint> {
+    let ResumePoint {
+        dir,
+        state,
+        checkpoint,
+    } = point;
+    resimulate(app, &state.instances, spec.action_dim, &dir)?;
+
+    let mut agent = checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?;
+    agent.ppo = config.ppo.clone();
+    agent.total_steps = config.total_steps;
+    agent.reward_scaler = state.reward_scaler;
+    agent.rollout = state.rollout;
+    agent.pending = state.pending;
+    agent.committed = state.committed;
+    let world = app.world_mut();
+    world.insert_resource(Agent::new(agent));
+    if world.contains_resource::<CoachResource>() {
+        let coach = checkpoint.to_coach(config.seed)?;
+        world.insert_resource(CoachResource::new(coach));
+    }
+    if let Some(coach) = state.coach {
+        if let Some(mut settings) = world.get_resource_mut::<CoachSettings>() {
+            settings.collect = coach.collect;
+        }
+        world.insert_resource(FinetuneClock(coach.finetune_due));
+        if let Some(mut log) = world.get_resource_mut::<CoachLog>() {
+            log.score_seconds = coach.score_seconds;
+            log.finetune_seconds = coach.finetune_seconds;
+        }
+    }
+    world.insert_resource(state.counters);
+    world.insert_resource(state.sampler);
+    world.insert_resource(JudgeRng(state.judge_rng));
+    world.insert_resource(state.scenarios);
+
+    let mut instances = world.query::<(
+        &EnvInstance,
+        &mut Episode,
+        &mut ResetRequest,
+        &mut ActionTape,
+        Option<&mut CoachTrace>,
+    )>();
+    for (instance, mut episode, mut reset, mut tape, trace) in instances.iter_mut(world) {
+        let point = &state.instances[instance.index];
+        *episode = point.episode.clone();
+        reset.0 = point.reset;
+        tape.0.clone_from(&point.actions);
+        if let (Some(mut trace), Some(stored)) = (trace, &point.trace) {
+            trace.0 = stored.clone();
+        }
+    }
+    Ok(state.driver)
+}
+
+/// What an instance does in one update of a re-simulation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ReplayStep {
+    /// Waits for its reset, which comes at the end of the update.
+    Reset,
+    /// Applies its recorded action number `t` (from 0).
+    Act(usize),
+}
+
+/// Update `update` (from 1, after the worlds' first step) of a re-simulation whose longest
+/// episode took `longest` steps, for an instance whose episode took `steps`: it is reset up to
+/// and including update `longest - steps + 1`, then applies its actions in order, the last in
+/// update `longest + 1`.
+fn replay_step(longest: usize, steps: usize, update: usize) -> ReplayStep {
+    let hold = longest - steps;
+    if update <= hold + 1 {
+        ReplayStep::Reset
+    } else {
+        ReplayStep::Act(update - hold - 2)
+    }
+}
+
+/// Brings every instance's physics to where its episode was at the resume point: after the
+/// worlds' first step (as in any run), instance `i`, whose episode had taken `k_i` of the
+/// longest episode's `K` steps, is held in reset with its scenario until `K - k_i` steps in
+/// and then replays its `k_i` actions, so that all end together.
+fn resimulate(
+    app: &mut App,
+    instances: &[InstancePoint],
+    action_dim: usize,
+    dir: &Path,
+) -> Result<()> {
+    let steps: Vec<usize> = instances
+        .iter()
+        .map(|p| p.actions.len() / action_dim.max(1))
+        .collect();
+    let longest = steps.iter().copied().max().unwrap_or(0);
+    app.insert_resource(Resimulating);
+    app.update();
+    let mut entities: Vec<(usize, bevy::prelude::Entity)> = app
+        .world_mut()
+        .query::<(bevy::prelude::Entity, &EnvInstance)>()
+        .iter(app.world())
+        .map(|(entity, instance)| (instance.index, entity))
+        .collect();
+    entities.sort_by_key(|row| row.0);
+    if entities.len() != instances.len() {
+        return Err(Error::Dimension {
+            what: format!("instances (resume point {})", dir.display()),
+            expected: entities.len(),
+            got: instances.len(),
+        });
+    }
+    for update in 1..=longest + 1 {
+        for &(index, entity) in &entities {
+            let point = &instances[index];
+            let mut entity = app.world_mut().entity_mut(entity);
+            match replay_step(longest, steps[index], update) {
+                ReplayStep::Reset => {
+                    entity.insert(ResetRequest(Some(point.episode.seed)));
+                }
+                ReplayStep::Act(t) => {
+                    let action = &point.actions[t * action_dim..(t + 1) * action_dim];
+                    if let Some(mut slot) = entity.get_mut::<Action>() {
+                        slot.0.copy_from_slice(action);
+                    }
+                }
+            }
+        }
+        app.update();
+    }
+    app.world_mut().remove_resource::<Resimulating>();
+
+    let world = app.world_mut();
+    let mut check = world.query::<(&EnvInstance, &Observation, &ResetRequest)>();
+    for (instance, obs, reset) in check.iter(world) {
+        let point = &instances[instance.index];
+        let same = obs.0.len() == point.observation.len()
+            && obs
+                .0
+                .iter()
+                .zip(&point.observation)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if reset.is_pending() || !same {
+            return Err(Error::checkpoint(
+                dir,
+                format!(
+                    "re-simulating instance {}'s {} steps did not reproduce its state, so the \
+                     run cannot go on exactly where it stopped (the environment's episodes \
+                     depend on more than their scenario seed and actions); remove {} to start \
+                     the run again",
+                    instance.index,
+                    steps[instance.index],
+                    dir.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_instance_replays_its_own_actions_and_all_end_together() {
+        // Longest episode 3 steps; instances at 3, 1 and 0 steps: updates 1 to 4.
+        let schedule = |steps: usize| -> Vec<ReplayStep> {
+            (1..=4)
+                .map(|update| replay_step(3, steps, update))
+                .collect()
+        };
+        use ReplayStep::{Act, Reset};
+        assert_eq!(schedule(3), vec![Reset, Act(0), Act(1), Act(2)]);
+        assert_eq!(schedule(1), vec![Reset, Reset, Reset, Act(0)]);
+        assert_eq!(schedule(0), vec![Reset, Reset, Reset, Reset]);
+    }
+}
