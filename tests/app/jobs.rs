@@ -263,6 +263,11 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
         stderr.contains("run the same command again to continue"),
         "{stderr}"
     );
+    // Stopped in seed 2's stage 1, which leaves a resume point where it stopped.
+    assert!(
+        stderr.contains("a resume point was written there"),
+        "{stderr}"
+    );
     let dir = out.to_str().unwrap();
     // Seed 1's stage 1 alone: nothing to compare yet.
     let res = coachnet(&["report", dir]);
@@ -281,6 +286,11 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     );
     let summary = figures(&out);
     assert_eq!(summary["arms"], serde_json::json!(["vmc", "adv"]));
+    // Seed 2's stage 1 goes on from where Ctrl-C stopped it, to an uninterrupted run's updates.
+    let stderr = succeeds(&["job", dir, "stage1-seed-2", "--quiet"]);
+    assert!(stderr.contains("resuming at"), "{stderr}");
+    let stage1 = |root: &Path| metrics(&root.join("seed-2/stage1"));
+    assert_eq!(stage1(&out), stage1(experiment()));
 }
 
 #[test]
