@@ -68,7 +68,7 @@ fn main() {
                 ppo.learner_threads = threads;
                 let started = Instant::now();
                 let done = learner
-                    .update(&batch, &ppo, 3e-4, &mut rng)
+                    .update(&batch, &ppo, 3e-4, ppo.clip_coef, &mut rng)
                     .expect("update")
                     .minibatch_steps;
                 if round > 0 {

@@ -48,6 +48,16 @@ pub fn learn(
 /// linearly to 0 at the budget when `anneal` is set (CleanRL's schedule). A run that continues a
 /// checkpoint counts its own steps against its own budget.
 pub fn annealed_learning_rate(base: f64, anneal: bool, env_steps: u64, budget: u64) -> f64 {
+    annealed(base, anneal, env_steps, budget)
+}
+
+/// The PPO clipping coefficient after `env_steps` of a `budget`: `base` throughout, or (with
+/// `anneal`) falling linearly from `base` to 0 at the budget, as the learning rate does.
+pub fn annealed_clip(base: f32, anneal: bool, env_steps: u64, budget: u64) -> f32 {
+    annealed(base as f64, anneal, env_steps, budget) as f32
+}
+
+fn annealed(base: f64, anneal: bool, env_steps: u64, budget: u64) -> f64 {
     if !anneal {
         return base;
     }
@@ -79,11 +89,17 @@ fn update(
     );
     // Optimise: `n_epochs` epochs of shuffled minibatches (clipped surrogate, value loss,
     // entropy bonus, gradient clipping, Adam), stopped early by `target_kl`.
+    let clip = annealed_clip(
+        agent.ppo.clip_coef,
+        agent.ppo.anneal_clip,
+        counters.env_steps_total,
+        agent.total_steps,
+    );
     let learner = agent
         .learner
         .as_mut()
         .expect("learn runs only in training mode");
-    let stats = learner.update(&batch, &agent.ppo, lr, &mut agent.update_rng)?;
+    let stats = learner.update(&batch, &agent.ppo, lr, clip, &mut agent.update_rng)?;
     // The next rollout is collected by the updated policy.
     agent.rollout.clear();
     agent.refresh_acting_model();
@@ -146,5 +162,15 @@ mod tests {
         // Past the budget (steps come in jumps of n_envs) it stays at 0.
         assert_eq!(annealed_learning_rate(3e-4, true, 1200, 1000), 0.0);
         assert_eq!(annealed_learning_rate(3e-4, false, 900, 1000), 3e-4);
+    }
+
+    #[test]
+    fn the_clip_coefficient_falls_linearly_to_zero_only_when_annealed() {
+        // rl-baselines3-zoo's `lin_0.4`: 0.4 * (1 - progress).
+        assert_eq!(annealed_clip(0.4, true, 0, 2000), 0.4);
+        assert_eq!(annealed_clip(0.4, true, 500, 2000), 0.3);
+        assert_eq!(annealed_clip(0.4, true, 1500, 2000), 0.1);
+        assert_eq!(annealed_clip(0.4, true, 2500, 2000), 0.0);
+        assert_eq!(annealed_clip(0.2, false, 1500, 2000), 0.2);
     }
 }

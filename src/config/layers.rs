@@ -39,6 +39,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../../assets/experiments/hopper-init.toml"),
     ),
     (
+        "walker2d-zoo",
+        include_str!("../../assets/experiments/walker2d-zoo.toml"),
+    ),
+    (
         "walker2d-terrain",
         include_str!("../../assets/experiments/walker2d-terrain.toml"),
     ),

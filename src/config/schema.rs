@@ -204,6 +204,10 @@ pub struct PpoConfig {
     pub n_minibatches: usize,
     /// Surrogate clipping coefficient (epsilon).
     pub clip_coef: f32,
+    /// Anneal the clipping coefficient linearly to zero over `total_steps`, as
+    /// Stable-Baselines3's linear `clip_range` schedule (rl-baselines3-zoo's `lin_0.4`). A clipped
+    /// value loss uses the same coefficient.
+    pub anneal_clip: bool,
     /// Clip the value loss around the old value estimate, with the same coefficient.
     pub clip_value_loss: bool,
     /// Entropy bonus coefficient.
@@ -293,6 +297,7 @@ impl Default for Config {
                 n_epochs: 10,
                 n_minibatches: 32,
                 clip_coef: 0.2,
+                anneal_clip: false,
                 clip_value_loss: true,
                 ent_coef: 0.0,
                 vf_coef: 0.5,

@@ -72,6 +72,7 @@ pub(crate) fn metrics_line(
     m.insert("charts/episodes".into(), json!(window.returns.len()));
     m.insert("charts/failures".into(), json!(window.failures));
     m.insert("charts/learning_rate".into(), json!(s.learning_rate));
+    m.insert("charts/clip_coef".into(), json!(s.clip_coef));
     m.insert("charts/sps".into(), json!(sps));
     m.insert("losses/policy".into(), json!(s.policy_loss));
     m.insert("losses/value".into(), json!(s.value_loss));

@@ -41,6 +41,8 @@ pub struct UpdateStats {
     pub minibatch_steps: usize,
     /// Learning rate used.
     pub learning_rate: f64,
+    /// The clipping coefficient used.
+    pub clip_coef: f32,
 }
 
 /// The trainable actor-critic with its optimiser.
@@ -85,12 +87,15 @@ impl PpoLearner {
         self.model.valid()
     }
 
-    /// Runs `config.n_epochs` epochs of minibatch updates on `batch` at learning rate `lr`.
+    /// Runs `config.n_epochs` epochs of minibatch updates on `batch` at learning rate `lr`, with
+    /// the surrogate (and, if clipped, the value loss) clipped at `clip` (`config.clip_coef`,
+    /// or its annealed value).
     pub fn update(
         &mut self,
         batch: &Batch,
         config: &PpoConfig,
         lr: f64,
+        clip: f32,
         rng: &mut impl Rng,
     ) -> Result<UpdateStats> {
         let n = batch.len();
@@ -101,6 +106,7 @@ impl PpoLearner {
         let mut indices: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats {
             learning_rate: lr,
+            clip_coef: clip,
             ..UpdateStats::default()
         };
         'epochs: for _ in 0..config.n_epochs {
@@ -131,7 +137,7 @@ impl PpoLearner {
                     returns,
                     rows,
                     observation_dim: obs_dim,
-                    clip_coef: config.clip_value_loss.then_some(config.clip_coef),
+                    clip_coef: config.clip_value_loss.then_some(clip),
                     vf_coef: config.vf_coef,
                     device: self.device.clone(),
                 };
@@ -144,7 +150,7 @@ impl PpoLearner {
                     rows,
                     observation_dim: obs_dim,
                     action_dim: act_dim,
-                    clip_coef: config.clip_coef,
+                    clip_coef: clip,
                     ent_coef: config.ent_coef,
                     device: self.device.clone(),
                 };
@@ -169,7 +175,7 @@ impl PpoLearner {
                 let mut clipped = 0usize;
                 for (r, lr_) in actor.ratios.iter().zip(&actor.log_ratios) {
                     kl += (r - 1.0) - lr_;
-                    if (r - 1.0).abs() > config.clip_coef {
+                    if (r - 1.0).abs() > clip {
                         clipped += 1;
                     }
                 }
@@ -461,7 +467,7 @@ mod tests {
             let mut config = config.clone();
             config.learner_threads = threads;
             let stats = learner
-                .update(&batch, &config, 1e-2, &mut rng)
+                .update(&batch, &config, 1e-2, config.clip_coef, &mut rng)
                 .expect("update");
             (before, parameters(&learner.model), stats)
         };
