@@ -366,7 +366,14 @@ impl<'a> Session<'a> {
 
     /// Writes a resume point at the current step, when the run can resume.
     fn save_resume_point(&mut self, state: &LoopState) -> Result<bool> {
-        if !self.resumable {
+        // Before the first control step the instances have not been spawned and nothing has
+        // happened that a resume could keep: such a run starts again from its beginning.
+        let stepped = self
+            .app
+            .world()
+            .get_resource::<StepCounters>()
+            .is_some_and(|c| c.env_steps_total > 0);
+        if !self.resumable || !stepped {
             return Ok(false);
         }
         let length = |name: &str| std::fs::metadata(self.run_dir.join(name)).map_or(0, |m| m.len());
@@ -485,6 +492,8 @@ impl<'a> Session<'a> {
                     self.run_dir.display(),
                     if saved {
                         " (a resume point was written there)"
+                    } else if counters.env_steps_total == 0 {
+                        " (before its first step: it starts again from its beginning)"
                     } else {
                         ""
                     }

@@ -75,8 +75,25 @@ fn wait_for(path: &Path, child: &mut Child) {
 fn succeeds(args: &[&str]) -> String {
     let res = coachnet(args);
     let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
-    assert!(res.status.success(), "{args:?}: {stderr}");
+    assert!(
+        res.status.success(),
+        "{args:?}: {stderr}{}",
+        logs_named_in(&stderr)
+    );
     stderr
+}
+
+/// The job logs that `stderr` points to, so that a failed job's own error is in the message.
+fn logs_named_in(stderr: &str) -> String {
+    stderr
+        .split_whitespace()
+        .map(|word| word.trim_end_matches([';', ',']))
+        .filter(|word| word.ends_with(".log"))
+        .filter_map(|path| {
+            let log = std::fs::read_to_string(path).ok()?;
+            Some(format!("\n--- {path}:\n{log}"))
+        })
+        .collect()
 }
 
 #[test]
@@ -249,6 +266,58 @@ fn killed_arms_resume_to_the_evaluations_of_uninterrupted_ones_and_a_corrupt_poi
     run(&job(&whole, "vmc-seed-1"));
     let evaluations = |root: &Path| std::fs::read(root.join("seed-1/vmc/evaluations.jsonl"));
     assert_eq!(evaluations(&killed).unwrap(), evaluations(&whole).unwrap());
+}
+
+#[test]
+fn a_job_stopped_before_its_first_step_starts_again_from_its_beginning() {
+    use std::os::unix::process::CommandExt;
+    let stopped = temp_dir("jobs-stopped-at-start");
+    let whole = temp_dir("jobs-stopped-at-start-whole");
+    // A long held-out evaluation at step 0, so that Ctrl-C lands before the first step.
+    let mut plan = smoke_args(&stopped, &["--plan"]);
+    plan[4] = "1";
+    plan.extend([
+        "--set",
+        "experiment.eval_episodes=100",
+        "--set",
+        r#"experiment.arms=["vmc"]"#,
+    ]);
+    succeeds(&plan);
+    let dir = stopped.to_str().unwrap();
+    succeeds(&["job", dir, "stage1-seed-1", "--quiet"]);
+    let copied = Command::new("cp")
+        .args(["-a", &format!("{dir}/."), whole.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(["job", dir, "vmc-seed-1", "--quiet"])
+        .process_group(0)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for(&stopped.join("seed-1/vmc/config.toml"), &mut child);
+    let pid = child.id().to_string();
+    let (succeeded, stderr) = interrupt(child, &pid);
+    assert!(!succeeded);
+    assert!(
+        stderr.contains("at 0 of 3000") && stderr.contains("starts again from its beginning"),
+        "{stderr}"
+    );
+    assert!(resume_point_absent(&stopped.join("seed-1/vmc")));
+    let stderr = succeeds(&["job", dir, "vmc-seed-1", "--quiet"]);
+    assert!(!stderr.contains("resuming"), "{stderr}");
+    succeeds(&["job", whole.to_str().unwrap(), "vmc-seed-1", "--quiet"]);
+    let evaluations = |root: &Path| std::fs::read(root.join("seed-1/vmc/evaluations.jsonl"));
+    assert_eq!(evaluations(&stopped).unwrap(), evaluations(&whole).unwrap());
+}
+
+/// Whether `run` holds no resume point under any of its names.
+fn resume_point_absent(run: &Path) -> bool {
+    ["resume", "resume.new", "resume.old"]
+        .iter()
+        .all(|name| !run.join(name).exists())
 }
 
 #[test]
