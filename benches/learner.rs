@@ -30,6 +30,7 @@ fn main() {
         action_dim: act_dim,
         hidden: config.policy.hidden.clone(),
         activation: config.policy.activation,
+        gsde: config.policy.gsde,
     };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
     println!(
@@ -41,7 +42,13 @@ fn main() {
     );
     for mb in [64usize, 128, 256, 512, 1024] {
         let device = Device::flex().autodiff();
-        let model = ActorCritic::new(&shape, -0.5, &mut rng, &device);
+        let model = ActorCritic::new(
+            &shape,
+            config.policy.init_log_std,
+            config.policy.orthogonal_init,
+            &mut rng,
+            &device,
+        );
         let mut learner = PpoLearner::new(model, &config.ppo, device, obs_dim, act_dim);
         let n = mb * 8;
         let batch = Batch {

@@ -388,7 +388,13 @@ impl Checkpoint {
         let device = Device::flex().autodiff();
         // Initial values are overwritten by the record; the seed does not matter.
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
-        let fresh = ActorCritic::new(&m.shape, config.policy.init_log_std, &mut rng, &device);
+        let fresh = ActorCritic::new(
+            &m.shape,
+            config.policy.init_log_std,
+            true,
+            &mut rng,
+            &device,
+        );
         let record = ModuleRecord::load(self.dir.join(POLICY_FILE))
             .map_err(|e| Error::checkpoint(self.dir.join(POLICY_FILE), format!("corrupt: {e}")))?;
         let model = fresh

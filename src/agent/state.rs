@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Config, PpoConfig};
 use crate::env::EnvSpec;
 use crate::error::{Error, Result};
+use crate::rl::gsde::ExplorationMatrices;
 use crate::rl::normalize::{RewardScaler, RunningMeanStd};
 use crate::rl::policy::{ActorCritic, PolicyShape};
 use crate::rl::ppo::learner::{PpoLearner, UpdateStats};
@@ -69,8 +70,12 @@ pub struct AgentState {
     pub obs_stats: RunningMeanStd,
     /// Reward scaling statistics.
     pub reward_scaler: RewardScaler,
-    /// Action noise.
+    /// Action noise (and gSDE's exploration matrices).
     pub action_rng: Xoshiro256PlusPlus,
+    /// gSDE's per-instance exploration matrices (unused without gSDE).
+    pub exploration: ExplorationMatrices,
+    /// Steps an instance holds its gSDE matrix (`policy.gsde_resample_every`).
+    pub gsde_resample_every: usize,
     /// Minibatch shuffling.
     pub update_rng: Xoshiro256PlusPlus,
     /// Accepted transitions since the last update.
@@ -93,12 +98,14 @@ impl AgentState {
             action_dim: spec.action_dim,
             hidden: config.policy.hidden.clone(),
             activation: config.policy.activation,
+            gsde: config.policy.gsde,
         };
         let train_device = Device::flex().autodiff();
         let mut init_rng = Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0x1417));
         let model = ActorCritic::new(
             &shape,
             config.policy.init_log_std,
+            config.policy.orthogonal_init,
             &mut init_rng,
             &train_device,
         );
@@ -146,6 +153,8 @@ impl AgentState {
             obs_stats,
             reward_scaler,
             action_rng: Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0xac7)),
+            exploration: ExplorationMatrices::new(config.n_envs),
+            gsde_resample_every: config.policy.gsde_resample_every,
             update_rng: Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0x0dd)),
             rollout: Rollout::new(config.n_envs),
             pending: vec![Vec::new(); config.n_envs],
@@ -153,6 +162,14 @@ impl AgentState {
             total_steps: config.total_steps,
             committed: 0,
         })
+    }
+
+    /// Continues this agent (weights, optimiser state, normalisers, generators) under `config`'s
+    /// hyperparameters and step budget (for annealing), as a run started from a checkpoint does.
+    pub fn continue_under(&mut self, config: &Config) {
+        self.ppo = config.ppo.clone();
+        self.total_steps = config.total_steps;
+        self.gsde_resample_every = config.policy.gsde_resample_every;
     }
 
     /// Normalises an observation with the current (not updated) statistics.
@@ -222,10 +239,12 @@ impl AgentState {
         }
     }
 
-    /// Replaces the acting snapshot after the learner changed.
+    /// Replaces the acting snapshot after the learner changed; a new rollout begins, so gSDE's
+    /// exploration matrices are drawn again from the new deviations.
     pub fn refresh_acting_model(&mut self) {
         if let Some(learner) = &self.learner {
             self.acting = learner.acting_model();
+            self.exploration.clear();
         }
     }
 }

@@ -25,7 +25,7 @@ use rand::Rng;
 use rand::RngExt;
 
 use crate::config::{Activation, CoachKind};
-use crate::rl::policy::{Mlp, linear_orthogonal, tanh};
+use crate::rl::policy::{LayerInit, Mlp, linear_orthogonal, tanh};
 
 /// `sigmoid(x) = 1 / (1 + exp(-x))`, with `x` clamped to +/- 30 to keep `exp` finite.
 pub fn sigmoid<const D: usize>(x: Tensor<D>) -> Tensor<D> {
@@ -217,8 +217,10 @@ impl CoachModel {
                 classifier,
                 1,
                 Activation::Relu,
-                sqrt2,
-                1.0,
+                LayerInit::Orthogonal {
+                    hidden_gain: sqrt2,
+                    head_gain: 1.0,
+                },
                 rng,
                 device,
             )

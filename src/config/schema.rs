@@ -180,8 +180,21 @@ pub struct PolicyConfig {
     pub hidden: Vec<usize>,
     /// Hidden activation: `tanh` or `relu`.
     pub activation: Activation,
-    /// Initial log standard deviation of the action distribution (state-independent).
+    /// Initial log standard deviation of the action distribution (state-independent), or with
+    /// `gsde` of every entry of the exploration matrix.
     pub init_log_std: f32,
+    /// Generalized state-dependent exploration (Raffin et al. 2021; Stable-Baselines3's
+    /// `use_sde`): the action noise is `latent(s) @ E`, a linear function of the actor's last
+    /// hidden layer through a random matrix `E[i, j] ~ N(0, exp(log_std[i, j])^2)` that is held
+    /// for `gsde_resample_every` steps, so exploration is smooth in time and state.
+    pub gsde: bool,
+    /// Control steps an instance keeps its exploration matrix before drawing a new one (SB3's
+    /// `sde_sample_freq`); 0 draws only at the start of each rollout. Every PPO update starts a
+    /// new rollout, whose matrices are drawn from the updated deviations.
+    pub gsde_resample_every: usize,
+    /// Orthogonal initialisation (CleanRL's, and Stable-Baselines3's `ortho_init`); otherwise
+    /// PyTorch's default uniform ranges, as rl-baselines3-zoo's PyBullet presets use.
+    pub orthogonal_init: bool,
 }
 
 /// PPO hyperparameters, named as in CleanRL's `ppo_continuous_action.py`.
@@ -287,6 +300,9 @@ impl Default for Config {
                 hidden: vec![64, 64],
                 activation: Activation::Tanh,
                 init_log_std: 0.0,
+                gsde: false,
+                gsde_resample_every: 0,
+                orthogonal_init: true,
             },
             ppo: PpoConfig {
                 n_steps: 256,

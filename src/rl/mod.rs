@@ -1,7 +1,8 @@
-//! PPO as plain maths over burn tensors, with no Bevy: the Gaussian actor-critic ([`policy`]),
-//! observation and reward normalisation ([`normalize`]), the rollout and GAE ([`rollout`]), and
-//! the losses and the update ([`ppo`]).
+//! PPO as plain maths over burn tensors, with no Bevy: the Gaussian actor-critic ([`policy`])
+//! and its state-dependent exploration ([`gsde`]), observation and reward normalisation
+//! ([`normalize`]), the rollout and GAE ([`rollout`]), and the losses and the update ([`ppo`]).
 
+pub mod gsde;
 pub mod normalize;
 pub mod policy;
 pub mod ppo;

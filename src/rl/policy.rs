@@ -1,19 +1,23 @@
 //! The Gaussian MLP actor-critic.
 //!
 //! Actor and critic are separate MLPs of the same hidden shape (CleanRL's
-//! `ppo_continuous_action.py`). The action distribution is a diagonal Gaussian with a
-//! state-independent, learned log standard deviation. Weights are initialised orthogonally from
+//! `ppo_continuous_action.py`). The action distribution is a diagonal Gaussian whose mean is the
+//! actor's output and whose standard deviation is either a learned, state-independent vector or,
+//! with generalized state-dependent exploration (gSDE, Raffin et al. 2021, Stable-Baselines3's
+//! `use_sde`), a function of the actor's last hidden layer: see [`gsde`](crate::rl::gsde). Weights are initialised orthogonally from
 //! the run's own random generator (gain sqrt(2) for hidden layers, 0.01 for the actor head, 1 for
-//! the critic head, zero biases), so initialisation is reproducible and independent of any global
+//! the critic head, zero biases), or with PyTorch's default uniform ranges where a preset follows
+//! Stable-Baselines3's `ortho_init = False`, so initialisation is reproducible and independent of any global
 //! backend seed.
 
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, TensorData};
-use rand::Rng;
+use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::config::Activation;
+use crate::rl::gsde::GSDE_VARIANCE_FLOOR;
 
 impl Activation {
     fn apply<const D: usize>(self, x: Tensor<D>) -> Tensor<D> {
@@ -49,16 +53,13 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    /// Builds `input -> hidden... -> output` with orthogonal weights: gain `hidden_gain` for the
-    /// hidden layers and `head_gain` for the output layer.
-    #[allow(clippy::too_many_arguments)]
+    /// Builds `input -> hidden... -> output`, its layers initialised as `init` says.
     pub fn new(
         input: usize,
         hidden: &[usize],
         output: usize,
         activation: Activation,
-        hidden_gain: f32,
-        head_gain: f32,
+        init: LayerInit,
         rng: &mut impl Rng,
         device: &Device,
     ) -> Self {
@@ -67,9 +68,17 @@ impl Mlp {
         widths.push(output);
         let n = widths.len() - 1;
         let layers = (0..n)
-            .map(|i| {
-                let gain = if i + 1 == n { head_gain } else { hidden_gain };
-                linear_orthogonal(widths[i], widths[i + 1], gain, rng, device)
+            .map(|i| match init {
+                LayerInit::Orthogonal {
+                    hidden_gain,
+                    head_gain,
+                } => {
+                    let gain = if i + 1 == n { head_gain } else { hidden_gain };
+                    linear_orthogonal(widths[i], widths[i + 1], gain, rng, device)
+                }
+                LayerInit::FanInUniform => {
+                    linear_fan_in_uniform(widths[i], widths[i + 1], rng, device)
+                }
             })
             .collect();
         Mlp { layers, activation }
@@ -77,15 +86,53 @@ impl Mlp {
 
     /// `[B, input] -> [B, output]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.forward_with_latent(x).1
+    }
+
+    /// The last hidden layer's activations and the output: `[B, input] -> ([B, hidden_last],
+    /// [B, output])`.
+    pub fn forward_with_latent(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let last = self.layers.len() - 1;
         let mut x = x;
-        for (i, layer) in self.layers.iter().enumerate() {
-            x = layer.forward(x);
-            if i != last {
-                x = self.activation.apply(x);
-            }
+        for layer in &self.layers[..last] {
+            x = self.activation.apply(layer.forward(x));
         }
-        x
+        let out = self.layers[last].forward(x.clone());
+        (x, out)
+    }
+}
+
+/// How an [`Mlp`]'s layers start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LayerInit {
+    /// Orthogonal weights scaled by `hidden_gain` (hidden layers) or `head_gain` (the output
+    /// layer), zero biases: CleanRL's and Stable-Baselines3's `ortho_init`.
+    Orthogonal {
+        /// Gain of the hidden layers.
+        hidden_gain: f32,
+        /// Gain of the output layer.
+        head_gain: f32,
+    },
+    /// Weights and biases uniform in `+/- 1 / sqrt(fan_in)`: PyTorch's `nn.Linear` default,
+    /// which Stable-Baselines3 keeps with `ortho_init = False`.
+    FanInUniform,
+}
+
+/// A linear layer with weights and bias uniform in `+/- 1 / sqrt(d_input)` (PyTorch's default).
+pub fn linear_fan_in_uniform(
+    d_input: usize,
+    d_output: usize,
+    rng: &mut impl Rng,
+    device: &Device,
+) -> Linear {
+    let bound = 1.0 / (d_input as f32).sqrt();
+    let mut uniform =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
+    let weight = uniform(d_input * d_output);
+    let bias = uniform(d_output);
+    Linear {
+        weight: Param::from_data(TensorData::new(weight, [d_input, d_output]), device),
+        bias: Some(Param::from_data(TensorData::new(bias, [d_output]), device)),
     }
 }
 
@@ -159,8 +206,12 @@ pub struct ActorCritic {
     pub actor: Mlp,
     /// Value function, `[B, obs] -> [B, 1]`.
     pub critic: Mlp,
-    /// State-independent log standard deviation, `[act]`.
+    /// Log standard deviations: `[act]` for a state-independent Gaussian; with gSDE, those of
+    /// the exploration matrix's entries, `[latent * act]` (row-major `[latent, act]`, where
+    /// `latent` is the actor's last hidden width).
     pub log_std: Param<Tensor<1>>,
+    #[module(skip)]
+    gsde: bool,
 }
 
 /// Network shape, fixed when the agent is created and stored with checkpoints.
@@ -174,25 +225,55 @@ pub struct PolicyShape {
     pub hidden: Vec<usize>,
     /// Hidden activation.
     pub activation: Activation,
+    /// Generalized state-dependent exploration (see [`gsde`](crate::rl::gsde)).
+    #[serde(default)]
+    pub gsde: bool,
+}
+
+impl PolicyShape {
+    /// Width of the actor's last hidden layer, the features gSDE's noise is a function of.
+    pub fn latent_dim(&self) -> usize {
+        *self.hidden.last().expect("a policy has a hidden layer")
+    }
+
+    /// Length of the `log_std` parameter.
+    pub fn log_std_len(&self) -> usize {
+        if self.gsde {
+            self.latent_dim() * self.action_dim
+        } else {
+            self.action_dim
+        }
+    }
 }
 
 impl ActorCritic {
-    /// A freshly initialised actor-critic.
+    /// A freshly initialised actor-critic: orthogonal layers (gain sqrt(2) for hidden layers,
+    /// 0.01 for the actor head, 1 for the critic head) when `orthogonal`, otherwise PyTorch's
+    /// default [`LayerInit::FanInUniform`].
     pub fn new(
         shape: &PolicyShape,
         init_log_std: f32,
+        orthogonal: bool,
         rng: &mut impl Rng,
         device: &Device,
     ) -> Self {
         let activation = shape.activation;
-        let sqrt2 = std::f32::consts::SQRT_2;
+        let init = |head_gain: f32| {
+            if orthogonal {
+                LayerInit::Orthogonal {
+                    hidden_gain: std::f32::consts::SQRT_2,
+                    head_gain,
+                }
+            } else {
+                LayerInit::FanInUniform
+            }
+        };
         let actor = Mlp::new(
             shape.observation_dim,
             &shape.hidden,
             shape.action_dim,
             activation,
-            sqrt2,
-            0.01,
+            init(0.01),
             rng,
             device,
         );
@@ -201,20 +282,23 @@ impl ActorCritic {
             &shape.hidden,
             1,
             activation,
-            sqrt2,
-            1.0,
+            init(1.0),
             rng,
             device,
         );
-        let log_std = Param::from_data(
-            TensorData::new(vec![init_log_std; shape.action_dim], [shape.action_dim]),
-            device,
-        );
+        let n = shape.log_std_len();
+        let log_std = Param::from_data(TensorData::new(vec![init_log_std; n], [n]), device);
         ActorCritic {
             actor,
             critic,
             log_std,
+            gsde: shape.gsde,
         }
+    }
+
+    /// Whether the standard deviation is gSDE's, a function of the actor's latent features.
+    pub fn is_gsde(&self) -> bool {
+        self.gsde
     }
 
     /// Action means, `[B, obs] -> [B, act]`.
@@ -222,30 +306,61 @@ impl ActorCritic {
         self.actor.forward(obs)
     }
 
+    /// The actor's last hidden activations and the action means, `[B, obs] -> ([B, latent],
+    /// [B, act])`.
+    pub fn latent_and_mean(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        self.actor.forward_with_latent(obs)
+    }
+
+    /// Per-row log standard deviations, `[B, act]`: the state-independent vector broadcast,
+    /// or gSDE's `0.5 ln(latent^2 @ exp(log_std)^2 + floor)` with the latent features detached
+    /// (Stable-Baselines3's default `learn_features = False`: the noise does not shape them).
+    fn row_log_std(&self, latent: Tensor<2>, batch: usize, act: usize) -> Tensor<2> {
+        let log_std = self.log_std.val();
+        if self.gsde {
+            let latent_dim = latent.dims()[1];
+            let variance_weights = log_std.mul_scalar(2.0).exp().reshape([latent_dim, act]);
+            latent
+                .detach()
+                .square()
+                .matmul(variance_weights)
+                .add_scalar(GSDE_VARIANCE_FLOOR)
+                .log()
+                .mul_scalar(0.5)
+        } else {
+            log_std.unsqueeze_dim::<2>(0).expand([batch, act])
+        }
+    }
+
     /// State values, `[B, obs] -> [B]`.
     pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
         self.critic.forward(obs).squeeze_dim::<1>(1)
     }
 
-    /// Log-probabilities of `actions` under the current policy and the (state-independent)
-    /// entropy: `[B, obs], [B, act] -> ([B], [1])`.
+    /// Log-probabilities of `actions` under the current policy and the entropy, averaged over
+    /// the batch (constant across it without gSDE): `[B, obs], [B, act] -> ([B], [1])`.
     pub fn log_prob_and_entropy(
         &self,
         obs: Tensor<2>,
         actions: Tensor<2>,
     ) -> (Tensor<1>, Tensor<1>) {
-        let mean = self.mean(obs);
-        let log_std = self.log_std.val();
+        let (latent, mean) = self.latent_and_mean(obs);
         let [batch, act] = mean.dims();
-        let log_std_b = log_std.clone().unsqueeze_dim::<2>(0).expand([batch, act]);
-        let z = (actions - mean) / log_std_b.clone().exp();
-        let log_prob = (z.square().mul_scalar(-0.5) - log_std_b)
+        let log_std = self.row_log_std(latent, batch, act);
+        let z = (actions - mean) / log_std.clone().exp();
+        let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
+        let log_prob = (z.square().mul_scalar(-0.5) - log_std.clone())
             .sum_dim(1)
             .squeeze_dim::<1>(1)
-            .sub_scalar(0.5 * (2.0 * std::f32::consts::PI).ln() * act as f32);
-        let entropy = log_std
-            .add_scalar(0.5 + 0.5 * (2.0 * std::f32::consts::PI).ln())
-            .sum();
+            .sub_scalar(half_log_2pi * act as f32);
+        let entropy = if self.gsde {
+            log_std
+                .add_scalar(0.5 + half_log_2pi)
+                .sum()
+                .div_scalar(batch as f32)
+        } else {
+            self.log_std.val().add_scalar(0.5 + half_log_2pi).sum()
+        };
         (log_prob, entropy)
     }
 }
@@ -325,6 +440,21 @@ mod tests {
     }
 
     #[test]
+    fn fan_in_uniform_layers_stay_in_pytorchs_range() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(6);
+        let layer = linear_fan_in_uniform(16, 200, &mut rng, &Device::flex());
+        let weights = to_vec(layer.weight.val());
+        let bias = to_vec1(layer.bias.unwrap().val());
+        // Bound 1 / sqrt(16) = 0.25; a uniform's variance is bound^2 / 3.
+        for w in weights.iter().chain(&bias) {
+            assert!(w.abs() < 0.25, "{w}");
+        }
+        let variance = weights.iter().map(|w| w * w).sum::<f32>() / weights.len() as f32;
+        assert!((variance / (0.0625 / 3.0) - 1.0).abs() < 0.05, "{variance}");
+        assert!(bias.iter().any(|b| *b != 0.0), "biases are drawn too");
+    }
+
+    #[test]
     fn fast_tanh_matches_tanh() {
         let device = Device::flex();
         let xs: Vec<f32> = (-400..=400).map(|i| i as f32 * 0.05).collect();
@@ -362,8 +492,9 @@ mod tests {
             action_dim: 2,
             hidden: vec![8],
             activation: crate::config::Activation::Tanh,
+            gsde: false,
         };
-        let model = ActorCritic::new(&shape, -0.5, &mut rng, &device);
+        let model = ActorCritic::new(&shape, -0.5, true, &mut rng, &device);
         let obs = vec![0.1, -0.2, 0.3, 1.0, 0.5, -1.0];
         let actions = vec![0.3, -0.1, -0.7, 0.9];
         let mean = to_vec(model.mean(tensor2(obs.clone(), 2, 3, &device)));
@@ -383,5 +514,54 @@ mod tests {
         // Entropy of a 2-D Gaussian with log std -0.5: 2 * (0.5 + 0.5 ln 2pi - 0.5).
         let expected = 2.0 * (0.5 * (2.0 * std::f32::consts::PI).ln());
         assert!((to_vec1(entropy)[0] - expected).abs() < 1e-5);
+    }
+
+    #[test]
+    fn gsde_log_prob_and_entropy_match_the_cpu_formula_and_train_the_deviations() {
+        use crate::rl::gsde::gsde_log_std;
+        let device = Device::flex();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let shape = PolicyShape {
+            observation_dim: 3,
+            action_dim: 2,
+            hidden: vec![8, 4],
+            activation: crate::config::Activation::Relu,
+            gsde: true,
+        };
+        assert_eq!(shape.log_std_len(), 8);
+        let model = ActorCritic::new(&shape, -1.0, true, &mut rng, &device);
+        assert!(model.is_gsde());
+        assert_eq!(model.log_std.val().dims(), [8]);
+        let obs = vec![0.1, -0.2, 0.3, 1.0, 0.5, -1.0];
+        let actions = vec![0.3, -0.1, -0.7, 0.9];
+        let (latent, mean) = model.latent_and_mean(tensor2(obs.clone(), 2, 3, &device));
+        let (latent, mean) = (to_vec(latent), to_vec(mean));
+        let (lp, entropy) = model.log_prob_and_entropy(
+            tensor2(obs.clone(), 2, 3, &device),
+            tensor2(actions.clone(), 2, 2, &device),
+        );
+        let lp = to_vec1(lp);
+        let log_std = vec![-1.0; 8];
+        let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
+        let mut entropy_sum = 0.0;
+        for b in 0..2 {
+            let row = gsde_log_std(&latent[b * 4..b * 4 + 4], &log_std, 2);
+            entropy_sum += row.iter().map(|l| 0.5 + half_log_2pi + l).sum::<f32>();
+            let cpu = gaussian_log_prob(&actions[b * 2..b * 2 + 2], &mean[b * 2..b * 2 + 2], &row);
+            assert!((cpu - lp[b]).abs() < 1e-4, "{cpu} vs {}", lp[b]);
+        }
+        assert!((to_vec1(entropy)[0] - entropy_sum / 2.0).abs() < 1e-4);
+        // The exploration deviations get a finite, non-zero gradient.
+        let ad = Device::flex().autodiff();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let model = ActorCritic::new(&shape, -1.0, true, &mut rng, &ad);
+        let (lp, _) =
+            model.log_prob_and_entropy(tensor2(obs, 2, 3, &ad), tensor2(actions, 2, 2, &ad));
+        let grads = lp.sum().backward();
+        let g = to_vec1(model.log_std.grad(&grads).unwrap());
+        assert!(
+            g.iter().all(|v| v.is_finite()) && g.iter().any(|v| *v != 0.0),
+            "{g:?}"
+        );
     }
 }

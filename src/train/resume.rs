@@ -6,7 +6,7 @@
 //! - `checkpoint/`: a full checkpoint (the agent's networks, optimiser, normalisers and
 //!   generators; CoachNet with its optimisers, generator and episode store);
 //! - `state.cbor`: the rest of the run's state: the rollout and the transitions awaiting a
-//!   verdict, every instance's episode, CoachNet trace and action tape, the step counters, the
+//!   verdict, gSDE's exploration matrices, every instance's episode, CoachNet trace and action tape, the step counters, the
 //!   acceptance rule, the Judge's generator, the scenario source (PLR's buffer), CoachNet's
 //!   fine-tuning clock, and the driver's own state (the episode window, the last 100 returns,
 //!   the next checkpoint, how far `metrics.jsonl` and `evaluations.jsonl` had got).
@@ -38,6 +38,7 @@ use crate::episode::{ActionTape, Episode, Resimulating, Sampler, ScenarioSource,
 use crate::error::{Error, Result};
 use crate::eval::EvalReport;
 use crate::pipeline::judge::JudgeRng;
+use crate::rl::gsde::ExplorationMatrices;
 use crate::rl::normalize::RewardScaler;
 use crate::rl::rollout::Rollout;
 use crate::train::checkpoints::save_checkpoint_to;
@@ -105,6 +106,9 @@ struct ResumeState {
     pending: Vec<Vec<PendingTransition>>,
     reward_scaler: RewardScaler,
     committed: u64,
+    /// gSDE's exploration matrices (absent, so empty, in points of runs without gSDE).
+    #[serde(default)]
+    exploration: ExplorationMatrices,
     instances: Vec<InstancePoint>,
     sampler: Sampler,
     judge_rng: Xoshiro256PlusPlus,
@@ -268,6 +272,7 @@ fn capture(
         pending: agent.pending.clone(),
         reward_scaler: agent.reward_scaler.clone(),
         committed: agent.committed,
+        exploration: agent.exploration.clone(),
         instances: rows.into_iter().map(|row| row.1).collect(),
         sampler,
         judge_rng,
@@ -372,9 +377,9 @@ pub(crate) fn restore(
     resimulate(app, &state.instances, spec.action_dim, &dir)?;
 
     let mut agent = checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?;
-    agent.ppo = config.ppo.clone();
-    agent.total_steps = config.total_steps;
+    agent.continue_under(config);
     agent.reward_scaler = state.reward_scaler;
+    agent.exploration = state.exploration;
     agent.rollout = state.rollout;
     agent.pending = state.pending;
     agent.committed = state.committed;

@@ -304,8 +304,7 @@ impl<'a> Session<'a> {
                     // The weights, optimiser state, normalisers and generators continue; the
                     // hyperparameters and the step budget (for annealing) are this run's.
                     let mut agent = checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?;
-                    agent.ppo = config.ppo.clone();
-                    agent.total_steps = config.total_steps;
+                    agent.continue_under(config);
                     agent
                 }
                 None => AgentState::new(config, spec, AgentMode::Train)?,

@@ -175,6 +175,11 @@ fn killed_arms_resume_to_the_evaluations_of_uninterrupted_ones_and_a_corrupt_poi
         "experiment.checkpoint_every=2000",
         "--set",
         r#"experiment.arms=["vmc", "adv", "plr"]"#,
+        // gSDE's exploration matrices are part of what a resume puts back.
+        "--set",
+        "policy.gsde=true",
+        "--set",
+        "policy.gsde_resample_every=4",
     ];
     let args = |out: &Path, extra: &[&str]| -> Vec<String> {
         let mut args: Vec<String> = smoke_args(out, extra)

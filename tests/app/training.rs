@@ -126,6 +126,52 @@ fn same_config_and_seed_give_the_same_run() {
 }
 
 #[test]
+fn a_gsde_run_is_reproducible_explores_otherwise_and_its_checkpoint_evaluates() {
+    let gsde = |seed: &str| {
+        Config::resolve(
+            "smoke",
+            &[
+                "policy.gsde=true".into(),
+                "policy.gsde_resample_every=4".into(),
+                format!("seed={seed}"),
+            ],
+        )
+        .unwrap()
+    };
+    let a = train_smoke("gsde-a", &gsde("1"));
+    let b = train_smoke("gsde-b", &gsde("1"));
+    let ma = read_jsonl(&a.join("metrics.jsonl"));
+    assert!(!ma.is_empty());
+    assert_eq!(ma, read_jsonl(&b.join("metrics.jsonl")));
+    // Its entropy is gSDE's (state-dependent), not the state-independent Gaussian's.
+    let gaussian = train_smoke("gsde-off", &smoke());
+    let entropy = |rows: &[Value]| rows[0]["losses/entropy"].as_f64().unwrap();
+    assert_ne!(
+        entropy(&ma),
+        entropy(&read_jsonl(&gaussian.join("metrics.jsonl")))
+    );
+    // The checkpoint holds the exploration deviations' shape and loads as a gSDE policy.
+    let ckpt = checkpoint::load(&a).unwrap();
+    assert!(ckpt.manifest.shape.gsde);
+    let agent = ckpt
+        .to_agent(
+            &coachnet::env::Environment::spec(&coachnet::envs::cartpole::CartPole::default()),
+            1,
+            AgentMode::Evaluate,
+        )
+        .unwrap();
+    assert!(agent.acting.is_gsde());
+    assert_eq!(
+        agent.acting.log_std.val().dims(),
+        [ckpt.manifest.shape.log_std_len()]
+    );
+    let env = builtin("cartpole").unwrap();
+    let physics = coachnet::env::PhysicsSettings::from_config(&ckpt.config.physics);
+    let report = evaluate_checkpoint(&env, &ckpt, 4, 500, 2, physics).unwrap();
+    assert_eq!(report.episodes, 4);
+}
+
+#[test]
 fn evaluation_does_not_depend_on_the_number_of_parallel_instances() {
     let dir = train_smoke("eval-par", &smoke());
     let ckpt = checkpoint::load(&dir).unwrap();

@@ -442,6 +442,7 @@ mod tests {
             action_dim: 2,
             hidden: vec![8, 8],
             activation: crate::config::Activation::Tanh,
+            gsde: false,
         };
         let mut data_rng = Xoshiro256PlusPlus::seed_from_u64(7);
         let n = 32;
@@ -461,7 +462,7 @@ mod tests {
         let run = |threads: usize| {
             let device = Device::flex().autodiff();
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
-            let model = ActorCritic::new(&shape, -0.5, &mut rng, &device);
+            let model = ActorCritic::new(&shape, -0.5, true, &mut rng, &device);
             let before = parameters(&model);
             let mut learner = PpoLearner::new(model, &config, device, 4, 2);
             let mut config = config.clone();
