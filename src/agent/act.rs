@@ -68,11 +68,10 @@ pub fn act(
     for (slot, &i) in running.iter().enumerate() {
         let (instance, _, _, obs, action, step) = &mut rows[i];
         let mean = &means[slot * act_dim..(slot + 1) * act_dim];
-        // Per-dimension log std at this state, and the sample.
-        let (row_log_std, sample): (Vec<f32>, Vec<f32>) = if gsde {
+        // The sample and its log-probability under this state's deviations.
+        let (sample, log_prob) = if gsde {
             let latent = &latents[slot * latent_dim..(slot + 1) * latent_dim];
-            let row_log_std = gsde_log_std(latent, &log_std, act_dim);
-            let sample = if stochastic {
+            let sample: Vec<f32> = if stochastic {
                 let matrix = agent.exploration.for_step(
                     instance.index,
                     &log_std,
@@ -84,9 +83,11 @@ pub fn act(
             } else {
                 mean.to_vec()
             };
-            (row_log_std, sample)
+            let row_log_std = gsde_log_std(latent, &log_std, act_dim);
+            let log_prob = gaussian_log_prob(&sample, mean, &row_log_std);
+            (sample, log_prob)
         } else {
-            let sample = if stochastic {
+            let sample: Vec<f32> = if stochastic {
                 mean.iter()
                     .zip(&log_std)
                     .map(|(m, ls)| {
@@ -97,12 +98,13 @@ pub fn act(
             } else {
                 mean.to_vec()
             };
-            (log_std.clone(), sample)
+            let log_prob = gaussian_log_prob(&sample, mean, &log_std);
+            (sample, log_prob)
         };
         for (a, s) in action.0.iter_mut().zip(&sample) {
             *a = s.clamp(-1.0, 1.0);
         }
-        step.log_prob = gaussian_log_prob(&sample, mean, &row_log_std);
+        step.log_prob = log_prob;
         step.value = values[slot];
         step.raw_obs.clone_from(&obs.0);
         step.obs.clear();

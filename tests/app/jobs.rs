@@ -197,11 +197,7 @@ fn killed_arms_resume_to_the_evaluations_of_uninterrupted_ones_and_a_corrupt_poi
     run(&args(&whole, &["--plan"]));
     let dir = whole.to_str().unwrap();
     succeeds(&["job", dir, "stage1-seed-1", "--quiet"]);
-    let copied = Command::new("cp")
-        .args(["-a", &format!("{dir}/."), killed.to_str().unwrap()])
-        .status()
-        .unwrap();
-    assert!(copied.success());
+    copy_tree(Path::new(dir), &killed);
     let job = |root: &Path, id: &str| -> Vec<String> {
         ["job", root.to_str().unwrap(), id, "--quiet"]
             .map(str::to_string)
@@ -290,11 +286,7 @@ fn a_job_stopped_before_its_first_step_starts_again_from_its_beginning() {
     succeeds(&plan);
     let dir = stopped.to_str().unwrap();
     succeeds(&["job", dir, "stage1-seed-1", "--quiet"]);
-    let copied = Command::new("cp")
-        .args(["-a", &format!("{dir}/."), whole.to_str().unwrap()])
-        .status()
-        .unwrap();
-    assert!(copied.success());
+    copy_tree(Path::new(dir), &whole);
     let mut child = Command::new(env!("CARGO_BIN_EXE_coachnet"))
         .args(["job", dir, "vmc-seed-1", "--quiet"])
         .process_group(0)
@@ -316,6 +308,15 @@ fn a_job_stopped_before_its_first_step_starts_again_from_its_beginning() {
     succeeds(&["job", whole.to_str().unwrap(), "vmc-seed-1", "--quiet"]);
     let evaluations = |root: &Path| std::fs::read(root.join("seed-1/vmc/evaluations.jsonl"));
     assert_eq!(evaluations(&stopped).unwrap(), evaluations(&whole).unwrap());
+}
+
+/// Copies everything under `from` into `to`, as `cp -a` does.
+fn copy_tree(from: &Path, to: &Path) {
+    let copied = Command::new("cp")
+        .args(["-a", &format!("{}/.", from.display()), to.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(copied.success());
 }
 
 /// Whether `run` holds no resume point under any of its names.
