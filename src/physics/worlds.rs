@@ -157,7 +157,9 @@ fn step_context(
 }
 
 /// Physics stage: advances every context by one control step (`substeps` rapier steps). Separate
-/// worlds are split into `threads` equal shares: one stepped here, the others on the pool.
+/// worlds are shared out between `threads` threads (this one and the pool's), each taking the
+/// next unstepped world when it is done with one. Worlds are independent, so who steps which
+/// does not change the motion.
 pub fn step_worlds(
     mut contexts: Query<ContextItems>,
     timestep: Res<TimestepMode>,
@@ -169,33 +171,27 @@ pub fn step_worlds(
     let timestep = *timestep;
     let time: &Time = &time;
     let counters = settings.counters;
-    let mut items: Vec<ContextMut<'_>> = contexts.iter_mut().collect();
+    let items: Vec<ContextMut<'_>> = contexts.iter_mut().collect();
     let total = match (&pool.0, items.len()) {
         (Some(pool), n) if n > 1 => {
-            let share = n.div_ceil(settings.threads.max(1));
+            // Every stepping thread takes the next world until none is left, so that worlds
+            // that cost more this step (more contacts) do not hold a fixed share back.
+            let queue = std::sync::Mutex::new(items.into_iter());
             let results = std::sync::Mutex::new(RapierTimers::default());
-            let mut chunks: Vec<Vec<ContextMut<'_>>> = Vec::new();
-            while items.len() > share {
-                let rest = items.split_off(share);
-                chunks.push(std::mem::replace(&mut items, rest));
-            }
-            let own = items;
-            pool.in_place_scope(|scope| {
-                for chunk in chunks {
-                    let results = &results;
-                    scope.spawn(move |_| {
-                        let mut part = RapierTimers::default();
-                        for item in chunk {
-                            accumulate(&mut part, step_context(item, timestep, time, counters));
-                        }
-                        accumulate(&mut results.lock().expect("timer lock"), part);
-                    });
-                }
+            let drain = || {
                 let mut part = RapierTimers::default();
-                for item in own {
+                loop {
+                    let next = queue.lock().expect("world queue").next();
+                    let Some(item) = next else { break };
                     accumulate(&mut part, step_context(item, timestep, time, counters));
                 }
                 accumulate(&mut results.lock().expect("timer lock"), part);
+            };
+            pool.in_place_scope(|scope| {
+                for _ in 1..settings.threads.min(n) {
+                    scope.spawn(|_| drain());
+                }
+                drain();
             });
             results.into_inner().expect("timer lock")
         }

@@ -31,9 +31,19 @@ fn model(app: &App) -> RobotModel {
 const ROBOTS: [&str; 3] = ["hopper", "walker2d", "halfcheetah"];
 
 fn app(robot: &str, n_envs: usize, seed: u64, layout: WorldLayout) -> App {
+    app_on_threads(robot, n_envs, seed, layout, 2)
+}
+
+fn app_on_threads(
+    robot: &str,
+    n_envs: usize,
+    seed: u64,
+    layout: WorldLayout,
+    threads: usize,
+) -> App {
     let physics = PhysicsSettings {
         layout,
-        threads: 2,
+        threads,
         counters: false,
     };
     let mut app = build_app(
@@ -219,7 +229,16 @@ fn a_non_finite_state_ends_the_episode_and_is_marked() {
 }
 
 fn trajectory(robot: &str, layout: WorldLayout, n_envs: usize) -> Vec<Vec<u32>> {
-    let mut app = app(robot, n_envs, 7, layout);
+    trajectory_on_threads(robot, layout, n_envs, 2)
+}
+
+fn trajectory_on_threads(
+    robot: &str,
+    layout: WorldLayout,
+    n_envs: usize,
+    threads: usize,
+) -> Vec<Vec<u32>> {
+    let mut app = app_on_threads(robot, n_envs, 7, layout, threads);
     let entities = instances(&mut app);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
     let mut out = Vec::new();
@@ -253,6 +272,21 @@ fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
     assert_eq!(
         trajectory("hopper", WorldLayout::Shared, 3),
         trajectory("hopper", WorldLayout::Shared, 3)
+    );
+}
+
+/// Separate worlds go to whichever stepping thread is free; the motion does not depend on how
+/// many threads there are or which one stepped a world.
+#[test]
+fn the_trajectory_does_not_depend_on_the_physics_threads() {
+    let one = trajectory_on_threads("hopper", WorldLayout::Separate, 7, 1);
+    assert_eq!(
+        one,
+        trajectory_on_threads("hopper", WorldLayout::Separate, 7, 3)
+    );
+    assert_eq!(
+        one,
+        trajectory_on_threads("hopper", WorldLayout::Separate, 7, 2)
     );
 }
 
