@@ -4,6 +4,10 @@
 //! random actions (resets included) through every stage, and reports environment steps per
 //! second, simulated seconds per wall second, the wall time of each stage, and rapier's own
 //! timers summed over all substeps.
+//!
+//! `coachnet bench --config <preset> --steps <S>` trains the preset from scratch for S steps, as
+//! `coachnet train` does, and reports end-to-end environment steps per second and where the
+//! time went: simulation, inference, learner updates and bookkeeping.
 
 use bevy::prelude::*;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -12,14 +16,17 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use crate::app::build_app;
+use crate::config::Config;
 use crate::env::{Action, EnvInstance, EnvSpec, PhysicsSettings, ResetRequest};
 use crate::envs::factory::EnvFactory;
 use crate::episode::{Episode, PipelineSettings, ScenarioSource, StepCounters, is_running};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::physics::worlds::RapierTimers;
+use crate::pipeline::clock::{StageClock, StageSeconds, TimeBreakdown};
 use crate::pipeline::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
 use crate::schedule::Stage;
+use crate::train::TrainOptions;
 
 /// What the benchmark measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,46 +91,6 @@ fn random_actions(
     }
 }
 
-/// Wall-clock marks between stages.
-#[derive(Resource, Default)]
-struct StageClock {
-    marks: Vec<Instant>,
-    totals: Vec<f64>,
-}
-
-fn mark<const K: usize>(mut clock: ResMut<StageClock>) {
-    let now = Instant::now();
-    if K == 0 {
-        clock.marks.clear();
-    }
-    clock.marks.push(now);
-    if K == Stage::ORDER.len() {
-        let n = clock.marks.len();
-        if clock.totals.len() < n - 1 {
-            clock.totals.resize(n - 1, 0.0);
-        }
-        for i in 1..n {
-            let dt = (clock.marks[i] - clock.marks[i - 1]).as_secs_f64();
-            clock.totals[i - 1] += dt;
-        }
-    }
-}
-
-fn add_stage_clock(app: &mut App) {
-    app.init_resource::<StageClock>();
-    let s = Stage::ORDER;
-    app.add_systems(Update, mark::<0>.before(s[0]));
-    app.add_systems(Update, mark::<1>.after(s[0]).before(s[1]));
-    app.add_systems(Update, mark::<2>.after(s[1]).before(s[2]));
-    app.add_systems(Update, mark::<3>.after(s[2]).before(s[3]));
-    app.add_systems(Update, mark::<4>.after(s[3]).before(s[4]));
-    app.add_systems(Update, mark::<5>.after(s[4]).before(s[5]));
-    app.add_systems(Update, mark::<6>.after(s[5]).before(s[6]));
-    app.add_systems(Update, mark::<7>.after(s[6]).before(s[7]));
-    app.add_systems(Update, mark::<8>.after(s[7]).before(s[8]));
-    app.add_systems(Update, mark::<9>.after(s[8]));
-}
-
 /// Runs the benchmark: `steps` environment steps (rounded up to whole control steps of all
 /// instances) after a warm-up of 200 control steps. With `physics.counters`, rapier's timers are
 /// recorded too (they cost time of their own, so leave them off for headline figures).
@@ -152,12 +119,11 @@ pub fn run(
     let spec = spec.expect("spec");
     app.insert_resource(RandomActions(Xoshiro256PlusPlus::seed_from_u64(seed)))
         .add_systems(Update, random_actions.in_set(Stage::Act));
-    add_stage_clock(&mut app);
     for _ in 0..200 {
         app.update();
     }
     *app.world_mut().resource_mut::<RapierTimers>() = RapierTimers::default();
-    app.world_mut().resource_mut::<StageClock>().totals.clear();
+    app.world_mut().resource_mut::<StageClock>().reset();
     let start = *app.world().resource::<StepCounters>();
     let updates = steps.div_ceil(n_envs as u64);
     let started = Instant::now();
@@ -167,17 +133,16 @@ pub fn run(
     let wall = started.elapsed().as_secs_f64();
     let end = *app.world().resource::<StepCounters>();
     let env_steps = end.env_steps_total - start.env_steps_total;
-    let clock = app.world().resource::<StageClock>();
-    let names = [
-        "Act", "Actuate", "Physics", "Observe", "Score", "Judge", "Record", "Reset", "Learn",
-    ];
-    let mut stage_share: Vec<(String, f64)> = names
+    let stages = app.world().resource::<StageClock>().seconds();
+    let mut stage_share: Vec<(String, f64)> = stages
+        .named()
         .iter()
-        .zip(&clock.totals)
         .map(|(n, t)| (n.to_string(), t / wall))
         .collect();
-    let staged: f64 = clock.totals.iter().sum();
-    stage_share.push(("rest of the frame".into(), (wall - staged).max(0.0) / wall));
+    stage_share.push((
+        "rest of the frame".into(),
+        (wall - stages.total()).max(0.0) / wall,
+    ));
     let timers = *app.world().resource::<RapierTimers>();
     let per = |x: f64| x / env_steps.max(1) as f64;
     let eps = env_steps as f64 / wall;
@@ -199,5 +164,62 @@ pub fn run(
             islands: per(timers.islands),
             update: per(timers.update),
         },
+    })
+}
+
+/// What a timed training run measured (`coachnet bench --config <preset>`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainBenchReport {
+    /// Environment.
+    pub env: String,
+    /// Instances.
+    pub n_envs: usize,
+    /// Physics threads.
+    pub physics_threads: usize,
+    /// Learner threads.
+    pub learner_threads: usize,
+    /// Environment steps trained.
+    pub env_steps: u64,
+    /// PPO updates.
+    pub updates: u64,
+    /// Wall seconds of training (the final checkpoint and its evaluation excluded).
+    pub wall_seconds: f64,
+    /// Environment steps per wall second, end to end.
+    pub env_steps_per_second: f64,
+    /// Simulation, inference, updates and bookkeeping, in seconds.
+    pub breakdown: TimeBreakdown,
+    /// Seconds per stage.
+    pub stage_seconds: StageSeconds,
+}
+
+impl TrainBenchReport {
+    /// `part` of the wall time, as a share.
+    pub fn share(&self, part: f64) -> f64 {
+        part / self.wall_seconds.max(1e-9)
+    }
+}
+
+/// Trains `config` from scratch for `steps` environment steps in a scratch directory (removed
+/// afterwards) exactly as `coachnet train` would, and reports its throughput and where the time
+/// went. The held-out evaluation at the end is cut to one episode: it is not timed.
+pub fn train(config: &Config, env: &EnvFactory, steps: u64) -> Result<TrainBenchReport> {
+    let mut config = config.clone();
+    config.total_steps = steps;
+    config.checkpoint.every_steps = 0;
+    config.eval.episodes = 1;
+    let scratch = tempfile::tempdir().map_err(|e| Error::io(std::env::temp_dir(), e))?;
+    let run_dir = scratch.path().join("run");
+    let summary = crate::train::train(&config, env, &run_dir, &TrainOptions { progress: false })?;
+    Ok(TrainBenchReport {
+        env: summary.env,
+        n_envs: config.n_envs,
+        physics_threads: config.physics.threads,
+        learner_threads: config.ppo.learner_threads,
+        env_steps: summary.env_steps_total,
+        updates: summary.updates,
+        wall_seconds: summary.wall_seconds,
+        env_steps_per_second: summary.env_steps_per_second,
+        breakdown: summary.time_breakdown,
+        stage_seconds: summary.stage_seconds,
     })
 }

@@ -26,7 +26,8 @@ pub(crate) enum Command {
     Eval(EvalArgs),
     /// Print a resolved config (every default written out).
     Config(ConfigArgs),
-    /// Throughput of the whole pipeline with random actions.
+    /// Throughput: the whole pipeline with random actions (`--env`), or a preset's training end
+    /// to end with where the time went (`--config`).
     Bench(BenchArgs),
     /// The experiment, end to end, with its report: stage 1 per seed, then every stage-2 arm.
     /// The same command continues a killed one.
@@ -160,14 +161,22 @@ pub(crate) struct PredictabilityArgs {
 }
 
 #[derive(Args)]
+#[command(group(clap::ArgGroup::new("what").required(true).args(["env", "config"])))]
 pub(crate) struct BenchArgs {
-    /// Environment name.
+    /// Environment name: step it with random actions through every stage.
     #[arg(long)]
-    pub(crate) env: String,
+    pub(crate) env: Option<String>,
+    /// A preset name or TOML file: train it from scratch for `--steps`, end to end, as
+    /// `coachnet train` does (its instances, threads and learner are the config's).
+    #[arg(long, conflicts_with_all = ["n_envs", "worlds", "threads", "profile"])]
+    pub(crate) config: Option<String>,
+    /// Override a key of `--config`, e.g. --set ppo.learner_threads=1 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
     /// Instances stepped in lock-step.
     #[arg(long, default_value_t = 8, value_parser = at_least::<usize>(1))]
     pub(crate) n_envs: usize,
-    /// Environment steps to time (after a warm-up of 200 control steps).
+    /// Environment steps to time (random actions: after a warm-up of 200 control steps).
     #[arg(long, default_value_t = 100_000, value_parser = at_least::<u64>(1))]
     pub(crate) steps: u64,
     /// `separate` (one world per instance) or `shared`.
@@ -179,7 +188,7 @@ pub(crate) struct BenchArgs {
     /// Also record rapier's timers (slower; for profiling, not for headline figures).
     #[arg(long)]
     pub(crate) profile: bool,
-    /// Seed of scenarios and random actions.
+    /// Seed of scenarios and random actions (with `--config`: the run's seed).
     #[arg(long, default_value_t = 1)]
     pub(crate) seed: u64,
     /// Print one JSON object instead of text.

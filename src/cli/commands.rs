@@ -325,7 +325,16 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
 }
 
 pub(crate) fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
-    let env = registry.get(&args.env)?;
+    let Some(name) = &args.env else {
+        return run_train_bench(registry, &args);
+    };
+    if !args.overrides.is_empty() {
+        bail!(
+            "--set changes a config, and `bench --env` runs none: use `bench --config <preset> \
+             --set ...` to time a training run"
+        );
+    }
+    let env = registry.get(name)?;
     let layout = WorldLayout::parse(&args.worlds).with_context(|| {
         format!(
             "--worlds must be `separate` or `shared`, not `{}`",
@@ -371,6 +380,51 @@ pub(crate) fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
             r.update * 1e6
         );
     }
+    Ok(())
+}
+
+/// `coachnet bench --config`: one timed training run.
+fn run_train_bench(registry: &EnvRegistry, args: &BenchArgs) -> Result<()> {
+    let preset = args
+        .config
+        .as_deref()
+        .expect("clap requires --env or --config");
+    let mut overrides = vec![format!("seed={}", args.seed)];
+    overrides.extend(args.overrides.iter().cloned());
+    let config = Config::resolve(preset, &overrides)
+        .with_context(|| format!("resolving config `{preset}`"))?;
+    let env = registry.for_config(&config)?;
+    let report = bench::train(&config, &env, args.steps)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
+    let b = report.breakdown;
+    println!(
+        "{} (config {preset}, {} instances, {} physics threads, {} learner threads): {:.0} env steps/s end to end ({} steps, {} updates, {:.1} s)",
+        report.env,
+        report.n_envs,
+        report.physics_threads,
+        report.learner_threads,
+        report.env_steps_per_second,
+        report.env_steps,
+        report.updates,
+        report.wall_seconds
+    );
+    println!(
+        "  simulation {:.1}%, inference {:.1}%, update {:.1}%, bookkeeping {:.1}%",
+        100.0 * report.share(b.simulation),
+        100.0 * report.share(b.inference),
+        100.0 * report.share(b.update),
+        100.0 * report.share(b.bookkeeping)
+    );
+    let stages: Vec<String> = report
+        .stage_seconds
+        .named()
+        .iter()
+        .map(|(name, s)| format!("{name} {:.1}%", 100.0 * report.share(*s)))
+        .collect();
+    println!("  stages: {}", stages.join(", "));
     Ok(())
 }
 

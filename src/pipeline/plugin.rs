@@ -10,6 +10,7 @@ use crate::episode::{
     StepCounters,
 };
 use crate::physics::plugin::PhysicsPlugin;
+use crate::pipeline::clock::add_stage_clock;
 use crate::pipeline::episodes::{
     advance_episodes, finish_episodes, record_actions, spawn_instances,
 };
@@ -17,8 +18,8 @@ use crate::pipeline::judge::{JudgeRng, advance_rule, judge_episodes};
 use crate::sampler::AcceptanceRule;
 use crate::schedule::{RecordSet, Stage, Telemetry};
 
-/// The generic pipeline: stage sets, physics, instances, episode bookkeeping and the verdict
-/// path. Add an environment plugin (which inserts [`EnvSpec`](crate::env::EnvSpec)) and, to
+/// The generic pipeline: stage sets, physics, instances, episode bookkeeping, the verdict path
+/// and the stage clock. Add an environment plugin (which inserts [`EnvSpec`](crate::env::EnvSpec)) and, to
 /// learn, an [`AgentPlugin`](crate::agent::plugin::AgentPlugin).
 #[derive(Debug, Clone)]
 pub struct CoachNetPlugin {
@@ -94,5 +95,6 @@ impl Plugin for CoachNetPlugin {
                 (advance_rule, judge_episodes).chain().in_set(Stage::Judge),
             )
             .add_systems(Update, finish_episodes.in_set(RecordSet::Episodes));
+        add_stage_clock(app);
     }
 }

@@ -37,6 +37,7 @@ use crate::env::{Action, EnvInstance, EnvSpec, Observation, ResetRequest};
 use crate::episode::{ActionTape, Episode, Resimulating, Sampler, ScenarioSource, StepCounters};
 use crate::error::{Error, Result};
 use crate::eval::EvalReport;
+use crate::pipeline::clock::StageSeconds;
 use crate::pipeline::judge::JudgeRng;
 use crate::rl::gsde::ExplorationMatrices;
 use crate::rl::normalize::RewardScaler;
@@ -92,6 +93,9 @@ pub(crate) struct DriverPoint {
     pub(crate) training_seconds: f64,
     /// Checkpointing and evaluation seconds by then.
     pub(crate) paused_seconds: f64,
+    /// Training seconds per stage by then (zero in points written before they were kept).
+    #[serde(default)]
+    pub(crate) stage_seconds: StageSeconds,
 }
 
 /// `state.cbor`.

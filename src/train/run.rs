@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::eval::evaluate_checkpoint;
 use crate::interrupt;
 use crate::level_replay::LevelSampler;
+use crate::pipeline::clock::StageClock;
 use crate::pipeline::plugin::CoachNetPlugin;
 use crate::run_dir::{create_run_dir, write_atomic};
 use crate::sampler::{AcceptanceCurve, AcceptanceRule};
@@ -357,6 +358,11 @@ impl<'a> Session<'a> {
     /// Puts the run back at its resume point; returns the driver's state there.
     fn restore(&mut self, point: ResumePoint) -> Result<DriverPoint> {
         let driver = resume::restore(&mut self.app, point, &self.spec, self.config)?;
+        // Resimulation stepped the App; the stage totals are the interrupted run's.
+        self.app
+            .world_mut()
+            .resource_mut::<StageClock>()
+            .continue_from(driver.stage_seconds);
         if let Some(evaluator) = &mut self.evaluator {
             evaluator.last.clone_from(&driver.last_evaluation);
         }
@@ -388,6 +394,7 @@ impl<'a> Session<'a> {
             last_evaluation: self.evaluator.as_ref().and_then(|e| e.last.clone()),
             training_seconds: state.training_time().as_secs_f64(),
             paused_seconds: state.paused.as_secs_f64(),
+            stage_seconds: self.app.world().resource::<StageClock>().seconds(),
         };
         resume::save(
             &mut self.app,
@@ -665,6 +672,7 @@ impl<'a> Session<'a> {
             .as_ref()
             .and_then(|e| e.report_at(counters.env_steps_total, config.eval.episodes));
         let updates = self.app.world_mut().resource_mut::<Agent>().state().updates;
+        let stage_seconds = self.app.world().resource::<StageClock>().seconds();
         let (coach_score_seconds, coach_finetune_seconds) = self
             .app
             .world()
@@ -699,6 +707,8 @@ impl<'a> Session<'a> {
             evaluation_seconds: stepped.evaluation_seconds,
             coach_score_seconds,
             coach_finetune_seconds,
+            stage_seconds,
+            time_breakdown: stage_seconds.breakdown(wall_seconds),
             age: self.age_offset + counters.env_steps_total,
             collection_started_at: stepped.collection_started_at,
             checkpoint: final_dir

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use crate::error::Result;
 use crate::eval::EvalReport;
+use crate::pipeline::clock::{StageSeconds, TimeBreakdown};
 use crate::run_dir::read_jsonl;
 
 /// `summary.json`.
@@ -40,6 +41,12 @@ pub struct Summary {
     pub coach_score_seconds: f64,
     /// Of `wall_seconds`: CoachNet fine-tuning.
     pub coach_finetune_seconds: f64,
+    /// Of `wall_seconds`: each stage of the control step.
+    #[serde(default)]
+    pub stage_seconds: StageSeconds,
+    /// Of `wall_seconds`: simulation, inference, learner updates and bookkeeping.
+    #[serde(default)]
+    pub time_breakdown: TimeBreakdown,
     /// The agent's age at the end, in environment steps over all stages.
     pub age: u64,
     /// Step at which CoachNet's data collection started (stage 1).
@@ -62,6 +69,8 @@ pub const WALL_CLOCK_KEYS: &[&str] = &[
     "evaluation_seconds",
     "coach_score_seconds",
     "coach_finetune_seconds",
+    "stage_seconds",
+    "time_breakdown",
 ];
 
 /// One line of `evaluations.jsonl`.

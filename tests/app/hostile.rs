@@ -108,6 +108,42 @@ fn zero_instances_steps_and_threads_are_refused() {
 }
 
 #[test]
+fn a_bench_is_of_an_environment_or_of_a_config_and_says_which_flags_go_with_which() {
+    let res = coachnet(&["bench"]);
+    fails_saying(&res, &["--env", "--config"]);
+    let res = coachnet(&["bench", "--config", "smoke", "--n-envs", "4"]);
+    fails_saying(&res, &["--config", "cannot be used with", "--n-envs"]);
+    let res = coachnet(&["bench", "--env", "cartpole", "--set", "seed=2"]);
+    fails_saying(&res, &["--set", "bench --config"]);
+    let res = coachnet(&["bench", "--config", "smoke", "--set", "ppo.n_steps=0"]);
+    fails_saying(&res, &["ppo.n_steps"]);
+}
+
+/// `bench --config` trains the preset for `--steps` and says where the time went.
+#[test]
+fn a_training_bench_reports_its_breakdown() {
+    let res = coachnet(&["bench", "--config", "smoke", "--steps", "3000", "--json"]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&res.stdout).unwrap();
+    assert!(report["env_steps"].as_u64().unwrap() >= 3000, "{report}");
+    assert!(report["updates"].as_u64().unwrap() >= 1, "{report}");
+    let wall = report["wall_seconds"].as_f64().unwrap();
+    let parts: f64 = ["simulation", "inference", "update", "bookkeeping"]
+        .iter()
+        .map(|k| report["breakdown"][k].as_f64().unwrap())
+        .sum();
+    assert!((parts - wall).abs() < 1e-6 * wall.max(1.0), "{report}");
+    assert!(
+        report["breakdown"]["update"].as_f64().unwrap() > 0.0,
+        "{report}"
+    );
+}
+
+#[test]
 fn an_experiment_with_a_repeated_seed_is_refused_before_it_runs() {
     let out = temp_dir("hostile-seeds");
     let res = smoke_experiment("1,1", &out, &[]);

@@ -61,6 +61,23 @@ fn a_training_run_writes_its_directory() {
         assert!(summary["eval"].get(key).is_some(), "eval lacks {key}");
     }
     assert!(summary["env_steps_total"].as_u64().unwrap() >= config.total_steps);
+    // Where the time went: every part measured, and the parts add up to the training time.
+    let wall = summary["wall_seconds"].as_f64().unwrap();
+    let part = |key: &str| summary["time_breakdown"][key].as_f64().unwrap();
+    for key in ["simulation", "inference", "update"] {
+        assert!(part(key) > 0.0, "{key}: {}", summary["time_breakdown"]);
+    }
+    let parts = part("simulation") + part("inference") + part("update") + part("bookkeeping");
+    assert!(
+        (parts - wall).abs() < 1e-6 * wall.max(1.0),
+        "{parts} vs {wall}"
+    );
+    assert_eq!(
+        summary["stage_seconds"]["actuate"].as_f64().unwrap()
+            + summary["stage_seconds"]["physics"].as_f64().unwrap()
+            + summary["stage_seconds"]["observe"].as_f64().unwrap(),
+        part("simulation")
+    );
     let lines: Vec<Value> = std::fs::read_to_string(dir.join("metrics.jsonl"))
         .unwrap()
         .lines()
