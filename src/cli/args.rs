@@ -36,6 +36,9 @@ pub(crate) enum Command {
     Job(JobArgs),
     /// Write an experiment's report from whatever jobs have finished, naming the rest.
     Report(ReportArgs),
+    /// Plot training runs' learning curves by environment (mean and range over seeds), from the
+    /// checkpoint evaluations of `train --evaluate-checkpoints`, against reference returns.
+    Curves(CurvesArgs),
     /// Write an experiment's plan as Slurm job arrays (`<dir>/slurm/submit.sh`).
     Slurm(SlurmArgs),
     /// CoachNet's predictor quality (Table 1) for a checkpoint that holds CoachNet.
@@ -98,6 +101,20 @@ pub(crate) struct ReportArgs {
     /// directory's report: a cluster run against a local one, say.
     #[arg(long, value_name = "DIR")]
     pub(crate) same_as: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(crate) struct CurvesArgs {
+    /// Training run directories (any environments; one run per environment and seed).
+    #[arg(required = true)]
+    pub(crate) runs: Vec<PathBuf>,
+    /// Where to write `learning_curves.svg`, `curves.md` and `curves.json`.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// A reference return, drawn as a dashed line: `ENV=RETURN` or `ENV=RETURN:LABEL`
+    /// (repeatable).
+    #[arg(long = "reference", value_name = "ENV=RETURN[:LABEL]")]
+    pub(crate) references: Vec<crate::report::curves::Reference>,
 }
 
 #[derive(Args)]
@@ -213,6 +230,11 @@ pub(crate) struct TrainArgs {
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "off")]
     pub(crate) rerun: String,
+    /// Evaluate every checkpoint as it is written (`checkpoint.every_steps`) on the run's
+    /// held-out seeds (`eval.episodes` of them, from `eval.seed_start`), one line per checkpoint
+    /// in `evaluations.jsonl`: the learning curve that `coachnet curves` draws.
+    #[arg(long)]
+    pub(crate) evaluate_checkpoints: bool,
 }
 
 #[derive(Args)]

@@ -7,8 +7,8 @@ use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
 use crate::cli::args::{
-    BenchArgs, CoachEvalArgs, ConfigArgs, EvalArgs, ExperimentArgs, JobArgs, PredictabilityArgs,
-    ReplayArgs, ReportArgs, SlurmArgs, TrainArgs, parse_seeds,
+    BenchArgs, CoachEvalArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs, JobArgs,
+    PredictabilityArgs, ReplayArgs, ReportArgs, SlurmArgs, TrainArgs, parse_seeds,
 };
 use crate::coach::metrics::{CoachEvalReport, to_markdown};
 use crate::coach_eval::coach_eval;
@@ -22,6 +22,7 @@ use crate::interrupt;
 use crate::predictability::measure_predictability;
 use crate::registry::EnvRegistry;
 use crate::replay;
+use crate::report::curves::{CurveRun, write_curves};
 use crate::report::{first_difference, report_figures};
 use crate::run_dir::fresh_run_dir;
 use crate::seed::MAX_EVAL_SEED;
@@ -169,6 +170,27 @@ pub(crate) fn run_job(registry: &EnvRegistry, args: JobArgs) -> Result<()> {
         ),
         Err(e) => return Err(e).with_context(|| format!("job {}", args.id)),
     }
+    Ok(())
+}
+
+pub(crate) fn run_curves(args: CurvesArgs) -> Result<()> {
+    let runs = args
+        .runs
+        .iter()
+        .map(|dir| CurveRun::load(dir))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let report = write_curves(&runs, &args.references, &args.out)?;
+    for env in &report.envs {
+        eprintln!(
+            "{}: seeds {:?}, {} checkpoints, mean return {:.1} at {} env steps",
+            env.env,
+            env.seeds,
+            env.steps.len(),
+            env.mean.last().copied().unwrap_or(f64::NAN),
+            env.steps.last().copied().unwrap_or(0)
+        );
+    }
+    eprintln!("curves: {}", args.out.join("curves.md").display());
     Ok(())
 }
 
@@ -464,7 +486,7 @@ pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
         },
         resume: None,
         coach: None,
-        evaluate_checkpoints: None,
+        evaluate_checkpoints: args.evaluate_checkpoints.then_some(config.eval.episodes),
         telemetry: rec.as_ref().map(|rec| TelemetrySink {
             rec: rec.clone(),
             root: String::new(),

@@ -22,8 +22,8 @@ use clap::Parser;
 
 use crate::cli::args::{Cli, Command, ExperimentArgs};
 use crate::cli::commands::{
-    run_bench, run_coach_eval, run_config, run_eval, run_experiment, run_job, run_predictability,
-    run_replay, run_report, run_slurm, run_train,
+    run_bench, run_coach_eval, run_config, run_curves, run_eval, run_experiment, run_job,
+    run_predictability, run_replay, run_report, run_slurm, run_train,
 };
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
@@ -71,6 +71,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Experiment(args)) => run_experiment(registry, args),
         Some(Command::Job(args)) => run_job(registry, args),
         Some(Command::Report(args)) => run_report(args),
+        Some(Command::Curves(args)) => run_curves(args),
         Some(Command::Slurm(args)) => run_slurm(args),
         Some(Command::CoachEval(args)) => run_coach_eval(registry, args),
         Some(Command::Replay(args)) => run_replay(registry, args),

@@ -160,3 +160,121 @@ fn a_binary_of_ones_own_gets_every_subcommand_for_its_environments() {
     .expect_err("hopper is not registered in this binary");
     assert!(format!("{err:#}").contains("hopper"), "{err:#}");
 }
+
+/// `train --evaluate-checkpoints` writes one held-out evaluation per checkpoint (the start
+/// included), and `curves` draws them by environment with a reference line and tabulates the
+/// last common checkpoint; a run without evaluations and a reference for an absent
+/// environment are errors that say what to do.
+#[test]
+fn curves_draw_the_checkpoint_evaluations_of_training_runs() {
+    let root = temp_dir("cli-curves");
+    std::fs::create_dir_all(&*root).unwrap();
+    let run = |seed: &str, evaluate: bool| {
+        let dir = root.join(format!("smoke-{seed}-{evaluate}"));
+        let mut args = vec![
+            "train",
+            "--config",
+            "smoke",
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "total_steps=1024",
+            "--set",
+            "checkpoint.every_steps=512",
+            "--set",
+            "eval.episodes=4",
+        ];
+        args.push("--set");
+        let seed_key = format!("seed={seed}");
+        args.push(&seed_key);
+        if evaluate {
+            args.push("--evaluate-checkpoints");
+        }
+        assert_succeeded(&coachnet(&args));
+        dir
+    };
+    let (a, b, plain) = (run("1", true), run("2", true), run("3", false));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(a.join("evaluations.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let steps: Vec<u64> = lines
+        .iter()
+        .map(|l| l["env_steps"].as_u64().unwrap())
+        .collect();
+    assert_eq!(steps, [0, 512, 1024]);
+    assert_eq!(lines[2]["eval"]["episodes"], 4);
+
+    let out = root.join("curves");
+    let res = coachnet(&[
+        "curves",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--reference",
+        "cartpole=500:CartPole's limit",
+    ]);
+    assert_succeeded(&res);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("curves.json")).unwrap()).unwrap();
+    let env = &report["envs"][0];
+    assert_eq!(env["env"], "cartpole");
+    assert_eq!(env["seeds"], serde_json::json!([1, 2]));
+    assert_eq!(env["steps"], serde_json::json!([0, 512, 1024]));
+    let last_return = |dir: &std::path::Path| -> f64 {
+        let text = std::fs::read_to_string(dir.join("evaluations.jsonl")).unwrap();
+        let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+        last["eval"]["mean_return"].as_f64().unwrap()
+    };
+    let mean = (last_return(&a) + last_return(&b)) / 2.0;
+    assert_eq!(env["mean"][2].as_f64().unwrap(), mean);
+    let md = std::fs::read_to_string(out.join("curves.md")).unwrap();
+    assert!(
+        md.contains(&format!("| **cartpole** | mean | 1024 | **{mean:.1}** |")),
+        "{md}"
+    );
+    assert!(
+        md.contains("| cartpole | CartPole's limit | 500.0 |"),
+        "{md}"
+    );
+    let svg = std::fs::read_to_string(out.join("learning_curves.svg")).unwrap();
+    assert!(svg.contains("CartPole&apos;s limit") || svg.contains("CartPole's limit"));
+
+    let res = coachnet(&[
+        "curves",
+        plain.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(stderr.contains("--evaluate-checkpoints"), "{stderr}");
+    let res = coachnet(&[
+        "curves",
+        a.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--reference",
+        "hopper=2575",
+    ]);
+    assert!(!res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        stderr.contains("reference for `hopper`, but the runs are of cartpole"),
+        "{stderr}"
+    );
+    let res = coachnet(&[
+        "curves",
+        a.to_str().unwrap(),
+        "--out",
+        "x",
+        "--reference",
+        "2575",
+    ]);
+    assert!(!res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(stderr.contains("ENV=RETURN"), "{stderr}");
+}
