@@ -169,6 +169,10 @@ pub struct FinishedEpisode {
     pub failure_probability: Option<f32>,
     /// Forward distance reached, for locomotion environments.
     pub forward_distance: Option<f32>,
+    /// The return broken into the environment's reward terms, `(name, sum over the episode)`;
+    /// empty for environments that do not name their terms.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reward_terms: Vec<(String, f64)>,
 }
 
 impl FinishedEpisode {

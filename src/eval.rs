@@ -6,7 +6,7 @@
 
 use bevy::app::App;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use crate::agent::state::{AgentMode, AgentState};
 use crate::app::{add_agent, build_app};
@@ -36,6 +36,10 @@ pub struct EvalReport {
     /// Mean forward distance (m), for locomotion environments.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub mean_forward_distance: Option<f64>,
+    /// Per reward term, its mean sum per episode (the terms' means add up to `mean_return`),
+    /// for environments that name their terms.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub mean_reward_terms: Option<BTreeMap<String, f64>>,
 }
 
 impl EvalReport {
@@ -52,6 +56,10 @@ impl EvalReport {
             .iter()
             .filter_map(|e| e.forward_distance.map(f64::from))
             .collect();
+        let mut terms: BTreeMap<String, f64> = BTreeMap::new();
+        for (name, sum) in episodes.iter().flat_map(|e| &e.reward_terms) {
+            *terms.entry(name.clone()).or_default() += sum / n;
+        }
         EvalReport {
             episodes: episodes.len(),
             failures: episodes.iter().filter(|e| e.failed()).count(),
@@ -60,6 +68,7 @@ impl EvalReport {
             mean_length: episodes.iter().map(|e| e.length as f64).sum::<f64>() / n,
             mean_forward_distance: (!distances.is_empty())
                 .then(|| distances.iter().sum::<f64>() / distances.len() as f64),
+            mean_reward_terms: (!terms.is_empty()).then_some(terms),
         }
     }
 }
@@ -173,4 +182,37 @@ pub fn evaluate_checkpoint_episodes(
         physics,
         None,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::EpisodeEnd;
+
+    fn episode(episode_return: f64, terms: &[(&str, f64)]) -> FinishedEpisode {
+        FinishedEpisode {
+            instance: 0,
+            seed: 0,
+            length: 10,
+            episode_return,
+            end: EpisodeEnd::Truncated,
+            failure_probability: None,
+            forward_distance: None,
+            reward_terms: terms.iter().map(|&(n, v)| (n.to_string(), v)).collect(),
+        }
+    }
+
+    #[test]
+    fn reward_terms_are_averaged_per_episode_and_add_up_to_the_mean_return() {
+        let report = EvalReport::from_episodes(&[
+            episode(7.0, &[("alive", 10.0), ("cost", -3.0)]),
+            episode(3.0, &[("alive", 4.0), ("cost", -1.0)]),
+        ]);
+        let terms = report.mean_reward_terms.unwrap();
+        assert_eq!(terms["alive"], 7.0);
+        assert_eq!(terms["cost"], -2.0);
+        assert_eq!(terms.values().sum::<f64>(), report.mean_return);
+        let plain = EvalReport::from_episodes(&[episode(1.0, &[])]);
+        assert_eq!(plain.mean_reward_terms, None);
+    }
 }

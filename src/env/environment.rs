@@ -107,4 +107,18 @@ pub trait Environment: Send + Sync + 'static {
         let _ = instance;
         None
     }
+
+    /// The names of the terms that the reward is the sum of (the reward components of a
+    /// Gymnasium `info`), so that evaluation can say where a return comes from; empty for an
+    /// environment that does not break its reward down.
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// The current episode's sum of each reward term so far, in
+    /// [`reward_term_names`](Environment::reward_term_names) order (zeros after a reset).
+    fn reward_terms<'a>(&self, instance: &'a Self::Instance) -> &'a [f64] {
+        let _ = instance;
+        &[]
+    }
 }

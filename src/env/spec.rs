@@ -73,6 +73,16 @@ impl ResetRequest {
 #[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
 pub struct ForwardDistance(pub f32);
 
+/// The current episode's sum of each reward term, for environments that name their terms
+/// ([`Environment::reward_term_names`](crate::env::Environment::reward_term_names)).
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct RewardTerms {
+    /// The terms' names.
+    pub names: &'static [&'static str],
+    /// Their sums over the episode so far, in `names` order.
+    pub sums: Vec<f64>,
+}
+
 impl PhysicsSettings {
     /// The settings of a run's `[physics]` section (no timers).
     pub fn from_config(physics: &PhysicsConfig) -> Self {

@@ -13,7 +13,7 @@ use crate::env::environment::Environment;
 use crate::env::pristine::PristineWorld;
 use crate::env::spec::{
     Action, EnvInstance, ForwardDistance, InstanceWorld, Observation, PhysicsSettings,
-    ResetRequest, ScenarioMarks, StepOutcome,
+    ResetRequest, RewardTerms, ScenarioMarks, StepOutcome,
 };
 use crate::env::view::{InstanceBuilder, PhysicsView};
 use crate::episode::{Episode, is_running};
@@ -55,6 +55,10 @@ pub fn spawn_instances<E: Environment>(
         let bodies = builder.into_bodies();
         let visual = env.0.visual(&state);
         let distance = env.0.forward_distance(&state);
+        let terms = RewardTerms {
+            names: env.0.reward_term_names(),
+            sums: env.0.reward_terms(&state).to_vec(),
+        };
         let mut entity = commands.entity(entity);
         entity.insert((
             InstanceState(state),
@@ -63,6 +67,9 @@ pub fn spawn_instances<E: Environment>(
         ));
         if let Some(distance) = distance {
             entity.insert(ForwardDistance(distance));
+        }
+        if !terms.names.is_empty() {
+            entity.insert(terms);
         }
         if let Some(visual) = visual {
             entity.insert(visual);
@@ -167,12 +174,12 @@ pub fn observe<E: Environment>(
         &ResetRequest,
         &mut Observation,
         &mut StepOutcome,
-        Option<&mut ForwardDistance>,
+        (Option<&mut ForwardDistance>, Option<&mut RewardTerms>),
     )>,
     mut worlds: Query<WorldSets>,
     mut scratch: Local<Vec<f32>>,
 ) {
-    for (mut state, world, action, episode, reset, mut obs, mut outcome, distance) in &mut instances
+    for (mut state, world, action, episode, reset, mut obs, mut outcome, progress) in &mut instances
     {
         if !is_running(episode, reset) {
             continue;
@@ -193,10 +200,7 @@ pub fn observe<E: Environment>(
                     terminated: step.terminated,
                     non_finite: false,
                 };
-                if let (Some(mut distance), Some(d)) = (distance, env.0.forward_distance(&state.0))
-                {
-                    distance.0 = d;
-                }
+                record_progress(&env.0, &state.0, progress);
             }
             _ => {
                 *outcome = StepOutcome {
@@ -206,6 +210,23 @@ pub fn observe<E: Environment>(
                 };
             }
         }
+    }
+}
+
+/// Copies what the environment measures of the episode so far (forward distance, reward-term
+/// sums) into the instance's components, for the episode bookkeeping to read when it ends.
+fn record_progress<E: Environment>(
+    env: &E,
+    state: &E::Instance,
+    (distance, terms): (Option<Mut<ForwardDistance>>, Option<Mut<RewardTerms>>),
+) {
+    if let (Some(mut distance), Some(d)) = (distance, env.forward_distance(state)) {
+        distance.0 = d;
+    }
+    if let Some(mut terms) = terms {
+        let sums = env.reward_terms(state);
+        terms.sums.clear();
+        terms.sums.extend_from_slice(sums);
     }
 }
 
@@ -220,13 +241,13 @@ pub fn reset<E: Environment>(
         &InstanceWorld,
         &mut ResetRequest,
         &mut Observation,
-        Option<&mut ForwardDistance>,
+        (Option<&mut ForwardDistance>, Option<&mut RewardTerms>),
         &mut ScenarioMarks,
     )>,
     mut worlds: Query<WorldSets>,
 ) {
     let restores = env.0.restores_world();
-    for (mut state, world, mut request, mut obs, distance, mut marks) in &mut instances {
+    for (mut state, world, mut request, mut obs, progress, mut marks) in &mut instances {
         let Some(seed) = request.0 else {
             continue;
         };
@@ -246,9 +267,7 @@ pub fn reset<E: Environment>(
             .is_ok()
         {
             request.0 = None;
-            if let (Some(mut distance), Some(d)) = (distance, env.0.forward_distance(&state.0)) {
-                distance.0 = d;
-            }
+            record_progress(&env.0, &state.0, progress);
             let boxes = env.0.scenery_boxes(&state.0);
             if !(boxes.is_empty() && marks.boxes.is_empty()) {
                 marks.boxes = boxes;

@@ -4,7 +4,7 @@ use bevy::prelude::*;
 
 use crate::env::{
     Action, EnvInstance, EnvSpec, ForwardDistance, InstanceWorld, Observation, ResetRequest,
-    StepOutcome,
+    RewardTerms, StepOutcome,
 };
 use crate::episode::{
     ActionTape, Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource,
@@ -83,6 +83,13 @@ pub fn advance_episodes(
     }
 }
 
+/// What the environment measured of an episode: its forward distance and reward-term sums, for
+/// the environments that report them.
+type EpisodeMeasures = (
+    Option<&'static ForwardDistance>,
+    Option<&'static RewardTerms>,
+);
+
 /// Record stage, last: logs finished episodes and schedules the next scenario of their
 /// instances (or idles them when an evaluation seed list has run out).
 pub fn finish_episodes(
@@ -93,7 +100,7 @@ pub fn finish_episodes(
         &EnvInstance,
         &mut Episode,
         &mut ResetRequest,
-        Option<&ForwardDistance>,
+        EpisodeMeasures,
     )>,
 ) {
     let mut ended: Vec<_> = instances
@@ -101,7 +108,7 @@ pub fn finish_episodes(
         .filter(|(_, episode, _, _)| episode.end.is_some())
         .collect();
     ended.sort_by_key(|(instance, ..)| instance.index);
-    for (instance, mut episode, mut reset, distance) in ended {
+    for (instance, mut episode, mut reset, (distance, terms)) in ended {
         let end = episode.end.expect("filtered on end");
         counters.episodes_finished += 1;
         if end == EpisodeEnd::Rejected {
@@ -115,6 +122,13 @@ pub fn finish_episodes(
             end,
             failure_probability: episode.failure_probability,
             forward_distance: distance.map(|d| d.0),
+            reward_terms: terms.map_or_else(Vec::new, |t| {
+                t.names
+                    .iter()
+                    .map(|n| n.to_string())
+                    .zip(t.sums.iter().copied())
+                    .collect()
+            }),
         });
         let counter = episode.counter + 1;
         match scenarios.next_seed(instance.index, counter) {

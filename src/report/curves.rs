@@ -378,6 +378,7 @@ mod tests {
                 std_return: 0.0,
                 mean_length: 100.0,
                 mean_forward_distance: Some(mean_return / 100.0),
+                mean_reward_terms: None,
             },
             episodes: Vec::new(),
         }

@@ -175,6 +175,7 @@ mod tests {
                 std_return: 0.0,
                 mean_length: 0.0,
                 mean_forward_distance: None,
+                mean_reward_terms: None,
             },
             episodes: failures
                 .iter()

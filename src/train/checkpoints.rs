@@ -179,6 +179,7 @@ mod tests {
             std_return: 40.0,
             mean_length: 930.0,
             mean_forward_distance: Some(4.2),
+            mean_reward_terms: None,
         };
         let mut evaluator = Evaluator {
             episodes: 20,

@@ -70,6 +70,10 @@ fn set_actions(app: &mut App, entities: &[Entity], rng: &mut Xoshiro256PlusPlus)
 /// the passive joints (damping only) fold within a few times that, so 150 steps (2.5 s) is a
 /// generous bound. HalfCheetah stands on folding legs until a shin or thigh reaches the ground
 /// or it pitches over, within the same bound.
+///
+/// The finished episode's reward terms add up to its return, and two are known by hand: alive
+/// is +1 on each step but the failing one, which is -1 (`length - 2` in all), and electricity
+/// (|a * speed| and a², both of a zero action) is exactly 0.
 #[test]
 fn with_zero_action_every_robot_falls_and_fails() {
     for robot in ROBOTS {
@@ -83,6 +87,22 @@ fn with_zero_action_every_robot_falls_and_fails() {
             let log = &app.world().resource::<EpisodeLog>().finished;
             if let Some(ep) = log.first() {
                 assert_eq!(ep.end, EpisodeEnd::Terminated, "{robot}");
+                let term = |name: &str| {
+                    ep.reward_terms
+                        .iter()
+                        .find(|(n, _)| n == name)
+                        .unwrap_or_else(|| panic!("{robot} reports no `{name}` term"))
+                        .1
+                };
+                assert_eq!(term("alive"), f64::from(ep.length) - 2.0, "{robot}");
+                assert_eq!(term("electricity"), 0.0, "{robot}");
+                assert!(term("joints_at_limit") <= 0.0, "{robot}");
+                let total: f64 = ep.reward_terms.iter().map(|(_, v)| v).sum();
+                assert!(
+                    (total - ep.episode_return).abs() < 1e-3,
+                    "{robot}: terms add up to {total}, the return is {}",
+                    ep.episode_return
+                );
                 failed_at = Some(step);
                 break;
             }

@@ -8,7 +8,7 @@ use crate::config::ScenarioConfig;
 use crate::env::articulation::JointState;
 use crate::env::{BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Visual};
 use crate::envs::locomotion::measure::{
-    RobotState, is_failure, observation, potential, reset_pose, reward_terms,
+    REWARD_TERM_NAMES, RobotState, is_failure, observation, potential, reset_pose, reward_terms,
 };
 use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, RobotModel};
 use crate::envs::locomotion::robot::RobotDescription;
@@ -64,6 +64,8 @@ pub struct Robot {
     pub distance: f32,
     /// Control steps taken in the current episode.
     pub step: u32,
+    /// Each reward term's sum over the current episode ([`REWARD_TERM_NAMES`] order).
+    pub reward_sums: [f64; 5],
     /// What the current scenario drew beyond the joint offsets.
     pub draw: ScenarioDraw,
 }
@@ -282,6 +284,7 @@ impl Environment for Locomotion {
             potential: 0.0,
             distance: 0.0,
             step: 0,
+            reward_sums: [0.0; 5],
             draw: ScenarioDraw::default(),
         }
     }
@@ -340,6 +343,14 @@ impl Environment for Locomotion {
         Some(robot.distance)
     }
 
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        &REWARD_TERM_NAMES
+    }
+
+    fn reward_terms<'a>(&self, robot: &'a Robot) -> &'a [f64] {
+        &robot.reward_sums
+    }
+
     /// Adds `+tau * axis` on each actuated joint's child and `-tau * axis` on its parent, with
     /// the hinge axis turned by the parent's rotation: `tau = power * gear * strength *
     /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
@@ -376,6 +387,9 @@ impl Environment for Locomotion {
         }
         let failed = is_failure(model, &state);
         let terms = reward_terms(model, &state, action, robot.potential, failed);
+        for (sum, term) in robot.reward_sums.iter_mut().zip(terms) {
+            *sum += f64::from(term);
+        }
         robot.potential = potential(&state);
         robot.distance = state.root.position[0];
         robot.step += 1;
@@ -422,6 +436,7 @@ impl Environment for Locomotion {
         robot.potential = potential(&state);
         robot.distance = 0.0;
         robot.step = 0;
+        robot.reward_sums = [0.0; 5];
         robot.draw = draw;
         self.write_observation(robot, &state, obs);
         Ok(())

@@ -99,6 +99,16 @@ pub fn is_failure(model: &RobotModel, state: &RobotState) -> bool {
     z <= t.min_torso_z || state.root.position[2].abs() >= t.max_abs_pitch || state.forbidden_contact
 }
 
+/// The names of [`reward_terms`]' entries, as Roboschool names them (its `electricity_cost`
+/// includes the stall-torque cost).
+pub const REWARD_TERM_NAMES: [&str; 5] = [
+    "alive",
+    "progress",
+    "electricity",
+    "joints_at_limit",
+    "feet_collision",
+];
+
 /// The reward terms of one step: `[alive, progress, electricity, joints at limit, feet]`.
 pub fn reward_terms(
     model: &RobotModel,
