@@ -101,6 +101,10 @@ pub enum Error {
     /// The run was stopped by Ctrl-C between two control steps.
     #[error("interrupted {0}")]
     Interrupted(String),
+    /// Runs that cannot be drawn as learning curves: not a run directory, no checkpoint
+    /// evaluations, a seed given twice, a reference for an environment without runs.
+    #[error("learning curves: {0}")]
+    Curves(String),
     /// A serialisation failure (JSON, TOML) on a named path.
     #[error("{}: {reason}", path.display())]
     Serde {

@@ -73,7 +73,7 @@ impl CurveRun {
     pub fn load(dir: &Path) -> Result<CurveRun> {
         let config_path = dir.join("config.toml");
         if !config_path.is_file() {
-            return Err(Error::InvalidConfig(format!(
+            return Err(Error::Curves(format!(
                 "{} is not a run directory (it has no config.toml)",
                 dir.display()
             )));
@@ -81,7 +81,7 @@ impl CurveRun {
         let config = Config::load(&config_path)?;
         let mut evaluations = read_evaluations(&dir.join("evaluations.jsonl"))?;
         if evaluations.is_empty() {
-            return Err(Error::InvalidConfig(format!(
+            return Err(Error::Curves(format!(
                 "{} has no checkpoint evaluations (evaluations.jsonl): train it with \
                  `coachnet train --evaluate-checkpoints`",
                 dir.display()
@@ -143,7 +143,7 @@ pub fn env_curves(runs: &[CurveRun]) -> Result<Vec<EnvCurve>> {
         .map(|(env, mut runs)| {
             runs.sort_by_key(|r| r.seed);
             if let Some(pair) = runs.windows(2).find(|w| w[0].seed == w[1].seed) {
-                return Err(Error::InvalidConfig(format!(
+                return Err(Error::Curves(format!(
                     "{} and {} are both {env} with seed {}: give each seed once",
                     pair[0].dir.display(),
                     pair[1].dir.display(),
@@ -163,7 +163,7 @@ pub fn env_curves(runs: &[CurveRun]) -> Result<Vec<EnvCurve>> {
                 .filter(|&s| runs.iter().all(|r| at(r, s).is_some()))
                 .collect();
             let Some(&last_step) = steps.last() else {
-                return Err(Error::InvalidConfig(format!(
+                return Err(Error::Curves(format!(
                     "the {env} runs share no evaluated checkpoint: give them the same \
                      checkpoint.every_steps"
                 )));
@@ -245,7 +245,7 @@ pub fn write_curves(
     for r in references {
         if !envs.iter().any(|e| e.env == r.env) {
             let names: Vec<&str> = envs.iter().map(|e| e.env.as_str()).collect();
-            return Err(Error::InvalidConfig(format!(
+            return Err(Error::Curves(format!(
                 "reference for `{}`, but the runs are of {}",
                 r.env,
                 names.join(", ")

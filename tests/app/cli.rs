@@ -277,4 +277,14 @@ fn curves_draw_the_checkpoint_evaluations_of_training_runs() {
     assert!(!res.status.success());
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(stderr.contains("ENV=RETURN"), "{stderr}");
+    let nowhere = root.join("nowhere");
+    let res = coachnet(&[
+        "curves",
+        nowhere.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(stderr.contains("is not a run directory"), "{stderr}");
 }
