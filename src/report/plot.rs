@@ -91,22 +91,30 @@ pub(crate) fn line_plot(
                 .map_err(|e| plot_error(path, e))?;
         }
         let color = curve.color;
-        let drawn = if curve.dashed {
-            chart.draw_series(DashedLineSeries::new(
-                curve.points.clone(),
-                8,
-                5,
-                color.stroke_width(2),
-            ))
+        if curve.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    curve.points.clone(),
+                    8,
+                    5,
+                    color.stroke_width(2),
+                ))
+                .map_err(|e| plot_error(path, e))?
+                .label(curve.name.clone())
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (8, 0)], color.stroke_width(2))
+                        + PathElement::new(vec![(14, 0), (22, 0)], color.stroke_width(2))
+                });
         } else {
-            chart.draw_series(LineSeries::new(curve.points.clone(), color.stroke_width(2)))
-        };
-        drawn
-            .map_err(|e| plot_error(path, e))?
-            .label(curve.name.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
-            });
+            chart
+                .draw_series(LineSeries::new(curve.points.clone(), color.stroke_width(2)))
+                .map_err(|e| plot_error(path, e))?
+                .label(curve.name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
+                });
+        }
     }
     chart
         .configure_series_labels()
