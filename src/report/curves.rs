@@ -11,7 +11,7 @@ use std::str::FromStr;
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::report::plot::{Curve, line_plot};
+use crate::report::plot::{Curve, across_seeds, line_plot};
 use crate::run_dir::write_atomic;
 use crate::train::{CheckpointEvaluation, read_evaluations};
 
@@ -168,28 +168,23 @@ pub fn env_curves(runs: &[CurveRun]) -> Result<Vec<EnvCurve>> {
                      checkpoint.every_steps"
                 )));
             };
-            let returns = |step: u64| -> Vec<f64> {
-                runs.iter()
-                    .filter_map(|r| at(r, step))
-                    .map(|e| e.mean_return)
-                    .collect()
-            };
-            let per_step: Vec<Vec<f64>> = steps.iter().map(|&s| returns(s)).collect();
+            // One series per seed over the common steps, each present by construction.
+            let series: Vec<Vec<f64>> = runs
+                .iter()
+                .map(|r| {
+                    steps
+                        .iter()
+                        .filter_map(|&s| at(r, s).map(|e| e.mean_return))
+                        .collect()
+                })
+                .collect();
+            let (mean, spread) = across_seeds(&series);
             Ok(EnvCurve {
                 env: env.to_string(),
                 seeds: runs.iter().map(|r| r.seed).collect(),
-                mean: per_step
-                    .iter()
-                    .map(|v| v.iter().sum::<f64>() / v.len() as f64)
-                    .collect(),
-                low: per_step
-                    .iter()
-                    .map(|v| v.iter().cloned().fold(f64::INFINITY, f64::min))
-                    .collect(),
-                high: per_step
-                    .iter()
-                    .map(|v| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max))
-                    .collect(),
+                mean,
+                low: spread.iter().map(|s| s.0).collect(),
+                high: spread.iter().map(|s| s.1).collect(),
                 last: runs
                     .iter()
                     .filter_map(|r| at(r, last_step).map(|e| (r.seed, e)))
