@@ -49,6 +49,25 @@ impl Stage {
         Stage::Reset,
         Stage::Learn,
     ];
+
+    /// Chains the stages in the `Update` schedule, in [`Stage::ORDER`].
+    pub fn configure_order(app: &mut App) {
+        app.configure_sets(
+            Update,
+            (
+                Stage::Act,
+                Stage::Actuate,
+                Stage::Physics,
+                Stage::Observe,
+                Stage::Score,
+                Stage::Judge,
+                Stage::Record,
+                Stage::Reset,
+                Stage::Learn,
+            )
+                .chain(),
+        );
+    }
 }
 
 /// Logging stage, run in `Last` after the control step. A disabled stream costs nothing.

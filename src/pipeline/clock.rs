@@ -203,21 +203,7 @@ mod tests {
     #[test]
     fn the_clock_times_each_stage_of_each_control_step() {
         let mut app = App::new();
-        app.configure_sets(
-            Update,
-            (
-                Stage::Act,
-                Stage::Actuate,
-                Stage::Physics,
-                Stage::Observe,
-                Stage::Score,
-                Stage::Judge,
-                Stage::Record,
-                Stage::Reset,
-                Stage::Learn,
-            )
-                .chain(),
-        );
+        Stage::configure_order(&mut app);
         add_stage_clock(&mut app);
         app.add_systems(
             Update,

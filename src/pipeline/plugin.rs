@@ -44,57 +44,43 @@ impl Plugin for CoachNetPlugin {
             .add_message::<EpisodeVerdict>()
             .add_plugins(PhysicsPlugin {
                 settings: self.settings.physics,
-            })
-            .configure_sets(
-                Update,
-                (
-                    Stage::Act,
-                    Stage::Actuate,
-                    Stage::Physics,
-                    Stage::Observe,
-                    Stage::Score,
-                    Stage::Judge,
-                    Stage::Record,
-                    Stage::Reset,
-                    Stage::Learn,
-                )
-                    .chain(),
+            });
+        Stage::configure_order(app);
+        app.configure_sets(
+            Update,
+            (
+                Stage::Act,
+                Stage::Score,
+                Stage::Judge,
+                Stage::Record,
+                Stage::Learn,
             )
-            .configure_sets(
-                Update,
-                (
-                    Stage::Act,
-                    Stage::Score,
-                    Stage::Judge,
-                    Stage::Record,
-                    Stage::Learn,
-                )
-                    .distributive_run_if(not(resource_exists::<Resimulating>)),
+                .distributive_run_if(not(resource_exists::<Resimulating>)),
+        )
+        .configure_sets(
+            Update,
+            (
+                PhysicsSet::SyncBackend,
+                PhysicsSet::StepSimulation,
+                PhysicsSet::Writeback,
             )
-            .configure_sets(
-                Update,
-                (
-                    PhysicsSet::SyncBackend,
-                    PhysicsSet::StepSimulation,
-                    PhysicsSet::Writeback,
-                )
-                    .in_set(Stage::Physics),
-            )
-            .configure_sets(
-                Update,
-                (RecordSet::Transitions, RecordSet::Episodes)
-                    .chain()
-                    .in_set(Stage::Record),
-            )
-            .configure_sets(Last, Telemetry.run_if(not(resource_exists::<Resimulating>)))
-            .add_systems(PreStartup, spawn_instances)
-            .add_systems(Update, record_actions.in_set(Stage::Actuate))
-            .add_systems(Update, advance_episodes.in_set(Stage::Score))
-            .add_systems(
-                Update,
-                (advance_rule, judge_episodes).chain().in_set(Stage::Judge),
-            )
-            .add_systems(Update, finish_episodes.in_set(RecordSet::Episodes));
+                .in_set(Stage::Physics),
+        )
+        .configure_sets(
+            Update,
+            (RecordSet::Transitions, RecordSet::Episodes)
+                .chain()
+                .in_set(Stage::Record),
+        )
+        .configure_sets(Last, Telemetry.run_if(not(resource_exists::<Resimulating>)))
+        .add_systems(PreStartup, spawn_instances)
+        .add_systems(Update, record_actions.in_set(Stage::Actuate))
+        .add_systems(Update, advance_episodes.in_set(Stage::Score))
+        .add_systems(
+            Update,
+            (advance_rule, judge_episodes).chain().in_set(Stage::Judge),
+        )
+        .add_systems(Update, finish_episodes.in_set(RecordSet::Episodes));
         add_stage_clock(app);
     }
 }
