@@ -31,6 +31,7 @@ fn main() {
         hidden: config.policy.hidden.clone(),
         activation: config.policy.activation,
         gsde: config.policy.gsde,
+        time_feature: config.policy.time_feature,
     };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
     println!(

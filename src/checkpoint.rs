@@ -404,7 +404,7 @@ impl Checkpoint {
             model,
             &config.ppo,
             device,
-            spec.observation_dim,
+            m.shape.input_dim(),
             spec.action_dim,
         );
         learner.optimizer = learner

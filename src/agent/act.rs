@@ -32,16 +32,19 @@ pub fn act(
     )>,
 ) {
     let agent = agent.state();
-    let obs_dim = agent.shape.observation_dim;
+    let input_dim = agent.shape.input_dim();
     let act_dim = agent.shape.action_dim;
     let mut rows: Vec<_> = instances.iter_mut().collect();
     rows.sort_by_key(|row| row.0.index);
 
-    let mut batch = Vec::with_capacity(rows.len() * obs_dim);
+    let mut batch = Vec::with_capacity(rows.len() * input_dim);
+    let mut raw_inputs = Vec::with_capacity(rows.len());
     let mut running = Vec::with_capacity(rows.len());
     for (i, (_, episode, reset, obs, action, _)) in rows.iter_mut().enumerate() {
         if is_running(episode, reset) {
-            batch.extend(agent.normalized(&obs.0));
+            let raw = agent.raw_input(&obs.0, episode.step);
+            batch.extend(agent.normalized(&raw));
+            raw_inputs.push(raw);
             running.push(i);
         } else {
             action.0.iter_mut().for_each(|a| *a = 0.0);
@@ -51,7 +54,7 @@ pub fn act(
         return;
     }
     let k = running.len();
-    let input = tensor2(batch.clone(), k, obs_dim, &agent.acting_device);
+    let input = tensor2(batch.clone(), k, input_dim, &agent.acting_device);
     let gsde = agent.acting.is_gsde();
     let (latents, means) = if gsde {
         let (latent, mean) = agent.acting.latent_and_mean(input.clone());
@@ -65,7 +68,7 @@ pub fn act(
     let stochastic = agent.mode != AgentMode::Evaluate;
     let resample_every = agent.gsde_resample_every;
 
-    for (slot, &i) in running.iter().enumerate() {
+    for ((slot, &i), raw_input) in running.iter().enumerate().zip(raw_inputs) {
         let (instance, _, _, obs, action, step) = &mut rows[i];
         let mean = &means[slot * act_dim..(slot + 1) * act_dim];
         // The sample and its log-probability under this state's deviations.
@@ -107,9 +110,10 @@ pub fn act(
         step.log_prob = log_prob;
         step.value = values[slot];
         step.raw_obs.clone_from(&obs.0);
+        step.raw_input = raw_input;
         step.obs.clear();
         step.obs
-            .extend_from_slice(&batch[slot * obs_dim..(slot + 1) * obs_dim]);
+            .extend_from_slice(&batch[slot * input_dim..(slot + 1) * input_dim]);
         step.action = sample;
     }
 }

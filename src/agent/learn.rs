@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use crate::agent::state::{Agent, AgentState, LearnerFault, UpdateLog, UpdateRecord};
 use crate::env::{EnvInstance, Observation};
-use crate::episode::{ScenarioSource, StepCounters};
+use crate::episode::{Episode, ScenarioSource, StepCounters};
 use crate::error::Result;
 use crate::level_replay::{LevelSampler, segment_scores};
 use crate::rl::policy::{tensor2, to_vec1};
@@ -23,19 +23,19 @@ pub fn learn(
     mut log: ResMut<UpdateLog>,
     mut fault: ResMut<LearnerFault>,
     mut scenarios: ResMut<ScenarioSource>,
-    instances: Query<(&EnvInstance, &Observation)>,
+    instances: Query<(&EnvInstance, &Observation, &Episode)>,
 ) {
     let agent = agent.state();
     let batch_target = agent.ppo.n_steps * agent.pending.len();
     if fault.0.is_some() || agent.rollout.len() < batch_target {
         return;
     }
-    let mut current_obs = vec![Vec::new(); agent.pending.len()];
-    for (instance, obs) in &instances {
-        current_obs[instance.index] = obs.0.clone();
+    let mut current_inputs = vec![Vec::new(); agent.pending.len()];
+    for (instance, obs, episode) in &instances {
+        current_inputs[instance.index] = agent.raw_input(&obs.0, episode.step);
     }
     let started = Instant::now();
-    match update(agent, &counters, &current_obs, scenarios.level_sampler()) {
+    match update(agent, &counters, &current_inputs, scenarios.level_sampler()) {
         Ok(record) => log.records.push(UpdateRecord {
             seconds: started.elapsed().as_secs_f64(),
             ..record
@@ -70,11 +70,11 @@ fn annealed(base: f64, anneal: bool, env_steps: u64, budget: u64) -> f64 {
 fn update(
     agent: &mut AgentState,
     counters: &StepCounters,
-    current_obs: &[Vec<f32>],
+    current_inputs: &[Vec<f32>],
     level_sampler: Option<&mut LevelSampler>,
 ) -> Result<UpdateRecord> {
     // Bootstrap values and GAE: advantages and returns for every accepted transition.
-    let batch = build_batch(agent, current_obs);
+    let batch = build_batch(agent, current_inputs);
     if let Some(levels) = level_sampler {
         for segment in segment_scores(&agent.rollout, &batch.advantages) {
             levels.update(&segment);
@@ -113,10 +113,11 @@ fn update(
 }
 
 /// Flattens the rollout into a batch with GAE advantages. The values needed for bootstrapping
-/// (final observations of truncated episodes, and the current observation of instances whose
-/// episode continues past the rollout) come from one critic forward over all of them.
-pub fn build_batch(agent: &AgentState, current_obs: &[Vec<f32>]) -> Batch {
-    let obs_dim = agent.shape.observation_dim;
+/// (final observations of truncated episodes, and the current raw policy input of instances
+/// whose episode continues past the rollout, `current_inputs[instance]`) come from one critic
+/// forward over all of them.
+pub fn build_batch(agent: &AgentState, current_inputs: &[Vec<f32>]) -> Batch {
+    let obs_dim = agent.shape.input_dim();
     let requests = bootstrap_requests(&agent.rollout);
     let mut boot_obs: Vec<f32> = Vec::with_capacity(requests.len() * obs_dim);
     for request in &requests {
@@ -128,7 +129,7 @@ pub fn build_batch(agent: &AgentState, current_obs: &[Vec<f32>]) -> Batch {
                     .expect("a final request has a final observation"),
             ),
             Bootstrap::Tail { instance } => {
-                boot_obs.extend(agent.normalized(&current_obs[instance]))
+                boot_obs.extend(agent.normalized(&current_inputs[instance]))
             }
         }
     }

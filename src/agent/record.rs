@@ -38,15 +38,15 @@ pub fn record_transitions(
         if episode.end == Some(EpisodeEnd::NonFinite) {
             // The state after this step is not finite: drop the step, and cut the episode at the
             // last finite observation (the one this step started from).
-            agent.truncate_last(index, &step.raw_obs);
+            agent.truncate_last(index, &step.raw_input);
             agent.settle(index, judged[index].or(episode.accepted));
             continue;
         }
         let truncated = episode.end == Some(EpisodeEnd::Truncated);
         let pending = PendingTransition {
-            raw_obs: step.raw_obs.clone(),
+            raw_obs: step.raw_input.clone(),
             raw_reward: outcome.reward,
-            raw_final_obs: truncated.then(|| next_obs.0.clone()),
+            raw_final_obs: truncated.then(|| agent.raw_input(&next_obs.0, episode.step)),
             transition: Transition {
                 obs: step.obs.clone(),
                 action: step.action.clone(),

@@ -22,6 +22,7 @@ use crate::rl::normalize::{RewardScaler, RunningMeanStd};
 use crate::rl::policy::{ActorCritic, PolicyShape};
 use crate::rl::ppo::learner::{PpoLearner, UpdateStats};
 use crate::rl::rollout::{Rollout, Transition};
+use crate::rl::time_feature::policy_input;
 use crate::seed::splitmix64;
 
 /// Whether the agent explores and learns, or acts deterministically with frozen statistics.
@@ -40,11 +41,11 @@ pub enum AgentMode {
 /// will see if it is accepted.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PendingTransition {
-    /// Raw observation (before normalisation).
+    /// Raw policy input (before normalisation).
     pub raw_obs: Vec<f32>,
     /// Raw reward (before scaling).
     pub raw_reward: f32,
-    /// Raw final observation on truncation.
+    /// Raw policy input of the final observation on truncation.
     pub raw_final_obs: Option<Vec<f32>>,
     /// The transition, with the normalised observation the policy acted on.
     pub transition: Transition,
@@ -54,6 +55,8 @@ pub struct PendingTransition {
 pub struct AgentState {
     /// Network shape.
     pub shape: PolicyShape,
+    /// The step limit the time feature counts down to; `None` without the feature.
+    pub time_limit: Option<u32>,
     /// Initial log std, kept for checkpoints.
     pub init_log_std: f32,
     /// PPO hyperparameters.
@@ -99,6 +102,7 @@ impl AgentState {
             hidden: config.policy.hidden.clone(),
             activation: config.policy.activation,
             gsde: config.policy.gsde,
+            time_feature: config.policy.time_feature,
         };
         let train_device = Device::flex().autodiff();
         let mut init_rng = Xoshiro256PlusPlus::seed_from_u64(splitmix64(config.seed ^ 0x1417));
@@ -113,10 +117,10 @@ impl AgentState {
             model,
             &config.ppo,
             train_device,
-            spec.observation_dim,
+            shape.input_dim(),
             spec.action_dim,
         );
-        let obs_stats = RunningMeanStd::new(spec.observation_dim);
+        let obs_stats = RunningMeanStd::new(shape.input_dim());
         Self::assemble(config, spec, mode, shape, learner, obs_stats, None)
     }
 
@@ -130,10 +134,10 @@ impl AgentState {
         obs_stats: RunningMeanStd,
         reward_scaler: Option<RewardScaler>,
     ) -> Result<Self> {
-        if obs_stats.dim() != spec.observation_dim {
+        if obs_stats.dim() != shape.input_dim() {
             return Err(Error::Dimension {
                 what: "observation normaliser".into(),
-                expected: spec.observation_dim,
+                expected: shape.input_dim(),
                 got: obs_stats.dim(),
             });
         }
@@ -143,6 +147,7 @@ impl AgentState {
         // The per-instance running returns depend on the instance count of this App.
         reward_scaler.returns = vec![0.0; config.n_envs];
         Ok(AgentState {
+            time_limit: shape.time_feature.then_some(spec.max_episode_steps),
             shape,
             init_log_std: config.policy.init_log_std,
             ppo: config.ppo.clone(),
@@ -172,7 +177,14 @@ impl AgentState {
         self.gsde_resample_every = config.policy.gsde_resample_every;
     }
 
-    /// Normalises an observation with the current (not updated) statistics.
+    /// The policy's raw input for an observation made after `steps_taken` control steps of its
+    /// episode: the observation, and the time feature if the policy has one.
+    pub fn raw_input(&self, observation: &[f32], steps_taken: u32) -> Vec<f32> {
+        policy_input(observation, steps_taken, self.time_limit)
+    }
+
+    /// Normalises a raw policy input ([`raw_input`](Self::raw_input)) with the current (not
+    /// updated) statistics.
     pub fn normalized(&self, raw: &[f32]) -> Vec<f32> {
         let mut x = raw.to_vec();
         if self.ppo.normalize_observations {
@@ -269,9 +281,11 @@ impl Agent {
 /// Per-instance output of the Act stage, read by Record.
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct PolicyStep {
-    /// Raw observation the action was chosen on.
+    /// Raw observation the action was chosen on (the environment's, as CoachNet reads it).
     pub raw_obs: Vec<f32>,
-    /// The same, normalised: the policy's input.
+    /// The policy's raw input: the observation, and the time feature if there is one.
+    pub raw_input: Vec<f32>,
+    /// The raw input normalised: what the policy acted on.
     pub obs: Vec<f32>,
     /// The sampled action before clipping to [-1, 1].
     pub action: Vec<f32>,
@@ -311,11 +325,16 @@ mod tests {
     use super::*;
 
     fn agent() -> AgentState {
+        agent_with(false)
+    }
+
+    fn agent_with(time_feature: bool) -> AgentState {
         let mut config = Config {
             n_envs: 2,
             ..Config::default()
         };
         config.policy.hidden = vec![4];
+        config.policy.time_feature = time_feature;
         let spec = EnvSpec {
             name: "test".into(),
             observation_dim: 2,
@@ -346,6 +365,22 @@ mod tests {
                 scenario_seed: 0,
             },
         }
+    }
+
+    #[test]
+    fn the_time_feature_widens_the_input_and_counts_down_to_the_step_limit() {
+        let plain = agent_with(false);
+        assert_eq!(plain.shape.input_dim(), 2);
+        assert_eq!(plain.raw_input(&[0.5, 1.5], 3), vec![0.5, 1.5]);
+        let timed = agent_with(true);
+        // Step limit 10: after 3 steps 0.7 is left, at the limit 0.
+        assert_eq!(timed.shape.input_dim(), 3);
+        assert_eq!(timed.obs_stats.dim(), 3);
+        assert_eq!(timed.acting.actor.layers[0].weight.val().dims(), [3, 4]);
+        assert_eq!(timed.acting.critic.layers[0].weight.val().dims(), [3, 4]);
+        assert_eq!(timed.raw_input(&[0.5, 1.5], 0), vec![0.5, 1.5, 1.0]);
+        assert!((timed.raw_input(&[0.5, 1.5], 3)[2] - 0.7).abs() < 1e-6);
+        assert_eq!(timed.raw_input(&[0.5, 1.5], 10), vec![0.5, 1.5, 0.0]);
     }
 
     #[test]

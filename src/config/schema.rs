@@ -195,6 +195,13 @@ pub struct PolicyConfig {
     /// Orthogonal initialisation (CleanRL's, and Stable-Baselines3's `ortho_init`); otherwise
     /// PyTorch's default uniform ranges, as rl-baselines3-zoo's PyBullet presets use.
     pub orthogonal_init: bool,
+    /// Appends the time left in the episode, `1 - t / max_episode_steps` (t: control steps
+    /// taken), to the policy's input: sb3_contrib's `TimeFeatureWrapper`, which
+    /// rl-baselines3-zoo's PyBullet presets use. It tells actor and critic how far the step
+    /// limit is, so the value of a state near the limit is not mistaken for one far from it. The
+    /// feature is normalised with the observation; the environment's observation, and what
+    /// CoachNet reads, are unchanged.
+    pub time_feature: bool,
 }
 
 /// PPO hyperparameters, named as in CleanRL's `ppo_continuous_action.py`.
@@ -303,6 +310,7 @@ impl Default for Config {
                 gsde: false,
                 gsde_resample_every: 0,
                 orthogonal_init: true,
+                time_feature: false,
             },
             ppo: PpoConfig {
                 n_steps: 256,

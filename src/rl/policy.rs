@@ -84,6 +84,12 @@ impl Mlp {
         Mlp { layers, activation }
     }
 
+    /// An MLP of given layers, each `Linear` with weight `[d_in, d_out]`: the hidden layers
+    /// (followed by `activation`), then the head. Used to load weights trained elsewhere.
+    pub fn from_layers(layers: Vec<Linear>, activation: Activation) -> Self {
+        Mlp { layers, activation }
+    }
+
     /// `[B, input] -> [B, output]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         self.forward_with_latent(x).1
@@ -228,9 +234,18 @@ pub struct PolicyShape {
     /// Generalized state-dependent exploration (see [`gsde`](crate::rl::gsde)).
     #[serde(default)]
     pub gsde: bool,
+    /// The policy's input ends with the time feature (see
+    /// [`time_feature`](crate::rl::time_feature)).
+    #[serde(default)]
+    pub time_feature: bool,
 }
 
 impl PolicyShape {
+    /// Width of the networks' input: the observation, and the time feature where there is one.
+    pub fn input_dim(&self) -> usize {
+        self.observation_dim + usize::from(self.time_feature)
+    }
+
     /// Width of the actor's last hidden layer, the features gSDE's noise is a function of.
     pub fn latent_dim(&self) -> usize {
         *self.hidden.last().expect("a policy has a hidden layer")
@@ -269,7 +284,7 @@ impl ActorCritic {
             }
         };
         let actor = Mlp::new(
-            shape.observation_dim,
+            shape.input_dim(),
             &shape.hidden,
             shape.action_dim,
             activation,
@@ -278,7 +293,7 @@ impl ActorCritic {
             device,
         );
         let critic = Mlp::new(
-            shape.observation_dim,
+            shape.input_dim(),
             &shape.hidden,
             1,
             activation,
@@ -493,6 +508,7 @@ mod tests {
             hidden: vec![8],
             activation: crate::config::Activation::Tanh,
             gsde: false,
+            time_feature: false,
         };
         let model = ActorCritic::new(&shape, -0.5, true, &mut rng, &device);
         let obs = vec![0.1, -0.2, 0.3, 1.0, 0.5, -1.0];
@@ -527,6 +543,7 @@ mod tests {
             hidden: vec![8, 4],
             activation: crate::config::Activation::Relu,
             gsde: true,
+            time_feature: false,
         };
         assert_eq!(shape.log_std_len(), 8);
         let model = ActorCritic::new(&shape, -1.0, true, &mut rng, &device);

@@ -443,6 +443,7 @@ mod tests {
             hidden: vec![8, 8],
             activation: crate::config::Activation::Tanh,
             gsde: false,
+            time_feature: false,
         };
         let mut data_rng = Xoshiro256PlusPlus::seed_from_u64(7);
         let n = 32;
