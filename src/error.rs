@@ -105,6 +105,15 @@ pub enum Error {
     /// evaluations, a seed given twice, a reference for an environment without runs.
     #[error("learning curves: {0}")]
     Curves(String),
+    /// A policy file that cannot become a checkpoint: unreadable, malformed, or with weights
+    /// whose shapes do not chain from the environment's observation to its action.
+    #[error("policy file {}: {reason}", path.display())]
+    PolicyImport {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and what to fix.
+        reason: String,
+    },
     /// A serialisation failure (JSON, TOML) on a named path.
     #[error("{}: {reason}", path.display())]
     Serde {

@@ -7,6 +7,7 @@
 use bevy::app::App;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, VecDeque};
+use std::path::Path;
 
 use crate::agent::state::{AgentMode, AgentState};
 use crate::app::{add_agent, build_app};
@@ -18,7 +19,8 @@ use crate::error::{Error, Result};
 use crate::pipeline::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
 use crate::telemetry::log::Telemetry;
-use crate::telemetry::plugin::TelemetryPlugin;
+use crate::telemetry::plugin::{StepTracePlugin, TelemetryPlugin};
+use crate::telemetry::trace::StepTrace;
 
 /// The `eval` object of `summary.json` and of `coachnet eval`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,7 +96,9 @@ pub fn seed_list_pipeline(
 }
 
 /// Runs one episode per seed with `agent` (switched to evaluation mode) on `n_envs` parallel
-/// instances, logging to Rerun when `telemetry` is given. Returns the episodes sorted by seed.
+/// instances, logging to Rerun when `telemetry` is given and every step to the JSON-lines file
+/// `trace` when given (see [`trace`](crate::telemetry::trace)). Returns the episodes sorted by
+/// seed.
 pub fn evaluate(
     env: &EnvFactory,
     make_agent: impl FnOnce(&EnvSpec, usize) -> Result<AgentState>,
@@ -102,6 +106,7 @@ pub fn evaluate(
     n_envs: usize,
     physics: PhysicsSettings,
     telemetry: Option<Telemetry>,
+    trace: Option<&Path>,
 ) -> Result<Vec<FinishedEpisode>> {
     let n_envs = n_envs.clamp(1, seeds.len().max(1));
     let pipeline = seed_list_pipeline(seeds, n_envs, 1, physics);
@@ -115,9 +120,15 @@ pub fn evaluate(
         if let Some(telemetry) = telemetry {
             app.add_plugins(TelemetryPlugin { telemetry });
         }
+        if let Some(path) = trace {
+            app.add_plugins(StepTracePlugin::new(StepTrace::create(path, n_envs)?));
+        }
         Ok(())
     })?;
     let mut finished = run_seed_list(&mut app, seeds.len(), n_envs, max_steps)?;
+    if let Some(trace) = app.world_mut().remove_resource::<StepTrace>() {
+        trace.finish()?;
+    }
     finished.sort_by_key(|e| e.seed);
     Ok(finished)
 }
@@ -180,6 +191,7 @@ pub fn evaluate_checkpoint_episodes(
         &seeds,
         n_envs,
         physics,
+        None,
         None,
     )
 }

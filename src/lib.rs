@@ -54,6 +54,7 @@ pub mod checkpoint;
 pub mod coach_eval;
 pub mod eval;
 pub mod experiment;
+pub mod policy_import;
 pub mod predictability;
 pub mod registry;
 pub mod replay;

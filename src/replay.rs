@@ -98,6 +98,7 @@ pub fn replay(
         n,
         physics,
         telemetry,
+        None,
     )?;
     let episodes: Vec<ReplayedEpisode> = predicted
         .iter()

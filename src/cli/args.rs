@@ -43,6 +43,13 @@ pub(crate) enum Command {
     Slurm(SlurmArgs),
     /// CoachNet's predictor quality (Table 1) for a checkpoint that holds CoachNet.
     CoachEval(CoachEvalArgs),
+    /// Turn an MLP policy trained elsewhere (a JSON file: see the `policy_import` module's
+    /// documentation, and `benches/zoo/export_sb3.py` for Stable-Baselines3 models) into a
+    /// checkpoint that `eval`, `replay` and `curves` measure like one trained here.
+    Import(ImportArgs),
+    /// Write a checkpoint's actor as a policy file (JSON, the format `import` reads), to run it in
+    /// another simulator (`benches/zoo/pybullet_eval.py` runs one in PyBullet).
+    Export(ExportArgs),
     /// Re-run evaluation episodes from their seeds and log them to Rerun.
     Replay(ReplayArgs),
     /// How much of an agent's failure within H its scenario decides: the bound on what any
@@ -254,6 +261,35 @@ pub(crate) struct EvalArgs {
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "off")]
     pub(crate) rerun: String,
+    /// Write every step (seed, step, observation, action, reward, end) to this JSON-lines file.
+    #[arg(long)]
+    pub(crate) trace: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(crate) struct ImportArgs {
+    /// The policy file (JSON).
+    pub(crate) policy: PathBuf,
+    /// The checkpoint directory to write; must not exist.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// The preset or TOML file whose settings the checkpoint carries (evaluation seeds, physics,
+    /// the rest of PPO). Default: the preset named as the policy's environment.
+    #[arg(long)]
+    pub(crate) config: Option<String>,
+    /// Override a config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+}
+
+#[derive(Args)]
+pub(crate) struct ExportArgs {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+    /// The policy file to write (JSON).
+    #[arg(long)]
+    pub(crate) out: PathBuf,
 }
 
 #[derive(Args)]

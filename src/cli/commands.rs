@@ -7,8 +7,9 @@ use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
 use crate::cli::args::{
-    BenchArgs, CoachEvalArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs, JobArgs,
-    PredictabilityArgs, ReplayArgs, ReportArgs, SlurmArgs, TrainArgs, parse_seeds,
+    BenchArgs, CoachEvalArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs, ExportArgs,
+    ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, SlurmArgs, TrainArgs,
+    parse_seeds,
 };
 use crate::coach::metrics::{CoachEvalReport, to_markdown};
 use crate::coach_eval::coach_eval;
@@ -19,6 +20,7 @@ use crate::eval::{EvalReport, evaluate};
 use crate::experiment::slurm::write_slurm_scripts;
 use crate::experiment::{self, JobContext, JobOutcome, Processes};
 use crate::interrupt;
+use crate::policy_import::{ExternalPolicy, export_policy, import_policy};
 use crate::predictability::measure_predictability;
 use crate::registry::EnvRegistry;
 use crate::replay;
@@ -530,6 +532,7 @@ pub(crate) fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
         args.n_envs,
         physics,
         telemetry,
+        args.trace.as_deref(),
     )?;
     flush(&rec);
     let report = EvalReport::from_episodes(&finished);
@@ -551,6 +554,51 @@ fn eval_seeds(start: u64, episodes: usize) -> Result<Vec<u64>> {
             )
         })?;
     Ok((start..end).collect())
+}
+
+pub(crate) fn run_import(registry: &EnvRegistry, args: ImportArgs) -> Result<()> {
+    let policy = ExternalPolicy::read(&args.policy)?;
+    let source = args.config.as_deref().unwrap_or(&policy.env);
+    let config = Config::resolve(source, &args.overrides)?;
+    let env = registry.for_config(&config)?;
+    import_policy(&policy, &args.policy, &config, &env, &args.out)?;
+    eprintln!(
+        "wrote {} ({}: {} -> {:?} -> action{}); evaluate it with `coachnet eval --checkpoint {}`",
+        args.out.display(),
+        policy.env,
+        if policy.time_feature {
+            "observation + time feature"
+        } else {
+            "observation"
+        },
+        policy.hidden(),
+        if policy.observation_normalization.is_some() {
+            ", normalised input"
+        } else {
+            ""
+        },
+        args.out.display()
+    );
+    Ok(())
+}
+
+pub(crate) fn run_export(registry: &EnvRegistry, args: ExportArgs) -> Result<()> {
+    let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let env = registry.for_config(&checkpoint.config)?;
+    let spec = experiment::env_spec(&env)?;
+    let policy = export_policy(&checkpoint, &spec)?;
+    let json = serde_json::to_string(&policy)?;
+    let tmp = args.out.with_extension("json.tmp");
+    std::fs::write(&tmp, json).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "wrote {} ({}: {:?} hidden, from {})",
+        args.out.display(),
+        policy.env,
+        policy.hidden(),
+        checkpoint.dir.display()
+    );
+    Ok(())
 }
 
 pub(crate) fn run_config(args: ConfigArgs) -> Result<()> {

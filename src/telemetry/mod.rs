@@ -16,6 +16,9 @@
 //! | `episodes/log` | one text line per finished accepted episode: seed, failed at step t or survived |
 //! | `charts/*`, `losses/*`, `sampler/*`, `coach/*` | time series of `metrics.jsonl` (and CoachNet's quality when evaluated) |
 //!
+//! [`trace`] writes a different record: every evaluated step as a line of JSON
+//! (`eval --trace`), to set a trajectory beside another simulator's.
+//!
 //! Instances are drawn side by side (0.6 m apart along y) although their physics worlds overlap.
 //! In an experiment each run's paths sit under `seed-<s>/<stage1|vmc|adv>/`.
 
@@ -23,3 +26,4 @@ pub mod layout;
 pub mod log;
 pub mod plugin;
 pub mod stream;
+pub mod trace;

@@ -288,3 +288,151 @@ fn curves_draw_the_checkpoint_evaluations_of_training_runs() {
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(stderr.contains("is not a run directory"), "{stderr}");
 }
+
+/// A policy exported from a checkpoint (here with the time feature and observation
+/// normalisation) and imported back evaluates exactly as the checkpoint does, and its step
+/// trace accounts for every step and reward of that evaluation; a policy file for
+/// another environment, with the wrong input width, or that is not a policy file at all, is
+/// refused before anything is written.
+#[test]
+fn an_exported_policy_imports_back_and_evaluates_the_same() {
+    let dir = temp_dir("cli-policy");
+    std::fs::create_dir_all(&*dir).unwrap();
+    let run = dir.join("run");
+    let res = coachnet(&[
+        "train",
+        "--config",
+        "smoke",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "total_steps=1024",
+        "--set",
+        "policy.time_feature=true",
+    ]);
+    assert_succeeded(&res);
+    let file = dir.join("policy.json");
+    let res = coachnet(&[
+        "export",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_succeeded(&res);
+    let policy: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&file).unwrap()).expect("a JSON policy file");
+    assert_eq!(policy["env"], "cartpole");
+    assert_eq!(policy["time_feature"], true);
+    // CartPole's 4 observations and the time feature in, one action out.
+    let actor = policy["actor"].as_array().unwrap();
+    assert_eq!(actor[0]["weight"][0].as_array().unwrap().len(), 5);
+    assert_eq!(actor.last().unwrap()["bias"].as_array().unwrap().len(), 1);
+    assert_eq!(
+        policy["observation_normalization"]["mean"]
+            .as_array()
+            .unwrap()
+            .len(),
+        5
+    );
+
+    let imported = dir.join("imported");
+    let res = coachnet(&[
+        "import",
+        file.to_str().unwrap(),
+        "--config",
+        "smoke",
+        "--out",
+        imported.to_str().unwrap(),
+    ]);
+    assert_succeeded(&res);
+    let eval = |checkpoint: &std::path::Path| {
+        let res = coachnet(&[
+            "eval",
+            "--checkpoint",
+            checkpoint.to_str().unwrap(),
+            "--episodes",
+            "6",
+            "--seed-start",
+            "10",
+        ]);
+        assert_succeeded(&res);
+        serde_json::from_slice::<serde_json::Value>(&res.stdout).expect("JSON on stdout")
+    };
+    let original = eval(&run);
+    assert!(original["mean_length"].as_f64().unwrap() > 0.0);
+    assert_eq!(eval(&imported), original);
+
+    // The step trace of the same evaluation: one line per step, steps numbered from 0 in each
+    // episode, the last one ending it, and rewards that add up to the mean return.
+    let trace = dir.join("trace.jsonl");
+    let res = coachnet(&[
+        "eval",
+        "--checkpoint",
+        imported.to_str().unwrap(),
+        "--episodes",
+        "6",
+        "--seed-start",
+        "10",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert_succeeded(&res);
+    let traced: serde_json::Value = serde_json::from_slice(&res.stdout).unwrap();
+    assert_eq!(traced, original);
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&trace)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    let mean_length = original["mean_length"].as_f64().unwrap();
+    assert_eq!(lines.len() as f64, mean_length * 6.0);
+    let mut reward_sum = 0.0;
+    for seed in 10..16u64 {
+        let steps: Vec<_> = lines.iter().filter(|l| l["seed"] == seed).collect();
+        assert!(!steps.is_empty(), "seed {seed} has no steps");
+        for (t, line) in steps.iter().enumerate() {
+            assert_eq!(line["step"], t as u64);
+            assert_eq!(line["observation"].as_array().unwrap().len(), 4);
+            assert_eq!(line["action"].as_array().unwrap().len(), 1);
+            let a = line["action"][0].as_f64().unwrap();
+            assert!((-1.0..=1.0).contains(&a));
+            assert_eq!(
+                line["end"].is_null(),
+                t + 1 < steps.len(),
+                "seed {seed} step {t}"
+            );
+            reward_sum += line["reward"].as_f64().unwrap();
+        }
+    }
+    let mean_return = original["mean_return"].as_f64().unwrap();
+    assert!((reward_sum / 6.0 - mean_return).abs() < 1e-3 * mean_return.abs().max(1.0));
+
+    let refused = |text: String, expect: &str| {
+        let bad = dir.join("bad.json");
+        std::fs::write(&bad, text).unwrap();
+        let out = dir.join("refused");
+        let res = coachnet(&[
+            "import",
+            bad.to_str().unwrap(),
+            "--config",
+            "smoke",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert!(!res.status.success() && stderr.contains(expect), "{stderr}");
+        assert!(!out.exists());
+    };
+    let mut other_env = policy.clone();
+    other_env["env"] = "hopper".into();
+    refused(
+        other_env.to_string(),
+        "is for `hopper`, but the config is for `cartpole`",
+    );
+    let mut no_time = policy.clone();
+    no_time["time_feature"] = false.into();
+    refused(no_time.to_string(), "5 inputs, expected 4");
+    refused("{\"env\": \"cartpole\"".into(), "not a policy file");
+}
