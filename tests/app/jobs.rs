@@ -72,6 +72,25 @@ fn wait_for(path: &Path, child: &mut Child) {
     }
 }
 
+/// Waits until `path` holds at least one whole line, as `metrics.jsonl` does once a run has
+/// made its first update.
+fn wait_for_line(path: &Path, child: &mut Child) {
+    let start = Instant::now();
+    while !std::fs::read(path).is_ok_and(|bytes| bytes.contains(&b'\n')) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "ended before a line in {}",
+            path.display()
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "{}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 fn succeeds(args: &[&str]) -> String {
     let res = coachnet(args);
     let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
@@ -331,6 +350,9 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     let out = temp_dir("jobs-interrupted");
     let mut child = spawn(&smoke_args(&out, &[]));
     wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
+    // Once seed 2's stage 1 has logged an update it has taken steps, so the stop leaves a
+    // resume point however late the signal lands on a busy machine.
+    wait_for_line(&out.join("seed-2/stage1/metrics.jsonl"), &mut child);
     let pid = child.id().to_string();
     let (succeeded, stderr) = interrupt(child, &pid);
     assert!(!succeeded);
