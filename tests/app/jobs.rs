@@ -54,13 +54,13 @@ fn interrupt(child: Child, target: &str) -> (bool, String) {
     )
 }
 
-/// Waits until `path` exists (or the child has ended).
-fn wait_for(path: &Path, child: &mut Child) {
+/// Waits until `ready(path)` holds, failing if the child ends first or after 300 s.
+fn wait_until(path: &Path, child: &mut Child, ready: impl Fn(&Path) -> bool) {
     let start = Instant::now();
-    while !path.exists() {
+    while !ready(path) {
         assert!(
             child.try_wait().unwrap().is_none(),
-            "ended before {}",
+            "ended before {} was ready",
             path.display()
         );
         assert!(
@@ -72,23 +72,17 @@ fn wait_for(path: &Path, child: &mut Child) {
     }
 }
 
+/// Waits until `path` exists (or the child has ended).
+fn wait_for(path: &Path, child: &mut Child) {
+    wait_until(path, child, Path::exists);
+}
+
 /// Waits until `path` holds at least one whole line, as `metrics.jsonl` does once a run has
 /// made its first update.
 fn wait_for_line(path: &Path, child: &mut Child) {
-    let start = Instant::now();
-    while !std::fs::read(path).is_ok_and(|bytes| bytes.contains(&b'\n')) {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "ended before a line in {}",
-            path.display()
-        );
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "{}",
-            path.display()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until(path, child, |p| {
+        std::fs::read(p).is_ok_and(|bytes| bytes.contains(&b'\n'))
+    });
 }
 
 fn succeeds(args: &[&str]) -> String {
