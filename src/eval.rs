@@ -121,7 +121,8 @@ pub fn evaluate(
             app.add_plugins(TelemetryPlugin { telemetry });
         }
         if let Some(path) = trace {
-            app.add_plugins(StepTracePlugin::new(StepTrace::create(path, n_envs)?));
+            app.insert_resource(StepTrace::create(path, n_envs)?)
+                .add_plugins(StepTracePlugin);
         }
         Ok(())
     })?;

@@ -38,13 +38,11 @@ pub fn act(
     rows.sort_by_key(|row| row.0.index);
 
     let mut batch = Vec::with_capacity(rows.len() * input_dim);
-    let mut raw_inputs = Vec::with_capacity(rows.len());
     let mut running = Vec::with_capacity(rows.len());
-    for (i, (_, episode, reset, obs, action, _)) in rows.iter_mut().enumerate() {
+    for (i, (_, episode, reset, obs, action, step)) in rows.iter_mut().enumerate() {
         if is_running(episode, reset) {
-            let raw = agent.raw_input(&obs.0, episode.step);
-            batch.extend(agent.normalized(&raw));
-            raw_inputs.push(raw);
+            agent.write_raw_input(&obs.0, episode.step, &mut step.raw_input);
+            batch.extend(agent.normalized(&step.raw_input));
             running.push(i);
         } else {
             action.0.iter_mut().for_each(|a| *a = 0.0);
@@ -68,7 +66,7 @@ pub fn act(
     let stochastic = agent.mode != AgentMode::Evaluate;
     let resample_every = agent.gsde_resample_every;
 
-    for ((slot, &i), raw_input) in running.iter().enumerate().zip(raw_inputs) {
+    for (slot, &i) in running.iter().enumerate() {
         let (instance, _, _, obs, action, step) = &mut rows[i];
         let mean = &means[slot * act_dim..(slot + 1) * act_dim];
         // The sample and its log-probability under this state's deviations.
@@ -110,7 +108,6 @@ pub fn act(
         step.log_prob = log_prob;
         step.value = values[slot];
         step.raw_obs.clone_from(&obs.0);
-        step.raw_input = raw_input;
         step.obs.clear();
         step.obs
             .extend_from_slice(&batch[slot * input_dim..(slot + 1) * input_dim]);

@@ -22,7 +22,7 @@ use crate::rl::normalize::{RewardScaler, RunningMeanStd};
 use crate::rl::policy::{ActorCritic, PolicyShape};
 use crate::rl::ppo::learner::{PpoLearner, UpdateStats};
 use crate::rl::rollout::{Rollout, Transition};
-use crate::rl::time_feature::policy_input;
+use crate::rl::time_feature::{policy_input, write_policy_input};
 use crate::seed::splitmix64;
 
 /// Whether the agent explores and learns, or acts deterministically with frozen statistics.
@@ -181,6 +181,12 @@ impl AgentState {
     /// episode: the observation, and the time feature if the policy has one.
     pub fn raw_input(&self, observation: &[f32], steps_taken: u32) -> Vec<f32> {
         policy_input(observation, steps_taken, self.time_limit)
+    }
+
+    /// [`raw_input`](Self::raw_input) into `input`, reusing its allocation (the Act stage's
+    /// per-step path).
+    pub fn write_raw_input(&self, observation: &[f32], steps_taken: u32, input: &mut Vec<f32>) {
+        write_policy_input(observation, steps_taken, self.time_limit, input);
     }
 
     /// Normalises a raw policy input ([`raw_input`](Self::raw_input)) with the current (not

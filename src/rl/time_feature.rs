@@ -17,11 +17,22 @@ pub fn time_feature(steps_taken: u32, step_limit: u32) -> f32 {
 /// when `step_limit` is set, `[obs + 1]`.
 pub fn policy_input(observation: &[f32], steps_taken: u32, step_limit: Option<u32>) -> Vec<f32> {
     let mut input = Vec::with_capacity(observation.len() + 1);
+    write_policy_input(observation, steps_taken, step_limit, &mut input);
+    input
+}
+
+/// [`policy_input`] into `input`, reusing its allocation.
+pub fn write_policy_input(
+    observation: &[f32],
+    steps_taken: u32,
+    step_limit: Option<u32>,
+    input: &mut Vec<f32>,
+) {
+    input.clear();
     input.extend_from_slice(observation);
     if let Some(limit) = step_limit {
         input.push(time_feature(steps_taken, limit));
     }
-    input
 }
 
 #[cfg(test)]
@@ -43,5 +54,9 @@ mod tests {
             policy_input(&[0.5, -2.0], 100, Some(400)),
             vec![0.5, -2.0, 0.75]
         );
+        // Written into a buffer, what was there before is replaced.
+        let mut buffer = vec![9.0; 5];
+        write_policy_input(&[0.5, -2.0], 300, Some(400), &mut buffer);
+        assert_eq!(buffer, vec![0.5, -2.0, 0.25]);
     }
 }

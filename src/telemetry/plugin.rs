@@ -2,8 +2,6 @@
 
 use bevy::prelude::*;
 
-use std::sync::{Arc, Mutex};
-
 use crate::schedule::{RecordSet, Stage, Telemetry as TelemetrySet};
 use crate::telemetry::log::{Telemetry, log_step};
 use crate::telemetry::trace::{StepTrace, capture_steps, write_steps};
@@ -23,29 +21,19 @@ impl Plugin for TelemetryPlugin {
     }
 }
 
-/// Writes a [`StepTrace`]: every step's observation and action (captured in Actuate) with its
-/// reward and end (written in Record). Take the trace back from the App's
-/// world with `remove_resource::<StepTrace>()` once it has run, and [`StepTrace::finish`] it.
-#[derive(Clone)]
-pub struct StepTracePlugin {
-    trace: Arc<Mutex<Option<StepTrace>>>,
-}
-
-impl StepTracePlugin {
-    /// A plugin that inserts `trace` into the App it is added to.
-    pub fn new(trace: StepTrace) -> Self {
-        StepTracePlugin {
-            trace: Arc::new(Mutex::new(Some(trace))),
-        }
-    }
-}
+/// Writes the [`StepTrace`] resource that the driver inserts: every step's observation and
+/// action (captured in Actuate) with its reward and end (written in Record, before the episode
+/// is closed). Take the trace back with `remove_resource::<StepTrace>()` once the App has run,
+/// and [`StepTrace::finish`] it.
+pub struct StepTracePlugin;
 
 impl Plugin for StepTracePlugin {
     fn build(&self, app: &mut App) {
-        if let Some(trace) = self.trace.lock().expect("trace lock").take() {
-            app.insert_resource(trace);
-        }
-        app.add_systems(Update, capture_steps.in_set(Stage::Actuate))
-            .add_systems(Update, write_steps.in_set(RecordSet::Transitions));
+        let traced = resource_exists::<StepTrace>;
+        app.add_systems(Update, capture_steps.in_set(Stage::Actuate).run_if(traced))
+            .add_systems(
+                Update,
+                write_steps.in_set(RecordSet::Transitions).run_if(traced),
+            );
     }
 }
