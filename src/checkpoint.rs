@@ -211,6 +211,44 @@ pub fn save(
     Ok(())
 }
 
+/// Writes a copy of the checkpoint `source` to `dir` (which must not exist yet) with `coach`,
+/// episode store included, in place of its CoachNet and `config` as its config: the same agent
+/// with another CoachNet. Written into a temporary sibling and renamed, as [`save`] is.
+pub fn save_with_coach(
+    source: &Checkpoint,
+    dir: &Path,
+    coach: &Coach,
+    config: &Config,
+) -> Result<()> {
+    if dir.exists() {
+        return Err(Error::checkpoint(
+            dir,
+            "already exists; refusing to overwrite it",
+        ));
+    }
+    let parent = dir
+        .parent()
+        .ok_or_else(|| Error::checkpoint(dir, "checkpoint path has no parent directory"))?;
+    std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = parent.join(format!(".tmp-{name}"));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    for file in [AGENT_FILE, POLICY_FILE, OPTIMIZER_FILE] {
+        std::fs::copy(source.dir.join(file), tmp.join(file))
+            .map_err(|e| Error::io(source.dir.join(file), e))?;
+    }
+    write_file(&tmp.join(CONFIG_FILE), config.to_toml().as_bytes())?;
+    save_coach(&tmp, coach, true)?;
+    std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
+    Ok(())
+}
+
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
 }

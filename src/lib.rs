@@ -52,6 +52,7 @@ pub mod app;
 pub mod bench;
 pub mod checkpoint;
 pub mod coach_eval;
+pub mod coach_retrain;
 pub mod eval;
 pub mod experiment;
 pub mod policy_import;

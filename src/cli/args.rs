@@ -43,6 +43,10 @@ pub(crate) enum Command {
     Slurm(SlurmArgs),
     /// CoachNet's predictor quality (Table 1) for a checkpoint that holds CoachNet.
     CoachEval(CoachEvalArgs),
+    /// Train CoachNet again from scratch on a checkpoint's episode store, with changed `coach.*`
+    /// settings, into a new checkpoint beside the same agent (score it with `coach-eval
+    /// --coach`): predictor ablations without running stage 1 again.
+    CoachTrain(CoachTrainArgs),
     /// Turn an MLP policy trained elsewhere (a JSON file: see the `policy_import` module's
     /// documentation, and `benches/zoo/export_sb3.py` for Stable-Baselines3 models) into a
     /// checkpoint that `eval`, `replay` and `curves` measure like one trained here.
@@ -162,6 +166,24 @@ pub(crate) struct CoachEvalArgs {
     /// Take CoachNet from this checkpoint instead (to score an earlier agent version).
     #[arg(long)]
     pub(crate) coach: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(crate) struct CoachTrainArgs {
+    /// A checkpoint with CoachNet's episode store: a stage-1 run directory of `coachnet
+    /// experiment` (its final checkpoint), or that checkpoint itself.
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+    /// The new checkpoint directory; must not exist.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// Change a CoachNet setting, e.g. `coach.train_steps=3000` (repeatable; `coach.*` keys only).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+    /// Seed of the predictors' initialisation and batch sampling (default: the checkpoint's
+    /// training seed, with which the checkpoint's own settings give its CoachNet again).
+    #[arg(long)]
+    pub(crate) seed: Option<u64>,
 }
 
 #[derive(Args)]

@@ -7,12 +7,13 @@ use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
 use crate::cli::args::{
-    BenchArgs, CoachEvalArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs, ExportArgs,
-    ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, SlurmArgs, TrainArgs,
-    parse_seeds,
+    BenchArgs, CoachEvalArgs, CoachTrainArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs,
+    ExportArgs, ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, SlurmArgs,
+    TrainArgs, parse_seeds,
 };
 use crate::coach::metrics::{CoachEvalReport, to_markdown};
 use crate::coach_eval::coach_eval;
+use crate::coach_retrain::retrain_coach;
 use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
 use crate::error::Error;
@@ -316,6 +317,45 @@ fn held_out_quality(
     )?)
 }
 
+pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
+    if let Some(key) = args
+        .overrides
+        .iter()
+        .find(|item| !item.trim_start().starts_with("coach."))
+    {
+        bail!(
+            "--set {key}: coach-train changes CoachNet's settings only (`coach.*` keys); the \
+             agent and its episodes stay as the checkpoint has them"
+        );
+    }
+    anyhow::ensure!(
+        !args.out.exists(),
+        "{} already exists; coach-train writes a new checkpoint directory",
+        args.out.display()
+    );
+    let source = checkpoint::load(&args.checkpoint)?;
+    anyhow::ensure!(
+        source.has_coach(),
+        "checkpoint {} holds no CoachNet; use a stage-1 run of `coachnet experiment`",
+        source.dir.display()
+    );
+    let config = Config::from_layers(&source.config.to_toml(), &args.overrides)?;
+    let seed = args.seed.unwrap_or(source.config.seed);
+    let coach = retrain_coach(&source, &config.coach, seed)?;
+    checkpoint::save_with_coach(&source, &args.out, &coach, &config)?;
+    eprintln!(
+        "wrote {}: CoachNet trained on {} stored episodes ({} failed within H), {} minibatch \
+         steps per predictor, seed {seed}; score it with `coachnet coach-eval --checkpoint \
+         <agent version> --coach {}`",
+        args.out.display(),
+        coach.dataset.len(),
+        coach.dataset.failures(),
+        config.coach.train_steps,
+        args.out.display()
+    );
+    Ok(())
+}
+
 pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
@@ -333,16 +373,19 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
             AgentMode::Explore
         },
     )?;
+    let auc = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.3}"));
     eprintln!(
         "{} scenarios x {} episodes: failure rate within H = {} of {:.3}; dispersion {:.2} \
          (about 1 when the scenario does not matter); scenario share of the failure variance \
-         {:.3}",
+         {:.3}; AUC of knowing the scenario {} (beta-binomial ceiling), {} (in sample)",
         report.scenarios.len(),
         args.repeats,
         report.horizon,
         report.failure_rate,
         report.dispersion,
-        report.scenario_share
+        report.scenario_share,
+        auc(report.scenario_auc_ceiling),
+        auc(report.scenario_auc_in_sample)
     );
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -22,8 +22,9 @@ use clap::Parser;
 
 use crate::cli::args::{Cli, Command, ExperimentArgs};
 use crate::cli::commands::{
-    run_bench, run_coach_eval, run_config, run_curves, run_eval, run_experiment, run_export,
-    run_import, run_job, run_predictability, run_replay, run_report, run_slurm, run_train,
+    run_bench, run_coach_eval, run_coach_train, run_config, run_curves, run_eval, run_experiment,
+    run_export, run_import, run_job, run_predictability, run_replay, run_report, run_slurm,
+    run_train,
 };
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
@@ -74,6 +75,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Curves(args)) => run_curves(args),
         Some(Command::Slurm(args)) => run_slurm(args),
         Some(Command::CoachEval(args)) => run_coach_eval(registry, args),
+        Some(Command::CoachTrain(args)) => run_coach_train(args),
         Some(Command::Import(args)) => run_import(registry, args),
         Some(Command::Export(args)) => run_export(registry, args),
         Some(Command::Replay(args)) => run_replay(registry, args),

@@ -59,6 +59,109 @@ pub struct CoachEvalReport {
     pub horizon: usize,
 }
 
+/// One agent version's Table 1: the held-out episodes of one checkpoint's agent, scored by
+/// the stage-1 CoachNet.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VersionQuality {
+    /// The agent's checkpoint directory.
+    pub checkpoint: String,
+    /// The agent's age (env steps of training) at that checkpoint.
+    pub age: u64,
+    /// Table 1 on that version's episodes.
+    pub report: CoachEvalReport,
+}
+
+/// A stage-1 job's `coach_eval.json`: Table 1 over all its held-out episodes, and per agent
+/// version. Pooled over versions, an AUC also rewards telling versions apart by phi; within a
+/// version it only rewards ranking the scenarios.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageOneTable {
+    /// Every version's episodes together.
+    pub pooled: CoachEvalReport,
+    /// Per version, oldest first.
+    pub versions: Vec<VersionQuality>,
+}
+
+/// Table 1 within agent versions, summarised over many of them (of one seed or many).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WithinVersion {
+    /// Versions summarised.
+    pub versions: usize,
+    /// Of which had both failed and successful episodes, the only ones with an AUC.
+    pub with_both_outcomes: usize,
+    /// Mean WSP AUC over those (`null` if none).
+    pub wsp_auc_mean: Option<f64>,
+    /// Mean MLP AUC over those (`null` if none).
+    pub mlp_auc_mean: Option<f64>,
+    /// Of those, how many WSP ranks at least as well as MLP.
+    pub wsp_at_least_mlp: usize,
+    /// Mean WSP Brier score over every version (`null` if none).
+    pub wsp_brier_mean: Option<f64>,
+    /// Mean MLP Brier score over every version (`null` if none).
+    pub mlp_brier_mean: Option<f64>,
+}
+
+/// Summarises per-version Table 1 reports: the mean AUC of each predictor over the versions
+/// where both outcomes occur, how often WSP's is at least MLP's, and the mean Brier scores.
+pub fn within_version<'a>(reports: impl IntoIterator<Item = &'a CoachEvalReport>) -> WithinVersion {
+    let mut aucs = Vec::new();
+    let mut briers = Vec::new();
+    for r in reports {
+        briers.push((r.wsp.brier, r.mlp.brier));
+        if let (Some(w), Some(m)) = (r.wsp.auc, r.mlp.auc) {
+            aucs.push((w, m));
+        }
+    }
+    let mean = |pairs: &[(f64, f64)], pick: fn(&(f64, f64)) -> f64| {
+        (!pairs.is_empty()).then(|| pairs.iter().map(pick).sum::<f64>() / pairs.len() as f64)
+    };
+    WithinVersion {
+        versions: briers.len(),
+        with_both_outcomes: aucs.len(),
+        wsp_auc_mean: mean(&aucs, |p| p.0),
+        mlp_auc_mean: mean(&aucs, |p| p.1),
+        wsp_at_least_mlp: aucs.iter().filter(|(w, m)| w >= m).count(),
+        wsp_brier_mean: mean(&briers, |p| p.0),
+        mlp_brier_mean: mean(&briers, |p| p.1),
+    }
+}
+
+/// Calibration tables of several episode sets merged into one, as if their episodes had been
+/// binned together: counts add, and each bin's mean prediction and observed failure rate are
+/// the count-weighted means. Every table must have the same bins (as [`quality`] makes them);
+/// the first one's edges are kept.
+pub fn pooled_calibration<'a>(
+    tables: impl IntoIterator<Item = &'a [CalibrationBin]>,
+) -> Vec<CalibrationBin> {
+    let mut merged: Vec<(CalibrationBin, f64, f64)> = Vec::new();
+    for table in tables {
+        if merged.is_empty() {
+            merged = table
+                .iter()
+                .map(|b| {
+                    let mut empty = b.clone();
+                    empty.count = 0;
+                    (empty, 0.0, 0.0)
+                })
+                .collect();
+        }
+        for ((bin, predicted, failed), b) in merged.iter_mut().zip(table) {
+            bin.count += b.count;
+            *predicted += b.mean_predicted.unwrap_or(0.0) * b.count as f64;
+            *failed += b.observed_failure_rate.unwrap_or(0.0) * b.count as f64;
+        }
+    }
+    merged
+        .into_iter()
+        .map(|(mut bin, predicted, failed)| {
+            let n = bin.count as f64;
+            bin.mean_predicted = (bin.count > 0).then(|| predicted / n);
+            bin.observed_failure_rate = (bin.count > 0).then(|| failed / n);
+            bin
+        })
+        .collect()
+}
+
 /// Scores `predictions` against `labels`.
 pub fn quality(predictions: &[f32], labels: &[bool]) -> PredictorQuality {
     let mean_of = |want: bool| -> Option<f64> {
@@ -234,6 +337,17 @@ pub struct ScenarioPredictability {
     /// to [0, 1]: 0 when every scenario fails equally often, 1 when each either always or never
     /// fails. The share of the label's variance that a predictor of the scenario can explain.
     pub scenario_share: f64,
+    /// The ROC AUC that knowing each scenario's failure probability, and nothing else of an
+    /// episode, reaches under the beta-binomial model of `failure_rate` and `scenario_share`
+    /// ([`scenario_auc_ceiling`]): the AUC a prefix predictor can hope for within this agent
+    /// version. `null` when every episode failed or none did.
+    #[serde(default)]
+    pub scenario_auc_ceiling: Option<f64>,
+    /// The ROC AUC of ranking each episode by its scenario's observed failure rate, the
+    /// episode's own outcome included ([`scenario_auc_in_sample`]): model-free, and above the
+    /// ceiling when repeats are few. `null` when every episode failed or none did.
+    #[serde(default)]
+    pub scenario_auc_in_sample: Option<f64>,
     /// Per scenario, in seed order.
     pub scenarios: Vec<ScenarioOutcomes>,
 }
@@ -287,8 +401,84 @@ pub fn scenario_predictability(
         failure_rate,
         dispersion,
         scenario_share,
+        scenario_auc_ceiling: scenario_auc_ceiling(failure_rate, scenario_share),
+        scenario_auc_in_sample: scenario_auc_in_sample(&scenarios),
         scenarios,
     })
+}
+
+/// Grid cells over [0, 1] in [`scenario_auc_ceiling`]'s integral.
+const CEILING_GRID: usize = 4096;
+
+/// The ROC AUC of a predictor that knows each scenario's failure probability `q` exactly and
+/// nothing else, when `q` follows a Beta distribution with mean `failure_rate` and intraclass
+/// correlation `scenario_share` (the beta-binomial model: `a + b = 1 / share - 1`,
+/// `a = failure_rate (a + b)`). A failed episode's scenario then has `q ~ Beta(a + 1, b)` and a
+/// successful one's `q ~ Beta(a, b + 1)`; the AUC is the probability that the first `q`
+/// exceeds the second, `∫ F_succ(u) dF_fail(u)`, integrated over a grid of
+/// [`CEILING_GRID`] cells. 0.5 when the scenario decides nothing (share 0), 1 when it decides
+/// everything (share 1); `None` when the failure rate is 0 or 1 (a single outcome has no
+/// ranking) or either input is NaN.
+pub fn scenario_auc_ceiling(failure_rate: f64, scenario_share: f64) -> Option<f64> {
+    if failure_rate.is_nan()
+        || failure_rate <= 0.0
+        || failure_rate >= 1.0
+        || scenario_share.is_nan()
+    {
+        return None;
+    }
+    let concentration = 1.0 / scenario_share.clamp(0.0, 1.0) - 1.0;
+    // Beyond these the Beta is a point mass (share ~ 0) or two point masses (share ~ 1).
+    if concentration >= 1e9 {
+        return Some(0.5);
+    }
+    if concentration < 1e-9 {
+        return Some(1.0);
+    }
+    let a = failure_rate * concentration;
+    let b = concentration - a;
+    let fail_cdf = |u: f64| statrs::function::beta::beta_reg(a + 1.0, b, u);
+    let success_cdf = |u: f64| statrs::function::beta::beta_reg(a, b + 1.0, u);
+    let mut auc = 0.0;
+    let mut below = 0.0;
+    for cell in 0..CEILING_GRID {
+        let upper = (cell + 1) as f64 / CEILING_GRID as f64;
+        let mid = (cell as f64 + 0.5) / CEILING_GRID as f64;
+        let at_upper = fail_cdf(upper);
+        auc += (at_upper - below) * success_cdf(mid);
+        below = at_upper;
+    }
+    Some(auc)
+}
+
+/// The ROC AUC of scoring every episode by its scenario's observed failure rate (failures over
+/// episodes, its own included), episodes of one scenario tying. The scores are fitted to the
+/// labels they rank, so with few repeats chance spreads them wider than the true rates and the
+/// figure reads high; with many repeats it tends to the ceiling. `None` when every episode
+/// failed or none did.
+pub fn scenario_auc_in_sample(scenarios: &[ScenarioOutcomes]) -> Option<f64> {
+    let failed: usize = scenarios.iter().map(|s| s.failures).sum();
+    let succeeded: usize = scenarios.iter().map(|s| s.episodes - s.failures).sum();
+    if failed == 0 || succeeded == 0 {
+        return None;
+    }
+    let rate = |s: &ScenarioOutcomes| s.failures as f64 / s.episodes as f64;
+    let mut wins = 0.0;
+    for f in scenarios.iter().filter(|s| s.failures > 0) {
+        for s in scenarios.iter().filter(|s| s.failures < s.episodes) {
+            let pairs = (f.failures * (s.episodes - s.failures)) as f64;
+            let (rf, rs) = (rate(f), rate(s));
+            wins += pairs
+                * if rf > rs {
+                    1.0
+                } else if rf == rs {
+                    0.5
+                } else {
+                    0.0
+                };
+        }
+    }
+    Some(wins / (failed * succeeded) as f64)
 }
 
 #[cfg(test)]
@@ -353,6 +543,92 @@ mod tests {
         // No failure at all: share 0, dispersion 1 (no evidence either way).
         let none = scenario_predictability(outcomes(&[0, 0], 5), 300).unwrap();
         assert_eq!((none.dispersion, none.scenario_share), (1.0, 0.0));
+    }
+
+    fn report_with_aucs(wsp: Option<f64>, mlp: Option<f64>) -> CoachEvalReport {
+        let mut r = ScoredEpisodes::default().report(300);
+        r.wsp.auc = wsp;
+        r.mlp.auc = mlp;
+        r.wsp.brier = wsp.map_or(0.1, |a| 1.0 - a);
+        r.mlp.brier = 0.2;
+        r
+    }
+
+    #[test]
+    fn within_version_means_only_versions_with_both_outcomes() {
+        let reports = [
+            report_with_aucs(Some(0.9), Some(0.7)),
+            report_with_aucs(None, None),
+            report_with_aucs(Some(0.6), Some(0.8)),
+            report_with_aucs(Some(0.75), Some(0.75)),
+        ];
+        let w = within_version(&reports);
+        assert_eq!(
+            (w.versions, w.with_both_outcomes, w.wsp_at_least_mlp),
+            (4, 3, 2)
+        );
+        assert!((w.wsp_auc_mean.unwrap() - 0.75).abs() < 1e-12);
+        assert!((w.mlp_auc_mean.unwrap() - 0.75).abs() < 1e-12);
+        // Brier over all four: (0.1 + 0.1 + 0.4 + 0.25) / 4.
+        assert!((w.wsp_brier_mean.unwrap() - 0.2125).abs() < 1e-12);
+        assert!((w.mlp_brier_mean.unwrap() - 0.2).abs() < 1e-12);
+        let none = within_version(&reports[1..2]);
+        assert_eq!((none.versions, none.wsp_auc_mean), (1, None));
+    }
+
+    #[test]
+    fn pooled_calibration_weights_by_count() {
+        // Bin 0.1-0.2: 1 episode at 0.15 (not failed) and 3 at 0.1, 0.12, 0.14 (one failed).
+        let a = quality(&[0.15], &[false]).calibration;
+        let b = quality(&[0.1, 0.12, 0.14], &[true, false, false]).calibration;
+        let pooled = pooled_calibration([a.as_slice(), b.as_slice()]);
+        let all = quality(&[0.15, 0.1, 0.12, 0.14], &[false, true, false, false]).calibration;
+        assert_eq!(pooled.len(), 10);
+        assert_eq!(pooled[1].count, 4);
+        assert!((pooled[1].mean_predicted.unwrap() - 0.1275).abs() < 1e-6);
+        assert!((pooled[1].observed_failure_rate.unwrap() - 0.25).abs() < 1e-12);
+        for (p, q) in pooled.iter().zip(&all) {
+            assert_eq!((p.lower, p.upper, p.count), (q.lower, q.upper, q.count));
+            assert_eq!(p.observed_failure_rate, q.observed_failure_rate);
+        }
+        assert_eq!(pooled[5].mean_predicted, None);
+        assert!(pooled_calibration(std::iter::empty()).is_empty());
+    }
+
+    #[test]
+    fn scenario_auc_ceiling_by_hand() {
+        // Share 1/3 at rate 1/2: a = b = 1, q uniform; failed ~ Beta(2, 1), successful ~
+        // Beta(1, 2); P = ∫ 2u (2u - u^2) du = 4/3 - 1/2 = 5/6.
+        let half = scenario_auc_ceiling(0.5, 1.0 / 3.0).unwrap();
+        assert!((half - 5.0 / 6.0).abs() < 1e-4, "{half}");
+        // Share 1/4 at rate 1/3: a = 1, b = 2; failed ~ Beta(2, 2), successful ~ Beta(1, 3);
+        // P = 1 - ∫ 6u(1 - u)^4 du = 1 - 6 B(2, 5) = 1 - 6/30 = 0.8.
+        let third = scenario_auc_ceiling(1.0 / 3.0, 0.25).unwrap();
+        assert!((third - 0.8).abs() < 1e-4, "{third}");
+        assert_eq!(scenario_auc_ceiling(0.2, 0.0), Some(0.5));
+        assert_eq!(scenario_auc_ceiling(0.2, 1.0), Some(1.0));
+        assert_eq!(scenario_auc_ceiling(0.0, 0.5), None);
+        assert_eq!(scenario_auc_ceiling(1.0, 0.5), None);
+        // More of the variance explained ranks better.
+        let low = scenario_auc_ceiling(0.2, 0.1).unwrap();
+        let high = scenario_auc_ceiling(0.2, 0.7).unwrap();
+        assert!(0.5 < low && low < high && high < 1.0, "{low} {high}");
+    }
+
+    #[test]
+    fn scenario_auc_in_sample_by_hand() {
+        // Rates 1/4 and 3/4 over 4 episodes each; 4 failed x 4 successful = 16 pairs. Failed in
+        // A against successful in A: 3 ties; against B's 1: a loss; failed in B (3) against
+        // A's 3: 9 wins; against B's 1: 3 ties. (1.5 + 9 + 1.5) / 16 = 0.75.
+        let r = scenario_predictability(outcomes(&[1, 3], 4), 300).unwrap();
+        assert_eq!(r.scenario_auc_in_sample, Some(0.75));
+        assert_eq!(
+            scenario_auc_in_sample(&outcomes(&[0, 4, 4, 0], 4)),
+            Some(1.0)
+        );
+        assert_eq!(scenario_auc_in_sample(&outcomes(&[2, 2, 2], 4)), Some(0.5));
+        assert_eq!(scenario_auc_in_sample(&outcomes(&[0, 0], 5)), None);
+        assert_eq!(r.scenario_auc_ceiling, scenario_auc_ceiling(0.5, 0.25));
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::checkpoint;
-use crate::coach::metrics::{CoachEvalReport, ScoredEpisodes, to_markdown};
+use crate::coach::metrics::{ScoredEpisodes, StageOneTable, VersionQuality, to_markdown};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachSettings, FinetuneSchedule, ScoreSource};
 use crate::coach_eval::score_episodes;
@@ -160,15 +160,11 @@ pub fn finished_runs(out: &Path, plan: &Plan) -> Result<(Vec<SeedRuns>, Vec<Stri
     Ok((runs, missing))
 }
 
-fn read_coach_eval(path: &Path) -> Result<CoachEvalReport> {
+fn read_coach_eval(path: &Path) -> Result<StageOneTable> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Serde {
+    serde_json::from_str(&text).map_err(|e| Error::Serde {
         path: path.to_path_buf(),
         reason: e.to_string(),
-    })?;
-    serde_json::from_value(value["pooled"].clone()).map_err(|e| Error::Serde {
-        path: path.to_path_buf(),
-        reason: format!("`pooled`: {e}"),
     })
 }
 
@@ -291,26 +287,29 @@ fn run_stage1(ctx: &JobContext<'_>, seed: u64) -> Result<()> {
             config.eval.n_envs,
             PhysicsSettings::from_config(&config.physics),
         )?;
-        per_version.push(serde_json::json!({
-            "checkpoint": version.display().to_string(),
-            "age": agent.manifest.age,
-            "report": scored.report(config.coach.horizon),
-        }));
+        per_version.push(VersionQuality {
+            checkpoint: version.display().to_string(),
+            age: agent.manifest.age,
+            report: scored.report(config.coach.horizon),
+        });
         pooled.extend(scored);
     }
-    let report = pooled.report(config.coach.horizon);
+    let table = StageOneTable {
+        pooled: pooled.report(config.coach.horizon),
+        versions: per_version,
+    };
     write_atomic(
         &dir.join("coach_eval.json"),
-        serde_json::to_string_pretty(&serde_json::json!({
-            "pooled": report,
-            "versions": per_version,
-        }))
-        .expect("report serialises")
-        .as_bytes(),
+        serde_json::to_string_pretty(&table)
+            .expect("report serialises")
+            .as_bytes(),
     )?;
-    write_atomic(&dir.join("coach_eval.md"), to_markdown(&report).as_bytes())?;
+    write_atomic(
+        &dir.join("coach_eval.md"),
+        to_markdown(&table.pooled).as_bytes(),
+    )?;
     if let Some(sink) = sink(ctx, seed, "stage1") {
-        log_coach_quality(&sink.rec, &sink.root, outcome.summary.age, &report);
+        log_coach_quality(&sink.rec, &sink.root, outcome.summary.age, &table.pooled);
     }
     Ok(())
 }

@@ -4,7 +4,9 @@ use plotters::prelude::*;
 use serde_json::{Map, Value, json};
 use std::path::{Path, PathBuf};
 
-use crate::coach::metrics::CoachEvalReport;
+use crate::coach::metrics::{
+    CalibrationBin, StageOneTable, WithinVersion, pooled_calibration, within_version,
+};
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
 use crate::report::intervals::{
@@ -22,8 +24,8 @@ pub struct SeedRuns {
     pub seed: u64,
     /// The stage-2 run directory of each finished arm (VMC among them).
     pub arms: Vec<(Arm, PathBuf)>,
-    /// CoachNet's quality after stage 1.
-    pub coach_eval: CoachEvalReport,
+    /// CoachNet's quality after stage 1, pooled and per agent version.
+    pub coach_eval: StageOneTable,
 }
 
 const MU_COLOR: RGBColor = RGBColor(0x2c, 0xa0, 0x2c);
@@ -339,18 +341,32 @@ pub fn write_report(
     };
     let table1 = json!({
         "wsp": {
-            "mean_p_fail_on_failed": mean_of(&|r| r.coach_eval.wsp.mean_p_fail_on_failed),
-            "mean_p_fail_on_success": mean_of(&|r| r.coach_eval.wsp.mean_p_fail_on_success),
-            "auc": mean_of(&|r| r.coach_eval.wsp.auc),
-            "brier": mean_of(&|r| Some(r.coach_eval.wsp.brier)),
+            "mean_p_fail_on_failed": mean_of(&|r| r.coach_eval.pooled.wsp.mean_p_fail_on_failed),
+            "mean_p_fail_on_success": mean_of(&|r| r.coach_eval.pooled.wsp.mean_p_fail_on_success),
+            "auc": mean_of(&|r| r.coach_eval.pooled.wsp.auc),
+            "brier": mean_of(&|r| Some(r.coach_eval.pooled.wsp.brier)),
         },
         "mlp": {
-            "mean_p_fail_on_failed": mean_of(&|r| r.coach_eval.mlp.mean_p_fail_on_failed),
-            "mean_p_fail_on_success": mean_of(&|r| r.coach_eval.mlp.mean_p_fail_on_success),
-            "auc": mean_of(&|r| r.coach_eval.mlp.auc),
-            "brier": mean_of(&|r| Some(r.coach_eval.mlp.brier)),
+            "mean_p_fail_on_failed": mean_of(&|r| r.coach_eval.pooled.mlp.mean_p_fail_on_failed),
+            "mean_p_fail_on_success": mean_of(&|r| r.coach_eval.pooled.mlp.mean_p_fail_on_success),
+            "auc": mean_of(&|r| r.coach_eval.pooled.mlp.auc),
+            "brier": mean_of(&|r| Some(r.coach_eval.pooled.mlp.brier)),
         },
     });
+    let versions = within_version(
+        runs.iter()
+            .flat_map(|r| r.coach_eval.versions.iter().map(|v| &v.report)),
+    );
+    let calibration = [
+        pooled_calibration(
+            runs.iter()
+                .map(|r| r.coach_eval.pooled.wsp.calibration.as_slice()),
+        ),
+        pooled_calibration(
+            runs.iter()
+                .map(|r| r.coach_eval.pooled.mlp.calibration.as_slice()),
+        ),
+    ];
     let mut per_arm = Map::new();
     for (a, own) in arms.iter().zip(&own) {
         let failures: Map<String, Value> = a
@@ -397,6 +413,8 @@ pub fn write_report(
         "comparisons": comparisons,
         "coach_eval": {
             "mean": table1,
+            "within_version": versions,
+            "calibration": {"wsp": calibration[0], "mlp": calibration[1]},
             "per_seed": runs.iter().map(|r| (r.seed.to_string(), json!(r.coach_eval))).collect::<Map<_, _>>(),
         },
     });
@@ -467,40 +485,18 @@ pub fn write_report(
          1: the arm fails less); **P(fails less)** = the probability that a seed's agent of the \
          arm fails less often than a seed's VMC agent (ties half).\n\
          - **Table 1**: CoachNet's mean predicted p(fail) on held-out episodes that failed within \
-         H and on those that did not (the paper's Table 1), plus ROC AUC.\n\n",
+         H and on those that did not (the paper's Table 1), plus ROC AUC and Brier score, pooled \
+         over the agent versions of each seed and within each version; then calibration.\n\n",
         100.0 * CONFIDENCE,
         BOOTSTRAP_REPS
     ));
     md.push_str("![test-time failures](test_failures.svg)\n\n![test-time return](test_return.svg)\n\n![training return](training_return.svg)\n\n![sampler](sampler.svg)\n\n");
-    md.push_str(&format!(
-        "## Table 1: CoachNet after stage 1 ({} held-out episodes per seed, H = {})\n\n",
-        config.experiment.coach_eval_episodes, config.coach.horizon
-    ));
-    md.push_str("| seed | episodes failed | WSP p(fail) on failed | WSP p(fail) on successful | WSP AUC | MLP p(fail) on failed | MLP p(fail) on successful | MLP AUC |\n|---|---|---|---|---|---|---|---|\n");
-    for r in runs {
-        let (w, m) = (&r.coach_eval.wsp, &r.coach_eval.mlp);
-        md.push_str(&format!(
-            "| {} | {}/{} | {} | {} | {} | {} | {} | {} |\n",
-            r.seed,
-            r.coach_eval.failed,
-            r.coach_eval.episodes,
-            fmt(w.mean_p_fail_on_failed),
-            fmt(w.mean_p_fail_on_success),
-            fmt(w.auc),
-            fmt(m.mean_p_fail_on_failed),
-            fmt(m.mean_p_fail_on_success),
-            fmt(m.auc)
-        ));
-    }
-    let t = |k: &str, f: &str| fmt(table1[k][f].as_f64());
-    md.push_str(&format!(
-        "| mean | | {} | {} | {} | {} | {} | {} |\n\n",
-        t("wsp", "mean_p_fail_on_failed"),
-        t("wsp", "mean_p_fail_on_success"),
-        t("wsp", "auc"),
-        t("mlp", "mean_p_fail_on_failed"),
-        t("mlp", "mean_p_fail_on_success"),
-        t("mlp", "auc")
+    md.push_str(&table1_markdown(
+        runs,
+        config,
+        &table1,
+        &versions,
+        &calibration,
     ));
 
     md.push_str(&format!(
@@ -609,6 +605,113 @@ fn arm_description(arm: Arm, config: &Config) -> String {
                               f (1 - f) of CoachNet's f, scaled to ADV's acceptance rate"
             .into(),
     }
+}
+
+/// The report's Table 1 sections: per seed pooled over its agent versions, per agent version,
+/// and calibration over every seed.
+fn table1_markdown(
+    runs: &[SeedRuns],
+    config: &Config,
+    means: &Value,
+    versions: &WithinVersion,
+    [wsp_bins, mlp_bins]: &[Vec<CalibrationBin>; 2],
+) -> String {
+    let mut md = format!(
+        "## Table 1: CoachNet after stage 1 ({} held-out episodes per seed, H = {})\n\n\
+         Pooled over the seed's agent versions (the first, middle and last checkpoint of \
+         collection, a third of the episodes each), where phi alone can tell an early, failing \
+         version from a late one:\n\n",
+        config.experiment.coach_eval_episodes, config.coach.horizon
+    );
+    md.push_str("| seed | episodes failed | WSP p(fail) on failed | WSP p(fail) on successful | WSP AUC | WSP Brier | MLP p(fail) on failed | MLP p(fail) on successful | MLP AUC | MLP Brier |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in runs {
+        let p = &r.coach_eval.pooled;
+        md.push_str(&format!(
+            "| {} | {}/{} | {} | {} | {} | {:.3} | {} | {} | {} | {:.3} |\n",
+            r.seed,
+            p.failed,
+            p.episodes,
+            fmt(p.wsp.mean_p_fail_on_failed),
+            fmt(p.wsp.mean_p_fail_on_success),
+            fmt(p.wsp.auc),
+            p.wsp.brier,
+            fmt(p.mlp.mean_p_fail_on_failed),
+            fmt(p.mlp.mean_p_fail_on_success),
+            fmt(p.mlp.auc),
+            p.mlp.brier
+        ));
+    }
+    let t = |k: &str, f: &str| fmt(means[k][f].as_f64());
+    md.push_str(&format!(
+        "| mean | | {} | {} | {} | {} | {} | {} | {} | {} |\n\n",
+        t("wsp", "mean_p_fail_on_failed"),
+        t("wsp", "mean_p_fail_on_success"),
+        t("wsp", "auc"),
+        t("wsp", "brier"),
+        t("mlp", "mean_p_fail_on_failed"),
+        t("mlp", "mean_p_fail_on_success"),
+        t("mlp", "auc"),
+        t("mlp", "brier")
+    ));
+    md.push_str(
+        "Within one agent version, where only the scenario (and the first steps of the agent's \
+         own noise) can tell the episodes apart. An AUC needs both outcomes among the version's \
+         episodes (`–` otherwise):\n\n\
+         | seed | agent age (steps) | episodes failed | WSP AUC | WSP Brier | MLP AUC | MLP Brier |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for r in runs {
+        for v in &r.coach_eval.versions {
+            let q = &v.report;
+            md.push_str(&format!(
+                "| {} | {} | {}/{} | {} | {:.3} | {} | {:.3} |\n",
+                r.seed,
+                v.age,
+                q.failed,
+                q.episodes,
+                fmt(q.wsp.auc),
+                q.wsp.brier,
+                fmt(q.mlp.auc),
+                q.mlp.brier
+            ));
+        }
+    }
+    md.push_str(&format!(
+        "\nOver the {} of {} versions with both outcomes: mean WSP AUC {}, MLP {}; WSP at least \
+         MLP's in {} of them. Mean Brier over all {} versions: WSP {}, MLP {}. Each version's AUC \
+         rests on about a third of a seed's held-out episodes, so one version's figure is rough; \
+         `coachnet predictability` on a version's checkpoint gives the AUC that knowing the \
+         scenario would reach there (`scenario_auc_ceiling`).\n\n",
+        versions.with_both_outcomes,
+        versions.versions,
+        fmt(versions.wsp_auc_mean),
+        fmt(versions.mlp_auc_mean),
+        versions.wsp_at_least_mlp,
+        versions.versions,
+        fmt(versions.wsp_brier_mean),
+        fmt(versions.mlp_brier_mean)
+    ));
+    md.push_str(
+        "Calibration, every seed's held-out episodes together (predicted p(fail) bins: \
+         episodes, mean prediction, observed failure rate):\n\n\
+         | bin | WSP n | WSP mean p | WSP observed | MLP n | MLP mean p | MLP observed |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for (w, m) in wsp_bins.iter().zip(mlp_bins) {
+        md.push_str(&format!(
+            "| {:.1}–{:.1} | {} | {} | {} | {} | {} | {} |\n",
+            w.lower,
+            w.upper,
+            w.count,
+            fmt(w.mean_predicted),
+            fmt(w.observed_failure_rate),
+            m.count,
+            fmt(m.mean_predicted),
+            fmt(m.observed_failure_rate)
+        ));
+    }
+    md.push('\n');
+    md
 }
 
 #[cfg(test)]

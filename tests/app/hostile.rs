@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
 
-use crate::support::{coachnet, temp_dir};
+use crate::support::{coachnet, fails_saying, temp_dir};
 
 /// The smoke experiment on `seeds` into `out`, with `--set` overrides.
 fn smoke_experiment(seeds: &str, out: &Path, overrides: &[&str]) -> Output {
@@ -23,17 +23,6 @@ fn smoke_experiment(seeds: &str, out: &Path, overrides: &[&str]) -> Output {
         args.extend(["--set", o]);
     }
     coachnet(&args)
-}
-
-/// Asserts that the command failed and that its stderr holds every one of `needles`; returns
-/// the stderr.
-fn fails_saying(res: &Output, needles: &[&str]) -> String {
-    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
-    assert!(!res.status.success(), "succeeded: {stderr}");
-    for needle in needles {
-        assert!(stderr.contains(needle), "stderr lacks `{needle}`: {stderr}");
-    }
-    stderr
 }
 
 /// A smoke-trained run directory, trained once per test binary into `CARGO_TARGET_TMPDIR`.

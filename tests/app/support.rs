@@ -87,3 +87,14 @@ pub fn coachnet(args: &[&str]) -> std::process::Output {
         .output()
         .expect("run coachnet")
 }
+
+/// Asserts that the command failed and that its stderr holds every one of `needles`; returns
+/// the stderr.
+pub fn fails_saying(res: &std::process::Output, needles: &[&str]) -> String {
+    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
+    assert!(!res.status.success(), "succeeded: {stderr}");
+    for needle in needles {
+        assert!(stderr.contains(needle), "stderr lacks `{needle}`: {stderr}");
+    }
+    stderr
+}

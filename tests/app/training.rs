@@ -3,7 +3,7 @@
 
 use coachnet::agent::state::AgentMode;
 use coachnet::checkpoint;
-use coachnet::config::Config;
+use coachnet::config::{CoachKind, Config};
 use coachnet::error::Error;
 use coachnet::eval::evaluate_checkpoint;
 use coachnet::registry::builtin;
@@ -13,7 +13,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use crate::support::{Scratch, temp_dir};
+use crate::support::{Scratch, coachnet, fails_saying, temp_dir};
 
 fn smoke() -> Config {
     Config::resolve("smoke", &[]).unwrap()
@@ -495,7 +495,45 @@ fn the_report_gives_intervals_at_every_checkpoint() {
             assert!(i["estimate"].as_f64().unwrap() <= i["high"].as_f64().unwrap());
         }
     }
+    // Table 1 within agent versions: every version of every seed, summarised, and in the text
+    // one row each; the pooled calibration holds every held-out episode.
+    let mut versions = 0;
+    let mut rows = Vec::new();
+    let mut held_out = 0;
+    for seed in [1, 2] {
+        let table: coachnet::coach::metrics::StageOneTable = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("seed-{seed}/coach_eval.json"))).unwrap(),
+        )
+        .unwrap();
+        versions += table.versions.len();
+        held_out += table.pooled.episodes;
+        for v in &table.versions {
+            rows.push(format!(
+                "| {seed} | {} | {}/{} |",
+                v.age, v.report.failed, v.report.episodes
+            ));
+        }
+    }
+    let within = &summary["coach_eval"]["within_version"];
+    assert_eq!(within["versions"].as_u64().unwrap() as usize, versions);
+    assert!(within["with_both_outcomes"].as_u64().unwrap() as usize <= versions);
+    for predictor in ["wsp", "mlp"] {
+        let bins = summary["coach_eval"]["calibration"][predictor]
+            .as_array()
+            .unwrap();
+        assert_eq!(bins.len(), 10);
+        let counted: u64 = bins.iter().map(|b| b["count"].as_u64().unwrap()).sum();
+        assert_eq!(counted as usize, held_out, "{predictor}");
+    }
     let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    for row in &rows {
+        assert!(md.contains(row.as_str()), "{row}: {md}");
+    }
+    assert!(md.contains("Within one agent version"), "{md}");
+    assert!(
+        md.contains("Calibration, every seed's held-out episodes together"),
+        "{md}"
+    );
     assert!(md.contains("## How sure: 95 % intervals"), "{md}");
     for label in ["ADV (CoachNet)", "random rejection", "PLR", "learnability"] {
         assert!(
@@ -583,6 +621,119 @@ fn predictability_counts_every_repeat_and_is_reproducible() {
             .all(|s| s.failures == 0 || s.failures == s.episodes),
         "{deterministic:?}"
     );
+}
+
+/// `coach-train` with the checkpoint's own settings gives stage 1's CoachNet again, prediction
+/// for prediction, beside the same agent; changed settings give another; what the stored
+/// episodes were recorded under, other sections and a store-less checkpoint are refused.
+#[test]
+fn coach_train_gives_stage_ones_coachnet_again_and_takes_changed_settings() {
+    let stage1 = experiment().join("seed-1/stage1");
+    let source = checkpoint::load(&stage1).unwrap();
+    let scratch = temp_dir("coach-train");
+    std::fs::create_dir_all(&*scratch).unwrap();
+    let path = |name: &str| scratch.join(name);
+    let run = |out: &Path, sets: &[&str]| {
+        let mut args = vec![
+            "coach-train",
+            "--checkpoint",
+            stage1.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        for set in sets {
+            args.extend(["--set", set]);
+        }
+        coachnet(&args)
+    };
+    let res = run(&path("same"), &[]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let original = source.to_coach(1).unwrap();
+    let records: Vec<_> = original.dataset.records.iter().cloned().collect();
+    assert!(!records.is_empty());
+    let again = checkpoint::load(&path("same")).unwrap();
+    let again_coach = again.to_coach(1).unwrap();
+    for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+        assert_eq!(
+            again_coach.predict_records(kind, &records),
+            original.predict_records(kind, &records),
+            "{kind:?}"
+        );
+    }
+    assert_eq!(again_coach.dataset.records, original.dataset.records);
+    for file in ["policy.bpk", "agent.json"] {
+        assert_eq!(
+            std::fs::read(again.dir.join(file)).unwrap(),
+            std::fs::read(source.dir.join(file)).unwrap(),
+            "{file}"
+        );
+    }
+
+    let steps = 2 * source.config.coach.train_steps;
+    let res = run(
+        &path("longer"),
+        &[
+            &format!("coach.train_steps={steps}"),
+            "coach.learning_rate=0.003",
+        ],
+    );
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let longer = checkpoint::load(&path("longer")).unwrap();
+    assert_eq!(longer.config.coach.train_steps, steps);
+    assert_eq!(longer.config.ppo, source.config.ppo);
+    assert_ne!(
+        longer
+            .to_coach(1)
+            .unwrap()
+            .predict_records(CoachKind::Wsp, &records),
+        original.predict_records(CoachKind::Wsp, &records)
+    );
+
+    fails_saying(
+        &run(&path("ppo"), &["ppo.learning_rate=0.1"]),
+        &["--set ppo.learning_rate=0.1", "`coach.*` keys"],
+    );
+    fails_saying(
+        &run(&path("horizon"), &["coach.horizon=7"]),
+        &["coach.horizon = 7", "recorded with coach.horizon"],
+    );
+    fails_saying(&run(&path("same"), &[]), &["already exists"]);
+    let first = std::fs::read_dir(stage1.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .min_by_key(|p| {
+            p.file_name()
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .parse::<u64>()
+                .unwrap()
+        })
+        .unwrap();
+    let res = coachnet(&[
+        "coach-train",
+        "--checkpoint",
+        first.to_str().unwrap(),
+        "--out",
+        path("periodic").to_str().unwrap(),
+    ]);
+    assert!(!res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        stderr.contains("holds no CoachNet"),
+        "a checkpoint without the episode store: {stderr}"
+    );
+    for refused in ["ppo", "horizon", "periodic"] {
+        assert!(!path(refused).exists(), "{refused} wrote its output");
+    }
 }
 
 /// Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
