@@ -93,6 +93,14 @@ pub struct WithinVersion {
     pub wsp_auc_mean: Option<f64>,
     /// Mean MLP AUC over those (`null` if none).
     pub mlp_auc_mean: Option<f64>,
+    /// WSP's AUC over every (failed, successful) pair of episodes of the same version: each
+    /// version's AUC weighted by its number of such pairs, so that a version with one success
+    /// counts for little (`null` if no version has both outcomes).
+    #[serde(default)]
+    pub wsp_auc_pair_weighted: Option<f64>,
+    /// The same for MLP.
+    #[serde(default)]
+    pub mlp_auc_pair_weighted: Option<f64>,
     /// Of those, how many WSP ranks at least as well as MLP.
     pub wsp_at_least_mlp: usize,
     /// Mean WSP Brier score over every version (`null` if none).
@@ -106,12 +114,24 @@ pub struct WithinVersion {
 pub fn within_version<'a>(reports: impl IntoIterator<Item = &'a CoachEvalReport>) -> WithinVersion {
     let mut aucs = Vec::new();
     let mut briers = Vec::new();
+    let mut pairs = Vec::new();
     for r in reports {
         briers.push((r.wsp.brier, r.mlp.brier));
         if let (Some(w), Some(m)) = (r.wsp.auc, r.mlp.auc) {
             aucs.push((w, m));
+            pairs.push((r.failed * (r.episodes - r.failed)) as f64);
         }
     }
+    let total_pairs: f64 = pairs.iter().sum();
+    let pair_weighted = |pick: fn(&(f64, f64)) -> f64| {
+        (total_pairs > 0.0).then(|| {
+            aucs.iter()
+                .zip(&pairs)
+                .map(|(a, n)| pick(a) * n)
+                .sum::<f64>()
+                / total_pairs
+        })
+    };
     let mean = |pairs: &[(f64, f64)], pick: fn(&(f64, f64)) -> f64| {
         (!pairs.is_empty()).then(|| pairs.iter().map(pick).sum::<f64>() / pairs.len() as f64)
     };
@@ -120,6 +140,8 @@ pub fn within_version<'a>(reports: impl IntoIterator<Item = &'a CoachEvalReport>
         with_both_outcomes: aucs.len(),
         wsp_auc_mean: mean(&aucs, |p| p.0),
         mlp_auc_mean: mean(&aucs, |p| p.1),
+        wsp_auc_pair_weighted: pair_weighted(|p| p.0),
+        mlp_auc_pair_weighted: pair_weighted(|p| p.1),
         wsp_at_least_mlp: aucs.iter().filter(|(w, m)| w >= m).count(),
         wsp_brier_mean: mean(&briers, |p| p.0),
         mlp_brier_mean: mean(&briers, |p| p.1),
@@ -545,8 +567,9 @@ mod tests {
         assert_eq!((none.dispersion, none.scenario_share), (1.0, 0.0));
     }
 
-    fn report_with_aucs(wsp: Option<f64>, mlp: Option<f64>) -> CoachEvalReport {
+    fn report_with_aucs(wsp: Option<f64>, mlp: Option<f64>, failed: usize) -> CoachEvalReport {
         let mut r = ScoredEpisodes::default().report(300);
+        (r.episodes, r.failed) = (10, failed);
         r.wsp.auc = wsp;
         r.mlp.auc = mlp;
         r.wsp.brier = wsp.map_or(0.1, |a| 1.0 - a);
@@ -556,11 +579,12 @@ mod tests {
 
     #[test]
     fn within_version_means_only_versions_with_both_outcomes() {
+        // Pairs (failed x successful of 10): 1 x 9 = 9, -, 5 x 5 = 25, 2 x 8 = 16.
         let reports = [
-            report_with_aucs(Some(0.9), Some(0.7)),
-            report_with_aucs(None, None),
-            report_with_aucs(Some(0.6), Some(0.8)),
-            report_with_aucs(Some(0.75), Some(0.75)),
+            report_with_aucs(Some(0.9), Some(0.7), 1),
+            report_with_aucs(None, None, 0),
+            report_with_aucs(Some(0.6), Some(0.8), 5),
+            report_with_aucs(Some(0.75), Some(0.75), 2),
         ];
         let w = within_version(&reports);
         assert_eq!(
@@ -569,11 +593,15 @@ mod tests {
         );
         assert!((w.wsp_auc_mean.unwrap() - 0.75).abs() < 1e-12);
         assert!((w.mlp_auc_mean.unwrap() - 0.75).abs() < 1e-12);
+        // (0.9 * 9 + 0.6 * 25 + 0.75 * 16) / 50 = 35.1 / 50; (0.7 * 9 + 0.8 * 25 + 0.75 * 16) / 50.
+        assert!((w.wsp_auc_pair_weighted.unwrap() - 0.702).abs() < 1e-12);
+        assert!((w.mlp_auc_pair_weighted.unwrap() - 0.766).abs() < 1e-12);
         // Brier over all four: (0.1 + 0.1 + 0.4 + 0.25) / 4.
         assert!((w.wsp_brier_mean.unwrap() - 0.2125).abs() < 1e-12);
         assert!((w.mlp_brier_mean.unwrap() - 0.2).abs() < 1e-12);
         let none = within_version(&reports[1..2]);
         assert_eq!((none.versions, none.wsp_auc_mean), (1, None));
+        assert_eq!(none.wsp_auc_pair_weighted, None);
     }
 
     #[test]

@@ -677,15 +677,19 @@ fn table1_markdown(
         }
     }
     md.push_str(&format!(
-        "\nOver the {} of {} versions with both outcomes: mean WSP AUC {}, MLP {}; WSP at least \
+        "\nOver the {} of {} versions with both outcomes: mean WSP AUC {}, MLP {}; over every \
+         (failed, successful) pair of episodes of one version, WSP {}, MLP {}; WSP at least \
          MLP's in {} of them. Mean Brier over all {} versions: WSP {}, MLP {}. Each version's AUC \
-         rests on about a third of a seed's held-out episodes, so one version's figure is rough; \
+         rests on about a third of a seed's held-out episodes, so one version's figure is rough \
+         (one with a single success most of all, which the pair count weighs accordingly); \
          `coachnet predictability` on a version's checkpoint gives the AUC that knowing the \
          scenario would reach there (`scenario_auc_ceiling`).\n\n",
         versions.with_both_outcomes,
         versions.versions,
         fmt(versions.wsp_auc_mean),
         fmt(versions.mlp_auc_mean),
+        fmt(versions.wsp_auc_pair_weighted),
+        fmt(versions.mlp_auc_pair_weighted),
         versions.wsp_at_least_mlp,
         versions.versions,
         fmt(versions.wsp_brier_mean),
