@@ -361,8 +361,9 @@ pub struct ScenarioPredictability {
     pub scenario_share: f64,
     /// The ROC AUC that knowing each scenario's failure probability, and nothing else of an
     /// episode, reaches under the beta-binomial model of `failure_rate` and `scenario_share`
-    /// ([`scenario_auc_ceiling`]): the AUC a prefix predictor can hope for within this agent
-    /// version. `null` when every episode failed or none did.
+    /// ([`scenario_auc_ceiling`]). A prefix predictor of this agent version reaches it only if
+    /// the prefix shows all of the scenario that matters (its first steps of action noise
+    /// aside). `null` when every episode failed or none did.
     #[serde(default)]
     pub scenario_auc_ceiling: Option<f64>,
     /// The ROC AUC of ranking each episode by its scenario's observed failure rate, the

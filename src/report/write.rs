@@ -415,7 +415,20 @@ pub fn write_report(
             "mean": table1,
             "within_version": versions,
             "calibration": {"wsp": calibration[0], "mlp": calibration[1]},
-            "per_seed": runs.iter().map(|r| (r.seed.to_string(), json!(r.coach_eval))).collect::<Map<_, _>>(),
+            "per_seed": runs.iter().map(|r| (r.seed.to_string(), json!(r.coach_eval.pooled))).collect::<Map<_, _>>(),
+            // By age, not by checkpoint path: two runs of one experiment in different places agree.
+            "per_seed_versions": runs
+                .iter()
+                .map(|r| {
+                    let versions: Vec<Value> = r
+                        .coach_eval
+                        .versions
+                        .iter()
+                        .map(|v| json!({"age": v.age, "report": v.report}))
+                        .collect();
+                    (r.seed.to_string(), json!(versions))
+                })
+                .collect::<Map<_, _>>(),
         },
     });
     write_atomic(
