@@ -157,6 +157,44 @@ pub fn save(
         .learner
         .as_ref()
         .ok_or_else(|| Error::checkpoint(dir, "only a training agent can be checkpointed"))?;
+    write_into_place(dir, |tmp| {
+        let manifest = AgentManifest {
+            format_version: FORMAT_VERSION,
+            env: spec.clone(),
+            shape: agent.shape.clone(),
+            obs_stats: agent.obs_stats.clone(),
+            reward_scaler: agent.reward_scaler.clone(),
+            counters,
+            updates: agent.updates,
+            action_rng: agent.action_rng.clone(),
+            update_rng: agent.update_rng.clone(),
+            age,
+        };
+        let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
+        write_file(&tmp.join(AGENT_FILE), json.as_bytes())?;
+        write_file(&tmp.join(CONFIG_FILE), config.to_toml().as_bytes())?;
+        learner
+            .model
+            .clone()
+            .into_record()
+            .save(tmp.join(POLICY_FILE))
+            .map_err(|e| Error::checkpoint(tmp.join(POLICY_FILE), e.to_string()))?;
+        learner
+            .optimizer
+            .save(tmp.join(OPTIMIZER_FILE))
+            .map_err(|e| Error::checkpoint(tmp.join(OPTIMIZER_FILE), e.to_string()))?;
+        match coach {
+            Some((coach, CoachContent::Models)) => save_coach(tmp, coach, false)?,
+            Some((coach, CoachContent::Everything)) => save_coach(tmp, coach, true)?,
+            _ => {}
+        }
+        Ok(())
+    })
+}
+
+/// Fills a temporary sibling of `dir` with `fill`, then renames it to `dir`, which must not
+/// exist by then: a checkpoint directory is either complete or absent.
+fn write_into_place(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let parent = dir
         .parent()
         .ok_or_else(|| Error::checkpoint(dir, "checkpoint path has no parent directory"))?;
@@ -170,37 +208,7 @@ pub fn save(
         std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
     }
     std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-
-    let manifest = AgentManifest {
-        format_version: FORMAT_VERSION,
-        env: spec.clone(),
-        shape: agent.shape.clone(),
-        obs_stats: agent.obs_stats.clone(),
-        reward_scaler: agent.reward_scaler.clone(),
-        counters,
-        updates: agent.updates,
-        action_rng: agent.action_rng.clone(),
-        update_rng: agent.update_rng.clone(),
-        age,
-    };
-    let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
-    write_file(&tmp.join(AGENT_FILE), json.as_bytes())?;
-    write_file(&tmp.join(CONFIG_FILE), config.to_toml().as_bytes())?;
-    learner
-        .model
-        .clone()
-        .into_record()
-        .save(tmp.join(POLICY_FILE))
-        .map_err(|e| Error::checkpoint(tmp.join(POLICY_FILE), e.to_string()))?;
-    learner
-        .optimizer
-        .save(tmp.join(OPTIMIZER_FILE))
-        .map_err(|e| Error::checkpoint(tmp.join(OPTIMIZER_FILE), e.to_string()))?;
-    match coach {
-        Some((coach, CoachContent::Models)) => save_coach(&tmp, coach, false)?,
-        Some((coach, CoachContent::Everything)) => save_coach(&tmp, coach, true)?,
-        _ => {}
-    }
+    fill(&tmp)?;
     if dir.exists() {
         return Err(Error::checkpoint(
             dir,
@@ -226,27 +234,14 @@ pub fn save_with_coach(
             "already exists; refusing to overwrite it",
         ));
     }
-    let parent = dir
-        .parent()
-        .ok_or_else(|| Error::checkpoint(dir, "checkpoint path has no parent directory"))?;
-    std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-    let name = dir
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = parent.join(format!(".tmp-{name}"));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    for file in [AGENT_FILE, POLICY_FILE, OPTIMIZER_FILE] {
-        std::fs::copy(source.dir.join(file), tmp.join(file))
-            .map_err(|e| Error::io(source.dir.join(file), e))?;
-    }
-    write_file(&tmp.join(CONFIG_FILE), config.to_toml().as_bytes())?;
-    save_coach(&tmp, coach, true)?;
-    std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
-    Ok(())
+    write_into_place(dir, |tmp| {
+        for file in [AGENT_FILE, POLICY_FILE, OPTIMIZER_FILE] {
+            std::fs::copy(source.dir.join(file), tmp.join(file))
+                .map_err(|e| Error::io(source.dir.join(file), e))?;
+        }
+        write_file(&tmp.join(CONFIG_FILE), config.to_toml().as_bytes())?;
+        save_coach(tmp, coach, true)
+    })
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
