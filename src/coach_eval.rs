@@ -10,7 +10,6 @@ use crate::coach::dataset::{CoachDataset, EpisodeRecord};
 use crate::coach::metrics::{CoachEvalReport, ScoredEpisodes};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachResource, CoachSettings};
-use crate::config::CoachKind;
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::episode::FinishedEpisode;
@@ -78,12 +77,7 @@ pub fn score_episodes(
     physics: PhysicsSettings,
 ) -> Result<ScoredEpisodes> {
     let (records, _) = collect_episodes(env, agent, seeds, n_envs, physics, AgentMode::Explore)?;
-    let coach = coach.to_coach(coach.config.seed)?;
-    Ok(ScoredEpisodes {
-        wsp: coach.predict_records(CoachKind::Wsp, &records),
-        mlp: coach.predict_records(CoachKind::Mlp, &records),
-        labels: records.iter().map(|r| r.failed).collect(),
-    })
+    Ok(coach.to_coach(coach.config.seed)?.score(&records))
 }
 
 /// Table 1: the predictors of `coach` on one episode per seed of the agent of `agent` (the same

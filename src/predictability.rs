@@ -22,7 +22,10 @@ use crate::error::Result;
 /// how much of its failure within `coach.horizon` the scenario decides. `mode` is
 /// [`AgentMode::Explore`] (sampled actions: the episodes CoachNet learns from) or
 /// [`AgentMode::Evaluate`] (mean actions: every repeat is the same episode, so the share is 1
-/// whenever some scenarios fail and others do not; a check of the measurement itself).
+/// whenever some scenarios fail and others do not; a check of the measurement itself). With
+/// `coach` (a checkpoint holding CoachNet) every episode's prefix is also scored by its
+/// predictors, so that their within-version AUC and the ceiling come from the same episodes.
+#[allow(clippy::too_many_arguments)]
 pub fn measure_predictability(
     env: &EnvFactory,
     checkpoint: &Checkpoint,
@@ -31,13 +34,23 @@ pub fn measure_predictability(
     n_envs: usize,
     physics: PhysicsSettings,
     mode: AgentMode,
+    coach: Option<&Checkpoint>,
 ) -> Result<ScenarioPredictability> {
     let horizon = checkpoint.config.coach.horizon;
     let runs: Vec<u64> = seeds
         .iter()
         .flat_map(|&seed| std::iter::repeat_n(seed, repeats))
         .collect();
-    let (_, finished) = collect_episodes(env, checkpoint, &runs, n_envs, physics, mode)?;
+    let (records, finished) = collect_episodes(env, checkpoint, &runs, n_envs, physics, mode)?;
+    let coach_report = match coach {
+        Some(coach) => Some(
+            coach
+                .to_coach(coach.config.seed)?
+                .score(&records)
+                .report(horizon),
+        ),
+        None => None,
+    };
     let mut scenarios: Vec<ScenarioOutcomes> = seeds
         .iter()
         .map(|&seed| ScenarioOutcomes {
@@ -60,5 +73,7 @@ pub fn measure_predictability(
             scenarios[i].failures += 1;
         }
     }
-    scenario_predictability(scenarios, horizon)
+    let mut report = scenario_predictability(scenarios, horizon)?;
+    report.coach = coach_report;
+    Ok(report)
 }

@@ -204,6 +204,11 @@ pub(crate) struct PredictabilityArgs {
     /// same episode.
     #[arg(long)]
     pub(crate) mean_actions: bool,
+    /// Also score every episode with this checkpoint's CoachNet (a stage-1 run of `coachnet
+    /// experiment`, or a `coach-train` output): its AUC on these episodes is its within-version
+    /// AUC, beside the ceiling on the same episodes.
+    #[arg(long)]
+    pub(crate) coach: Option<PathBuf>,
 }
 
 #[derive(Args)]

@@ -359,6 +359,14 @@ pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
 pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let coach = args.coach.as_deref().map(checkpoint::load).transpose()?;
+    if let Some(coach) = &coach {
+        anyhow::ensure!(
+            coach.has_coach(),
+            "--coach {}: holds no CoachNet; use a stage-1 run of `coachnet experiment`",
+            coach.dir.display()
+        );
+    }
     let env = registry.for_config(&checkpoint.config)?;
     let report = measure_predictability(
         &env,
@@ -372,8 +380,17 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
         } else {
             AgentMode::Explore
         },
+        coach.as_ref(),
     )?;
     let auc = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.3}"));
+    if let Some(table) = &report.coach {
+        eprintln!(
+            "CoachNet on the same {} episodes: WSP AUC {}, MLP AUC {}",
+            table.episodes,
+            auc(table.wsp.auc),
+            auc(table.mlp.auc)
+        );
+    }
     eprintln!(
         "{} scenarios x {} episodes: failure rate within H = {} of {:.3}; dispersion {:.2} \
          (about 1 when the scenario does not matter); scenario share of the failure variance \

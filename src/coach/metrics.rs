@@ -373,6 +373,10 @@ pub struct ScenarioPredictability {
     pub scenario_auc_in_sample: Option<f64>,
     /// Per scenario, in seed order.
     pub scenarios: Vec<ScenarioOutcomes>,
+    /// Table 1 of a CoachNet on these same episodes, when one was given: its AUC here is its
+    /// within-version AUC, measured against the ceiling on the same episodes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coach: Option<CoachEvalReport>,
 }
 
 /// The statistics of [`ScenarioPredictability`] from per-scenario outcomes (each scenario run at
@@ -427,6 +431,7 @@ pub fn scenario_predictability(
         scenario_auc_ceiling: scenario_auc_ceiling(failure_rate, scenario_share),
         scenario_auc_in_sample: scenario_auc_in_sample(&scenarios),
         scenarios,
+        coach: None,
     })
 }
 

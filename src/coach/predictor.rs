@@ -18,6 +18,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::coach::dataset::{CoachDataset, EpisodeRecord, SamplingSettings};
+use crate::coach::metrics::ScoredEpisodes;
 use crate::coach::model::{CoachDims, CoachModel, coach_loss, sigmoid};
 use crate::config::{CoachConfig, CoachKind};
 use crate::error::{Error, Result};
@@ -201,6 +202,15 @@ impl Coach {
             .chunks(256)
             .flat_map(|chunk| self.predict(kind, chunk))
             .collect()
+    }
+
+    /// Both predictors' p(fail) on `records`, with their labels: the input of Table 1.
+    pub fn score(&self, records: &[EpisodeRecord]) -> ScoredEpisodes {
+        ScoredEpisodes {
+            wsp: self.predict_records(CoachKind::Wsp, records),
+            mlp: self.predict_records(CoachKind::Mlp, records),
+            labels: records.iter().map(|r| r.failed).collect(),
+        }
     }
 
     /// `steps` minibatch steps of `kind` on recency-weighted, failure-balanced batches.

@@ -603,16 +603,33 @@ fn predictability_counts_every_repeat_and_is_reproducible() {
             4,
             coachnet::env::PhysicsSettings::from_config(&stage1.config.physics),
             mode,
+            None,
         )
         .unwrap()
     };
     let predictability = measure(AgentMode::Explore);
+    assert_eq!(predictability.coach, None);
     assert_eq!(predictability.scenarios.len(), 4);
     assert!(predictability.scenarios.iter().all(|s| s.episodes == 3));
     let failures: usize = predictability.scenarios.iter().map(|s| s.failures).sum();
     assert_eq!(predictability.failure_rate, failures as f64 / 12.0);
     assert!((0.0..=1.0).contains(&predictability.scenario_share));
     assert_eq!(measure(AgentMode::Explore), predictability);
+    // With CoachNet: the same episodes, each scored once, with the same labels.
+    let scored = coachnet::predictability::measure_predictability(
+        &builtin("cartpole").unwrap(),
+        &stage1,
+        &[7, 8, 9, 10],
+        3,
+        4,
+        coachnet::env::PhysicsSettings::from_config(&stage1.config.physics),
+        AgentMode::Explore,
+        Some(&stage1),
+    )
+    .unwrap();
+    let table = scored.coach.as_ref().expect("CoachNet's table");
+    assert_eq!((table.episodes, table.failed), (12, failures));
+    assert_eq!(scored.scenarios, predictability.scenarios);
     let deterministic = measure(AgentMode::Evaluate);
     assert!(
         deterministic
