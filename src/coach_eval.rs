@@ -13,7 +13,7 @@ use crate::coach_ecs::state::{CoachResource, CoachSettings};
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::episode::FinishedEpisode;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::eval::{run_seed_list, seed_list_pipeline};
 
 /// Runs one episode per seed with the checkpoint's agent (in `mode`: [`AgentMode::Explore`]
@@ -76,8 +76,37 @@ pub fn score_episodes(
     n_envs: usize,
     physics: PhysicsSettings,
 ) -> Result<ScoredEpisodes> {
+    let coach = coach_for(agent, coach)?;
     let (records, _) = collect_episodes(env, agent, seeds, n_envs, physics, AgentMode::Explore)?;
-    Ok(coach.to_coach(coach.config.seed)?.score(&records))
+    Ok(coach.score(&records))
+}
+
+/// Loads the CoachNet of `coach` to score the episodes of `agent`'s agent, refusing one that
+/// reads another prefix: other states, another prefix length or another horizon.
+pub fn coach_for(agent: &Checkpoint, coach: &Checkpoint) -> Result<Coach> {
+    let loaded = coach.to_coach(coach.config.seed)?;
+    let agent_reads = (
+        agent.manifest.shape.observation_dim,
+        agent.config.sampler.prefix_len,
+        agent.config.coach.horizon,
+    );
+    let coach_reads = (
+        loaded.dims.state_dim,
+        loaded.dims.prefix_len,
+        loaded.dims.horizon,
+    );
+    if agent_reads != coach_reads {
+        return Err(Error::checkpoint(
+            &coach.dir,
+            format!(
+                "its CoachNet reads (state size, prefix length, horizon) = {coach_reads:?}, but \
+                 the episodes of the agent in {} have {agent_reads:?}; use a CoachNet of the \
+                 same experiment",
+                agent.dir.display()
+            ),
+        ));
+    }
+    Ok(loaded)
 }
 
 /// Table 1: the predictors of `coach` on one episode per seed of the agent of `agent` (the same

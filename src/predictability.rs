@@ -12,7 +12,7 @@
 use crate::agent::state::AgentMode;
 use crate::checkpoint::Checkpoint;
 use crate::coach::metrics::{ScenarioOutcomes, ScenarioPredictability, scenario_predictability};
-use crate::coach_eval::collect_episodes;
+use crate::coach_eval::{coach_for, collect_episodes};
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::episode::EpisodeEnd;
@@ -44,8 +44,7 @@ pub fn measure_predictability(
     let (records, finished) = collect_episodes(env, checkpoint, &runs, n_envs, physics, mode)?;
     let coach_report = match coach {
         Some(coach) => Some(
-            coach
-                .to_coach(coach.config.seed)?
+            coach_for(checkpoint, coach)?
                 .score(&records)
                 .report(horizon),
         ),

@@ -751,6 +751,38 @@ fn coach_train_gives_stage_ones_coachnet_again_and_takes_changed_settings() {
     for refused in ["ppo", "horizon", "periodic"] {
         assert!(!path(refused).exists(), "{refused} wrote its output");
     }
+
+    // A CoachNet that reads another prefix than the agent's episodes have is refused, by
+    // coach-eval and by predictability alike.
+    let other = path("other-prefix");
+    std::fs::create_dir_all(&other).unwrap();
+    for entry in std::fs::read_dir(&source.dir).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), other.join(entry.file_name())).unwrap();
+    }
+    let config = std::fs::read_to_string(other.join("config.toml")).unwrap();
+    let l = source.config.sampler.prefix_len;
+    let changed = config.replace(
+        &format!("prefix_len = {l}\n"),
+        &format!("prefix_len = {}\n", l + 1),
+    );
+    assert_ne!(changed, config);
+    std::fs::write(other.join("config.toml"), changed).unwrap();
+    for command in ["coach-eval", "predictability"] {
+        let res = coachnet(&[
+            command,
+            "--checkpoint",
+            other.to_str().unwrap(),
+            "--coach",
+            stage1.to_str().unwrap(),
+            "--seeds",
+            "7,8",
+        ]);
+        fails_saying(
+            &res,
+            &["its CoachNet reads (state size, prefix length, horizon)"],
+        );
+    }
 }
 
 /// Replay on the ADV checkpoint: the K scenarios CoachNet ranks highest, in that order, and
