@@ -228,12 +228,6 @@ pub fn save_with_coach(
     coach: &Coach,
     config: &Config,
 ) -> Result<()> {
-    if dir.exists() {
-        return Err(Error::checkpoint(
-            dir,
-            "already exists; refusing to overwrite it",
-        ));
-    }
     write_into_place(dir, |tmp| {
         for file in [AGENT_FILE, POLICY_FILE, OPTIMIZER_FILE] {
             std::fs::copy(source.dir.join(file), tmp.join(file))

@@ -297,15 +297,7 @@ fn held_out_quality(
     seeds: &[u64],
 ) -> Result<CoachEvalReport> {
     let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let coach = match &args.coach {
-        Some(path) => checkpoint::load(path)?,
-        None => checkpoint::load(&args.checkpoint)?,
-    };
-    anyhow::ensure!(
-        coach.has_coach(),
-        "checkpoint {} holds no CoachNet; use a stage-1 or ADV checkpoint of `coachnet experiment`",
-        coach.dir.display()
-    );
+    let coach = load_with_coach(args.coach.as_ref().unwrap_or(&args.checkpoint))?;
     let env = registry.for_config(&checkpoint.config)?;
     Ok(coach_eval(
         &env,
@@ -315,6 +307,17 @@ fn held_out_quality(
         args.n_envs,
         PhysicsSettings::from_config(&checkpoint.config.physics),
     )?)
+}
+
+/// A checkpoint that holds CoachNet, or an error that says where to find one.
+fn load_with_coach(path: &std::path::Path) -> Result<checkpoint::Checkpoint> {
+    let loaded = checkpoint::load(path)?;
+    anyhow::ensure!(
+        loaded.has_coach(),
+        "checkpoint {} holds no CoachNet; use a stage-1 or ADV checkpoint of `coachnet experiment`",
+        loaded.dir.display()
+    );
+    Ok(loaded)
 }
 
 pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
@@ -333,12 +336,7 @@ pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
         "{} already exists; coach-train writes a new checkpoint directory",
         args.out.display()
     );
-    let source = checkpoint::load(&args.checkpoint)?;
-    anyhow::ensure!(
-        source.has_coach(),
-        "checkpoint {} holds no CoachNet; use a stage-1 run of `coachnet experiment`",
-        source.dir.display()
-    );
+    let source = load_with_coach(&args.checkpoint)?;
     let config = Config::from_layers(&source.config.to_toml(), &args.overrides)?;
     let seed = args.seed.unwrap_or(source.config.seed);
     let coach = retrain_coach(&source, &config.coach, seed)?;
@@ -359,14 +357,7 @@ pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
 pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
     let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let coach = args.coach.as_deref().map(checkpoint::load).transpose()?;
-    if let Some(coach) = &coach {
-        anyhow::ensure!(
-            coach.has_coach(),
-            "--coach {}: holds no CoachNet; use a stage-1 run of `coachnet experiment`",
-            coach.dir.display()
-        );
-    }
+    let coach = args.coach.as_deref().map(load_with_coach).transpose()?;
     let env = registry.for_config(&checkpoint.config)?;
     let report = measure_predictability(
         &env,

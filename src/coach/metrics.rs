@@ -317,8 +317,21 @@ pub fn to_markdown(report: &CoachEvalReport) -> String {
             q.brier
         ));
     }
-    md.push_str("\nCalibration (predicted p(fail) bins: episodes, mean prediction, observed failure rate):\n\n| bin | WSP n | WSP mean p | WSP observed | MLP n | MLP mean p | MLP observed |\n|---|---|---|---|---|---|---|\n");
-    for (w, m) in report.wsp.calibration.iter().zip(&report.mlp.calibration) {
+    md.push_str("\nCalibration (predicted p(fail) bins: episodes, mean prediction, observed failure rate):\n\n");
+    md.push_str(&calibration_markdown(
+        &report.wsp.calibration,
+        &report.mlp.calibration,
+    ));
+    md
+}
+
+/// Both predictors' calibration tables side by side, as a Markdown table.
+pub fn calibration_markdown(wsp: &[CalibrationBin], mlp: &[CalibrationBin]) -> String {
+    let mut md = String::from(
+        "| bin | WSP n | WSP mean p | WSP observed | MLP n | MLP mean p | MLP observed |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for (w, m) in wsp.iter().zip(mlp) {
         md.push_str(&format!(
             "| {:.1}–{:.1} | {} | {} | {} | {} | {} | {} |\n",
             w.lower,

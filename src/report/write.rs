@@ -5,7 +5,8 @@ use serde_json::{Map, Value, json};
 use std::path::{Path, PathBuf};
 
 use crate::coach::metrics::{
-    CalibrationBin, StageOneTable, WithinVersion, pooled_calibration, within_version,
+    CalibrationBin, StageOneTable, WithinVersion, calibration_markdown, pooled_calibration,
+    within_version,
 };
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
@@ -710,23 +711,9 @@ fn table1_markdown(
     ));
     md.push_str(
         "Calibration, every seed's held-out episodes together (predicted p(fail) bins: \
-         episodes, mean prediction, observed failure rate):\n\n\
-         | bin | WSP n | WSP mean p | WSP observed | MLP n | MLP mean p | MLP observed |\n\
-         |---|---|---|---|---|---|---|\n",
+         episodes, mean prediction, observed failure rate):\n\n",
     );
-    for (w, m) in wsp_bins.iter().zip(mlp_bins) {
-        md.push_str(&format!(
-            "| {:.1}–{:.1} | {} | {} | {} | {} | {} | {} |\n",
-            w.lower,
-            w.upper,
-            w.count,
-            fmt(w.mean_predicted),
-            fmt(w.observed_failure_rate),
-            m.count,
-            fmt(m.mean_predicted),
-            fmt(m.observed_failure_rate)
-        ));
-    }
+    md.push_str(&calibration_markdown(wsp_bins, mlp_bins));
     md.push('\n');
     md
 }
