@@ -9,7 +9,7 @@ use crate::config::{DEFAULT_EXPERIMENT, DEFAULT_PRESET};
 /// CoachNet adversarial sampling for RL: train, evaluate and inspect agents.
 ///
 /// With no subcommand, runs the main job: the experiment (VMC, ADV and random rejection) on the
-/// built-in default config (`hopper-terrain-quick` preset, seeds 2 and 3), the seeds' jobs side
+/// built-in default config (`hopper-terrain-quick` preset, seeds 1 and 2), the seeds' jobs side
 /// by side where there are cores for them, into a new directory under runs/.
 #[derive(Parser)]
 #[command(version, about)]

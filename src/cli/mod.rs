@@ -29,10 +29,8 @@ use crate::cli::commands::{
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
 
-/// The training seeds of the main job (the run with no subcommand). Seed 1's stage-1 Hopper on
-/// `hopper-terrain` stands still, and an agent that stands meets no block, so the main job runs
-/// the next two; the choice rests on stage 1, which every arm shares, not on any arm's result.
-const MAIN_JOB_SEEDS: &str = "2,3";
+/// The training seeds of the main job (the run with no subcommand).
+const MAIN_JOB_SEEDS: &str = "1,2";
 
 /// Parses the process's arguments and runs the subcommand on `registry`'s environments.
 pub fn main(registry: EnvRegistry) -> Result<()> {
