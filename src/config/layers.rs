@@ -227,6 +227,22 @@ mod tests {
     }
 
     #[test]
+    fn the_main_jobs_stage_one_is_hopper_terrains() {
+        // The README reads the main job's two agents as those of the same seeds in a
+        // `hopper-terrain` experiment: only stage 2's budget, the held-out counts and the arms
+        // may differ.
+        let full = Config::resolve("hopper-terrain", &[]).unwrap();
+        let mut quick = Config::resolve(DEFAULT_EXPERIMENT, &[]).unwrap();
+        assert_ne!(quick, full, "the main job cuts stage 2");
+        quick.experiment.stage2_steps = full.experiment.stage2_steps;
+        quick.experiment.eval_episodes = full.experiment.eval_episodes;
+        quick.experiment.coach_eval_episodes = full.experiment.coach_eval_episodes;
+        quick.experiment.arms = full.experiment.arms.clone();
+        quick.eval.episodes = full.eval.episodes;
+        assert_eq!(quick, full);
+    }
+
+    #[test]
     fn overrides_reach_top_level_and_nested_keys() {
         let config = Config::resolve(
             "smoke",
