@@ -41,15 +41,12 @@ pub fn measure_predictability(
         .iter()
         .flat_map(|&seed| std::iter::repeat_n(seed, repeats))
         .collect();
+    // A CoachNet that cannot read these episodes is refused before any episode runs.
+    let coach = coach
+        .map(|coach| coach_for(checkpoint, coach))
+        .transpose()?;
     let (records, finished) = collect_episodes(env, checkpoint, &runs, n_envs, physics, mode)?;
-    let coach_report = match coach {
-        Some(coach) => Some(
-            coach_for(checkpoint, coach)?
-                .score(&records)
-                .report(horizon),
-        ),
-        None => None,
-    };
+    let coach_report = coach.map(|coach| coach.score(&records).report(horizon));
     let mut scenarios: Vec<ScenarioOutcomes> = seeds
         .iter()
         .map(|&seed| ScenarioOutcomes {

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::support::{coachnet, temp_dir};
+use crate::support::{coachnet, copy_tree, temp_dir};
 use crate::training::experiment;
 
 /// The report's figures, timing aside.
@@ -321,15 +321,6 @@ fn a_job_stopped_before_its_first_step_starts_again_from_its_beginning() {
     succeeds(&["job", whole.to_str().unwrap(), "vmc-seed-1", "--quiet"]);
     let evaluations = |root: &Path| std::fs::read(root.join("seed-1/vmc/evaluations.jsonl"));
     assert_eq!(evaluations(&stopped).unwrap(), evaluations(&whole).unwrap());
-}
-
-/// Copies everything under `from` into `to`, as `cp -a` does.
-fn copy_tree(from: &Path, to: &Path) {
-    let copied = Command::new("cp")
-        .args(["-a", &format!("{}/.", from.display()), to.to_str().unwrap()])
-        .status()
-        .unwrap();
-    assert!(copied.success());
 }
 
 /// Whether `run` holds no resume point under any of its names.

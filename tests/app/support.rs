@@ -98,3 +98,12 @@ pub fn fails_saying(res: &std::process::Output, needles: &[&str]) -> String {
     }
     stderr
 }
+
+/// Copies everything under `from` into `to`, as `cp -a` does.
+pub fn copy_tree(from: &Path, to: &Path) {
+    let copied = std::process::Command::new("cp")
+        .args(["-a", &format!("{}/.", from.display()), to.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(copied.success());
+}

@@ -13,7 +13,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use crate::support::{Scratch, coachnet, fails_saying, temp_dir};
+use crate::support::{Scratch, coachnet, copy_tree, fails_saying, temp_dir};
 
 fn smoke() -> Config {
     Config::resolve("smoke", &[]).unwrap()
@@ -756,10 +756,7 @@ fn coach_train_gives_stage_ones_coachnet_again_and_takes_changed_settings() {
     // coach-eval and by predictability alike.
     let other = path("other-prefix");
     std::fs::create_dir_all(&other).unwrap();
-    for entry in std::fs::read_dir(&source.dir).unwrap() {
-        let entry = entry.unwrap();
-        std::fs::copy(entry.path(), other.join(entry.file_name())).unwrap();
-    }
+    copy_tree(&source.dir, &other);
     let config = std::fs::read_to_string(other.join("config.toml")).unwrap();
     let l = source.config.sampler.prefix_len;
     let changed = config.replace(
