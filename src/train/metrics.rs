@@ -18,7 +18,11 @@ pub(crate) struct EpisodeWindow {
     pub(crate) returns: Vec<f64>,
     pub(crate) lengths: Vec<f64>,
     pub(crate) failures: u64,
+    /// Verdicts given in the window, counted when given: an accepted episode counts in the
+    /// window of its verdict, not of its end, so the window's acceptance rate is the rate at
+    /// which prefixes were accepted then (the rate the random and learnability arms follow).
     pub(crate) verdicts: u64,
+    /// Of those, the rejections.
     pub(crate) rejected: u64,
     pub(crate) scores: Vec<f32>,
     pub(crate) finetunes: Vec<(u64, CoachTrainStats)>,
@@ -26,10 +30,10 @@ pub(crate) struct EpisodeWindow {
 }
 
 impl EpisodeWindow {
+    /// A finished episode's return, length and failure; a rejected prefix adds nothing here
+    /// (its verdict is counted when given).
     pub(crate) fn add(&mut self, episode: &FinishedEpisode) {
-        self.verdicts += 1;
         if episode.end == EpisodeEnd::Rejected {
-            self.rejected += 1;
             return;
         }
         self.returns.push(episode.episode_return);

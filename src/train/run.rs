@@ -253,6 +253,9 @@ struct LoopState {
     next_checkpoint: u64,
     /// Where the last steps-per-second figure was taken: time and total env steps.
     sps_mark: (Instant, u64),
+    /// `StepCounters`' verdicts and rejections when the window last took them: a window counts
+    /// the verdicts given in it, when they are given, not when their episodes end.
+    verdicts_mark: (u64, u64),
 }
 
 impl<'a> Session<'a> {
@@ -463,11 +466,13 @@ impl<'a> Session<'a> {
             next_checkpoint: first_checkpoint,
             ..DriverPoint::default()
         });
-        let steps_now = self
+        let (steps_now, verdicts_mark) = self
             .app
             .world()
             .get_resource::<StepCounters>()
-            .map_or(0, |c| c.env_steps_total);
+            .map_or((0, (0, 0)), |c| {
+                (c.env_steps_total, (c.verdicts, c.episodes_rejected))
+            });
         let paused = Duration::from_secs_f64(driver.paused_seconds);
         let mut state = LoopState {
             metrics,
@@ -482,6 +487,7 @@ impl<'a> Session<'a> {
             carried: Duration::from_secs_f64(driver.training_seconds) + paused,
             next_checkpoint: driver.next_checkpoint,
             sps_mark: (Instant::now(), steps_now),
+            verdicts_mark,
         };
         loop {
             let counters = *self.app.world().resource::<StepCounters>();
@@ -532,6 +538,12 @@ impl<'a> Session<'a> {
                 }
             }
             state.window.add(&episode);
+        }
+        if let Some(counters) = world.get_resource::<StepCounters>() {
+            let now = (counters.verdicts, counters.episodes_rejected);
+            state.window.verdicts += now.0 - state.verdicts_mark.0;
+            state.window.rejected += now.1 - state.verdicts_mark.1;
+            state.verdicts_mark = now;
         }
         if let Some(log) = world.get_resource_mut::<CoachLog>() {
             let log = log.into_inner();

@@ -84,6 +84,22 @@ fn a_training_run_writes_its_directory() {
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
     assert!(lines.len() >= 5, "one line per update");
+    // A line counts the verdicts given since the line before, when they are given, so an
+    // accepted episode still running at an update is in the line already: up to every line, at
+    // least as many accepted verdicts as finished episodes, more at some line, and never more
+    // than the run gave.
+    let (mut accepted, mut finished) = (0, 0);
+    let mut ahead = false;
+    for line in &lines {
+        accepted +=
+            line["sampler/verdicts"].as_u64().unwrap() - line["sampler/rejected"].as_u64().unwrap();
+        finished += line["charts/episodes"].as_u64().unwrap();
+        assert!(accepted >= finished, "{line}");
+        ahead |= accepted > finished;
+    }
+    assert!(ahead, "no line counted a verdict before its episode ended");
+    assert!(accepted <= summary["verdicts"].as_u64().unwrap());
+    assert!(lines[0]["sampler/verdicts"].as_u64().unwrap() >= config.n_envs as u64);
     for key in [
         "charts/episode_return",
         "losses/policy",
