@@ -466,13 +466,11 @@ impl<'a> Session<'a> {
             next_checkpoint: first_checkpoint,
             ..DriverPoint::default()
         });
-        let (steps_now, verdicts_mark) = self
-            .app
-            .world()
-            .get_resource::<StepCounters>()
-            .map_or((0, (0, 0)), |c| {
-                (c.env_steps_total, (c.verdicts, c.episodes_rejected))
-            });
+        let counters = self.app.world().resource::<StepCounters>();
+        let (steps_now, verdicts_mark) = (
+            counters.env_steps_total,
+            (counters.verdicts, counters.episodes_rejected),
+        );
         let paused = Duration::from_secs_f64(driver.paused_seconds);
         let mut state = LoopState {
             metrics,
@@ -539,12 +537,11 @@ impl<'a> Session<'a> {
             }
             state.window.add(&episode);
         }
-        if let Some(counters) = world.get_resource::<StepCounters>() {
-            let now = (counters.verdicts, counters.episodes_rejected);
-            state.window.verdicts += now.0 - state.verdicts_mark.0;
-            state.window.rejected += now.1 - state.verdicts_mark.1;
-            state.verdicts_mark = now;
-        }
+        let counters = world.resource::<StepCounters>();
+        let now = (counters.verdicts, counters.episodes_rejected);
+        state.window.verdicts += now.0 - state.verdicts_mark.0;
+        state.window.rejected += now.1 - state.verdicts_mark.1;
+        state.verdicts_mark = now;
         if let Some(log) = world.get_resource_mut::<CoachLog>() {
             let log = log.into_inner();
             state.window.scores.append(&mut log.scores);
