@@ -11,12 +11,34 @@
 
 use crate::agent::state::AgentMode;
 use crate::checkpoint::Checkpoint;
+use crate::coach::baseline::{PREFIX_BASELINE_FOLDS, PREFIX_BASELINE_L2, grouped_cv_auc};
 use crate::coach::metrics::{ScenarioOutcomes, ScenarioPredictability, scenario_predictability};
 use crate::coach_eval::{coach_for, collect_episodes};
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::episode::EpisodeEnd;
 use crate::error::Result;
+use serde::{Deserialize, Serialize};
+
+/// One episode of a predictability measurement, as CoachNet sees it: what a researcher needs to
+/// fit their own predictor of the prefix against the same labels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PrefixEpisode {
+    /// Scenario seed.
+    pub seed: u64,
+    /// Steps recorded, at most `H`.
+    pub length: usize,
+    /// Terminated within `H` steps (CoachNet's label).
+    pub failed: bool,
+    /// phi at each prefix step, `[l]`.
+    pub phi: Vec<f32>,
+    /// The raw (unnormalised) CoachNet states of the prefix, `[l][state_dim]`.
+    pub prefix: Vec<Vec<f32>>,
+    /// CoachNet-WSP's p(fail) for the prefix, when a CoachNet scored it.
+    pub wsp: Option<f32>,
+    /// CoachNet-MLP's p(fail) for the prefix, when a CoachNet scored it.
+    pub mlp: Option<f32>,
+}
 
 /// Runs the agent of `checkpoint` `repeats` times on each seed, learning nothing, and measures
 /// how much of its failure within `coach.horizon` the scenario decides. `mode` is
@@ -25,6 +47,7 @@ use crate::error::Result;
 /// whenever some scenarios fail and others do not; a check of the measurement itself). With
 /// `coach` (a checkpoint holding CoachNet) every episode's prefix is also scored by its
 /// predictors, so that their within-version AUC and the ceiling come from the same episodes.
+/// Returns the report and every episode's prefix and label, in finishing order.
 #[allow(clippy::too_many_arguments)]
 pub fn measure_predictability(
     env: &EnvFactory,
@@ -35,7 +58,7 @@ pub fn measure_predictability(
     physics: PhysicsSettings,
     mode: AgentMode,
     coach: Option<&Checkpoint>,
-) -> Result<ScenarioPredictability> {
+) -> Result<(ScenarioPredictability, Vec<PrefixEpisode>)> {
     let horizon = checkpoint.config.coach.horizon;
     let runs: Vec<u64> = seeds
         .iter()
@@ -46,7 +69,46 @@ pub fn measure_predictability(
         .map(|coach| coach_for(checkpoint, coach))
         .transpose()?;
     let (records, finished) = collect_episodes(env, checkpoint, &runs, n_envs, physics, mode)?;
-    let coach_report = coach.map(|coach| coach.score(&records).report(horizon));
+    let scored = coach.as_ref().map(|coach| coach.score(&records));
+    let (l, state_dim) = (
+        checkpoint.config.sampler.prefix_len,
+        checkpoint.manifest.shape.observation_dim,
+    );
+    let episodes = records
+        .iter()
+        .enumerate()
+        .map(|(i, record)| PrefixEpisode {
+            seed: record.seed,
+            length: record.length,
+            failed: record.failed,
+            phi: record.phi[..l].to_vec(),
+            prefix: record.states[..l * state_dim]
+                .chunks(state_dim)
+                .map(<[f32]>::to_vec)
+                .collect(),
+            wsp: scored.as_ref().map(|s| s.wsp[i]),
+            mlp: scored.as_ref().map(|s| s.mlp[i]),
+        })
+        .collect();
+    let coach_report = scored.map(|scored| scored.report(horizon));
+    // The same episodes and prefixes as CoachNet's table (zero-padded where an episode ended
+    // within the prefix).
+    let prefix_baseline_auc = {
+        let features: Vec<f64> = records
+            .iter()
+            .flat_map(|r| r.states[..l * state_dim].iter().map(|&x| f64::from(x)))
+            .collect();
+        let labels: Vec<bool> = records.iter().map(|r| r.failed).collect();
+        let groups: Vec<u64> = records.iter().map(|r| r.seed).collect();
+        grouped_cv_auc(
+            &features,
+            l * state_dim,
+            &labels,
+            &groups,
+            PREFIX_BASELINE_FOLDS,
+            PREFIX_BASELINE_L2,
+        )
+    };
     let mut scenarios: Vec<ScenarioOutcomes> = seeds
         .iter()
         .map(|&seed| ScenarioOutcomes {
@@ -71,5 +133,6 @@ pub fn measure_predictability(
     }
     let mut report = scenario_predictability(scenarios, horizon)?;
     report.coach = coach_report;
-    Ok(report)
+    report.prefix_baseline_auc = prefix_baseline_auc;
+    Ok((report, episodes))
 }

@@ -209,6 +209,12 @@ pub(crate) struct PredictabilityArgs {
     /// AUC, beside the ceiling on the same episodes.
     #[arg(long)]
     pub(crate) coach: Option<PathBuf>,
+    /// Also write every episode to this file, one JSON object per line: its scenario seed,
+    /// length, label (failed within H), phi and raw CoachNet states of the prefix, and with
+    /// `--coach` both predictors' p(fail), to fit other predictors of the prefix to the same
+    /// labels.
+    #[arg(long)]
+    pub(crate) episodes: Option<PathBuf>,
 }
 
 #[derive(Args)]

@@ -359,7 +359,16 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let coach = args.coach.as_deref().map(load_with_coach).transpose()?;
     let env = registry.for_config(&checkpoint.config)?;
-    let report = measure_predictability(
+    // Created before the work, so that a path that cannot be written fails at once; removed
+    // again if the work fails.
+    let episodes_file = args
+        .episodes
+        .as_ref()
+        .map(|path| {
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
+        })
+        .transpose()?;
+    let measured = measure_predictability(
         &env,
         &checkpoint,
         &seeds,
@@ -372,7 +381,22 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
             AgentMode::Explore
         },
         coach.as_ref(),
-    )?;
+    );
+    if let (Err(_), Some(path)) = (&measured, &args.episodes) {
+        let _ = std::fs::remove_file(path);
+    }
+    let (report, episodes) = measured?;
+    if let (Some(file), Some(path)) = (episodes_file, &args.episodes) {
+        use std::io::Write;
+        let mut out = std::io::BufWriter::new(file);
+        for episode in &episodes {
+            serde_json::to_writer(&mut out, episode)?;
+            out.write_all(b"\n")
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        out.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     let auc = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.3}"));
     if let Some(table) = &report.coach {
         eprintln!(
@@ -385,7 +409,9 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
     eprintln!(
         "{} scenarios x {} episodes: failure rate within H = {} of {:.3}; dispersion {:.2} \
          (about 1 when the scenario does not matter); scenario share of the failure variance \
-         {:.3}; AUC of knowing the scenario {} (beta-binomial ceiling), {} (in sample)",
+         {:.3}; AUC of knowing the scenario {} (beta-binomial ceiling), {} (in sample); AUC \
+         of a logistic regression on the prefix, fitted to these episodes {} (cross-validated \
+         by scenario)",
         report.scenarios.len(),
         args.repeats,
         report.horizon,
@@ -393,7 +419,8 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
         report.dispersion,
         report.scenario_share,
         auc(report.scenario_auc_ceiling),
-        auc(report.scenario_auc_in_sample)
+        auc(report.scenario_auc_in_sample),
+        auc(report.prefix_baseline_auc)
     );
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -384,6 +384,13 @@ pub struct ScenarioPredictability {
     /// ceiling when repeats are few. `null` when every episode failed or none did.
     #[serde(default)]
     pub scenario_auc_in_sample: Option<f64>,
+    /// The cross-validated ROC AUC of a logistic regression on the raw prefix, fitted to these
+    /// episodes only ([`crate::coach::baseline`]; folds by scenario): what a linear reader of
+    /// the prefix reaches for this agent version. Between it and the ceiling lies what the
+    /// prefix may not show; a CoachNet below it misses what the prefix does show. `null` when
+    /// every episode failed or none did.
+    #[serde(default)]
+    pub prefix_baseline_auc: Option<f64>,
     /// Per scenario, in seed order.
     pub scenarios: Vec<ScenarioOutcomes>,
     /// Table 1 of a CoachNet on these same episodes, when one was given: its AUC here is its
@@ -443,6 +450,7 @@ pub fn scenario_predictability(
         scenario_share,
         scenario_auc_ceiling: scenario_auc_ceiling(failure_rate, scenario_share),
         scenario_auc_in_sample: scenario_auc_in_sample(&scenarios),
+        prefix_baseline_auc: None,
         scenarios,
         coach: None,
     })

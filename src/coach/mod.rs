@@ -2,8 +2,10 @@
 //!
 //! [`predictor::Coach`] owns both predictors (WSP and MLP, see [`model`]), their optimisers,
 //! the episode store ([`dataset`]) and the state normaliser; [`metrics`] measures how well a
-//! predictor ranks and calibrates, and how much of a failure the scenario decides at all.
+//! predictor ranks and calibrates, and how much of a failure the scenario decides at all;
+//! [`baseline`] is the linear reader of the prefix that CoachNet is measured against.
 
+pub mod baseline;
 pub mod dataset;
 pub mod metrics;
 pub mod model;

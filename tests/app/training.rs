@@ -622,6 +622,7 @@ fn predictability_counts_every_repeat_and_is_reproducible() {
             None,
         )
         .unwrap()
+        .0
     };
     let predictability = measure(AgentMode::Explore);
     assert_eq!(predictability.coach, None);
@@ -632,7 +633,7 @@ fn predictability_counts_every_repeat_and_is_reproducible() {
     assert!((0.0..=1.0).contains(&predictability.scenario_share));
     assert_eq!(measure(AgentMode::Explore), predictability);
     // With CoachNet: the same episodes, each scored once, with the same labels.
-    let scored = coachnet::predictability::measure_predictability(
+    let (scored, episodes) = coachnet::predictability::measure_predictability(
         &builtin("cartpole").unwrap(),
         &stage1,
         &[7, 8, 9, 10],
@@ -646,6 +647,42 @@ fn predictability_counts_every_repeat_and_is_reproducible() {
     let table = scored.coach.as_ref().expect("CoachNet's table");
     assert_eq!((table.episodes, table.failed), (12, failures));
     assert_eq!(scored.scenarios, predictability.scenarios);
+    // Four scenarios cannot fill five scenario-grouped folds: no baseline rather than a leaky one.
+    assert_eq!(scored.prefix_baseline_auc, None);
+    // Every episode comes back with its prefix and the scores the table was built from.
+    let (l, s) = (
+        stage1.config.sampler.prefix_len,
+        stage1.manifest.shape.observation_dim,
+    );
+    assert_eq!(episodes.len(), 12);
+    assert_eq!(episodes.iter().filter(|e| e.failed).count(), failures);
+    for seed in [7, 8, 9, 10] {
+        assert_eq!(episodes.iter().filter(|e| e.seed == seed).count(), 3);
+    }
+    assert!(episodes.iter().all(|e| e.phi.len() == l
+        && e.prefix.len() == l
+        && e.prefix.iter().all(|row| row.len() == s)
+        && e.length >= l));
+    assert!(
+        episodes
+            .iter()
+            .all(|e| e.wsp.is_some_and(|p| (0.0..=1.0).contains(&p))
+                && e.mlp.is_some_and(|p| (0.0..=1.0).contains(&p)))
+    );
+    let mean_on_failed = episodes
+        .iter()
+        .filter(|e| e.failed)
+        .map(|e| f64::from(e.wsp.unwrap()))
+        .sum::<f64>()
+        / failures.max(1) as f64;
+    match (table.wsp.mean_p_fail_on_failed, failures) {
+        (Some(mean), 1..) => assert!(
+            (mean - mean_on_failed).abs() < 1e-6,
+            "{mean} {mean_on_failed}"
+        ),
+        (None, 0) => {}
+        other => panic!("the table's mean on failed episodes and the failures disagree: {other:?}"),
+    }
     let deterministic = measure(AgentMode::Evaluate);
     assert!(
         deterministic
