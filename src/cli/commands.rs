@@ -262,17 +262,18 @@ pub(crate) fn run_slurm(args: SlurmArgs) -> Result<()> {
     Ok(())
 }
 
+/// Creates an output file before the work that fills it, so that a path that cannot be written
+/// fails at once rather than after the work; the caller removes it again if the work fails.
+fn create_before_work(path: Option<&std::path::Path>) -> Result<Option<std::fs::File>> {
+    path.map(|path| {
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
+    })
+    .transpose()
+}
+
 pub(crate) fn run_coach_eval(registry: &EnvRegistry, args: CoachEvalArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
-    // Opened before the work, so that a path that cannot be written fails at once; removed
-    // again if the work fails.
-    let markdown_file = args
-        .markdown
-        .as_ref()
-        .map(|path| {
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
-        })
-        .transpose()?;
+    let markdown_file = create_before_work(args.markdown.as_deref())?;
     let report = held_out_quality(registry, &args, &seeds);
     if let (Err(_), Some(path)) = (&report, &args.markdown) {
         let _ = std::fs::remove_file(path);
@@ -359,15 +360,7 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
     let checkpoint = checkpoint::load(&args.checkpoint)?;
     let coach = args.coach.as_deref().map(load_with_coach).transpose()?;
     let env = registry.for_config(&checkpoint.config)?;
-    // Created before the work, so that a path that cannot be written fails at once; removed
-    // again if the work fails.
-    let episodes_file = args
-        .episodes
-        .as_ref()
-        .map(|path| {
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
-        })
-        .transpose()?;
+    let episodes_file = create_before_work(args.episodes.as_deref())?;
     let measured = measure_predictability(
         &env,
         &checkpoint,
