@@ -22,6 +22,7 @@
 
 // Foundation: errors, seeds, and the config as pure data.
 pub mod config;
+pub mod cpu_time;
 pub mod error;
 pub mod interrupt;
 pub mod seed;

@@ -59,7 +59,13 @@ fn fmt(x: Option<f64>) -> String {
 }
 
 /// Keys of the report's `summary.json` that hold wall-clock times.
-pub const REPORT_TIMING_KEYS: &[&str] = &["wall_seconds", "wall_over_vmc", "coach_seconds"];
+pub const REPORT_TIMING_KEYS: &[&str] = &[
+    "wall_seconds",
+    "wall_over_vmc",
+    "cpu_seconds",
+    "cpu_over_vmc",
+    "coach_seconds",
+];
 
 /// A report's figures, timing aside: `summary` without [`REPORT_TIMING_KEYS`], at any depth.
 /// Two runs of the same experiment (in one process, in many, or on a cluster) agree on these.
@@ -190,6 +196,11 @@ impl ArmRuns {
 
     fn wall_seconds(&self) -> f64 {
         self.summaries.iter().map(|s| s.wall_seconds).sum()
+    }
+
+    /// The runs' CPU seconds summed; `None` if one of them did not measure it.
+    fn cpu_seconds(&self) -> Option<f64> {
+        self.summaries.iter().map(|s| s.cpu_seconds).sum()
     }
 }
 
@@ -336,6 +347,8 @@ pub fn write_report(
     )?;
 
     let vmc_time = vmc.wall_seconds().max(1e-9);
+    let vmc_cpu = vmc.cpu_seconds();
+    let cpu_over_vmc = |a: &ArmRuns| Some(a.cpu_seconds()? / vmc_cpu?.max(1e-9));
     let mean_of = |f: &dyn Fn(&SeedRuns) -> Option<f64>| -> Option<f64> {
         let v: Vec<f64> = runs.iter().filter_map(f).collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -398,6 +411,8 @@ pub fn write_report(
                 "failures_per_seed": failures,
                 "wall_seconds": a.wall_seconds(),
                 "wall_over_vmc": a.wall_seconds() / vmc_time,
+                "cpu_seconds": a.cpu_seconds(),
+                "cpu_over_vmc": cpu_over_vmc(a),
                 "coach_seconds": {"score": coach_score, "finetune": coach_finetune},
                 "env_steps_accepted": a.summaries.iter().map(|s| s.env_steps_accepted).collect::<Vec<_>>(),
             }),
@@ -566,15 +581,19 @@ pub fn write_report(
             .collect();
         md.push_str(&format!("| {} | {} |\n", r.seed, cells.join(" | ")));
     }
-    md.push_str("\n## Cost\n\nWall time of stage 2 over all seeds (training only, evaluations excluded), and the share of the budget that reached the learner; the same run timed twice on a shared machine can differ by 10 % or more.\n\n| arm | wall s | over VMC | CoachNet scoring s | CoachNet fine-tuning s | accepted steps |\n|---|---|---|---|---|---|\n");
+    md.push_str("\n## Cost\n\nWall and CPU time of stage 2 over all seeds (training only, evaluations excluded), and the share of the budget that reached the learner. The same run timed twice on a shared machine can differ by 10 % or more in wall time, which also counts the waits for a core; CPU time (every thread of the job's process) does not, so it is the steadier of the two where jobs shared the machine.\n\n| arm | wall s | over VMC | CPU s | over VMC | CoachNet scoring s | CoachNet fine-tuning s | accepted steps |\n|---|---|---|---|---|---|---|---|\n");
+    let or_dash =
+        |v: Option<f64>, digits: usize| v.map_or("–".into(), |v| format!("{v:.digits$}"));
     for a in &arms {
         let accepted: u64 = a.summaries.iter().map(|s| s.env_steps_accepted).sum();
         let total: u64 = a.summaries.iter().map(|s| s.env_steps_total).sum();
         md.push_str(&format!(
-            "| {} | {:.1} | {:.3} | {:.2} | {:.2} | {:.3} |\n",
+            "| {} | {:.1} | {:.3} | {} | {} | {:.2} | {:.2} | {:.3} |\n",
             a.arm.name(),
             a.wall_seconds(),
             a.wall_seconds() / vmc_time,
+            or_dash(a.cpu_seconds(), 1),
+            or_dash(cpu_over_vmc(a), 3),
             a.summaries
                 .iter()
                 .map(|s| s.coach_score_seconds)

@@ -93,6 +93,10 @@ pub(crate) struct DriverPoint {
     pub(crate) training_seconds: f64,
     /// Checkpointing and evaluation seconds by then.
     pub(crate) paused_seconds: f64,
+    /// Training CPU seconds by then (`None` in points written before they were kept, or where
+    /// the platform does not report them).
+    #[serde(default)]
+    pub(crate) training_cpu_seconds: Option<f64>,
     /// Training seconds per stage by then (zero in points written before they were kept).
     #[serde(default)]
     pub(crate) stage_seconds: StageSeconds,

@@ -14,6 +14,7 @@ use crate::checkpoint::{self, Checkpoint, CoachContent};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, ScoreSource};
 use crate::config::{CoachKind, Config, SamplerRule};
+use crate::cpu_time::process_cpu_time;
 use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
 use crate::episode::{
@@ -226,6 +227,9 @@ struct Stepped {
     wall_seconds: f64,
     /// Checkpointing and evaluation inside the loop.
     evaluation_seconds: f64,
+    /// This process's CPU time over the same intervals as `wall_seconds`; `None` where the
+    /// platform does not report it, or the run resumed from a point that did not keep it.
+    cpu_seconds: Option<f64>,
     /// The step at which CoachNet's collection started.
     collection_started_at: Option<u64>,
 }
@@ -250,6 +254,12 @@ struct LoopState {
     paused: Duration,
     /// Time spent before the run resumed (training and pauses), carried into its figures.
     carried: Duration,
+    /// This process's CPU time when the loop started.
+    cpu_started: Option<Duration>,
+    /// CPU time of this process's checkpointing and evaluation inside the loop.
+    cpu_paused: Duration,
+    /// Training CPU time before the run resumed (`None`: that part was not measured).
+    cpu_carried: Option<Duration>,
     next_checkpoint: u64,
     /// Where the last steps-per-second figure was taken: time and total env steps.
     sps_mark: (Instant, u64),
@@ -397,6 +407,7 @@ impl<'a> Session<'a> {
             last_evaluation: self.evaluator.as_ref().and_then(|e| e.last.clone()),
             training_seconds: state.training_time().as_secs_f64(),
             paused_seconds: state.paused.as_secs_f64(),
+            training_cpu_seconds: state.training_cpu_time().map(|t| t.as_secs_f64()),
             stage_seconds: self.app.world().resource::<StageClock>().seconds(),
         };
         resume::save(
@@ -464,6 +475,7 @@ impl<'a> Session<'a> {
         };
         let driver = resumed.unwrap_or(DriverPoint {
             next_checkpoint: first_checkpoint,
+            training_cpu_seconds: Some(0.0),
             ..DriverPoint::default()
         });
         let counters = self.app.world().resource::<StepCounters>();
@@ -483,6 +495,9 @@ impl<'a> Session<'a> {
             collection_started_at: driver.collection_started_at,
             paused,
             carried: Duration::from_secs_f64(driver.training_seconds) + paused,
+            cpu_started: process_cpu_time(),
+            cpu_paused: Duration::ZERO,
+            cpu_carried: driver.training_cpu_seconds.map(Duration::from_secs_f64),
             next_checkpoint: driver.next_checkpoint,
             sps_mark: (Instant::now(), steps_now),
             verdicts_mark,
@@ -514,10 +529,12 @@ impl<'a> Session<'a> {
             }
         }
         let wall_seconds = state.training_time().as_secs_f64();
+        let cpu_seconds = state.training_cpu_time().map(|t| t.as_secs_f64());
         state.bar.finish_and_clear();
         Ok(Stepped {
             wall_seconds,
             evaluation_seconds: state.paused.as_secs_f64(),
+            cpu_seconds,
             collection_started_at: state.collection_started_at,
         })
     }
@@ -557,7 +574,7 @@ impl<'a> Session<'a> {
             settings.collect = true;
             state.collection_started_at = Some(world.resource::<StepCounters>().env_steps_total);
             // The agent version at which collection starts, for CoachNet's evaluation.
-            let pause = Instant::now();
+            let pause = PauseMark::now();
             self.checkpoint(CoachContent::Models)?;
             state.pause_since(pause);
             return Ok(Flow::Continue);
@@ -583,7 +600,7 @@ impl<'a> Session<'a> {
             .set_position(counters.env_steps_total.min(self.config.total_steps));
         let checkpointed = counters.env_steps_total >= state.next_checkpoint;
         if checkpointed {
-            let pause = Instant::now();
+            let pause = PauseMark::now();
             self.checkpoint_and_evaluate()?;
             state.pause_since(pause);
             state.next_checkpoint += self.config.checkpoint.every_steps;
@@ -596,7 +613,7 @@ impl<'a> Session<'a> {
         }
         if checkpointed && counters.env_steps_total < self.config.total_steps {
             // Last, so that the run resumes exactly where the next step begins.
-            let pause = Instant::now();
+            let pause = PauseMark::now();
             self.save_resume_point(state)?;
             state.pause_since(pause);
         }
@@ -712,6 +729,7 @@ impl<'a> Session<'a> {
             verdicts: counters.verdicts,
             updates,
             wall_seconds,
+            cpu_seconds: stepped.cpu_seconds,
             env_steps_per_second: counters.env_steps_total as f64 / wall_seconds.max(1e-9),
             evaluation_seconds: stepped.evaluation_seconds,
             coach_score_seconds,
@@ -743,11 +761,37 @@ impl LoopState {
         (self.started.elapsed() + self.carried).saturating_sub(self.paused)
     }
 
-    /// Counts the time since `pause` as checkpointing, not training, for the wall time and for
-    /// the next steps-per-second figure.
-    fn pause_since(&mut self, pause: Instant) {
-        let paused = pause.elapsed();
+    /// Training CPU time so far: this process's since the loop started, less its pauses, plus
+    /// what a resumed run carried.
+    fn training_cpu_time(&self) -> Option<Duration> {
+        let spent = process_cpu_time()?.saturating_sub(self.cpu_started?);
+        Some((spent + self.cpu_carried?).saturating_sub(self.cpu_paused))
+    }
+
+    /// Counts the time since `pause` as checkpointing, not training, for the wall time, the CPU
+    /// time and the next steps-per-second figure.
+    fn pause_since(&mut self, pause: PauseMark) {
+        let paused = pause.wall.elapsed();
         self.sps_mark.0 += paused;
         self.paused += paused;
+        if let (Some(before), Some(now)) = (pause.cpu, process_cpu_time()) {
+            self.cpu_paused += now.saturating_sub(before);
+        }
+    }
+}
+
+/// When a pause of the training clock (a checkpoint, an evaluation) began, on both clocks.
+#[derive(Debug, Clone, Copy)]
+struct PauseMark {
+    wall: Instant,
+    cpu: Option<Duration>,
+}
+
+impl PauseMark {
+    fn now() -> Self {
+        Self {
+            wall: Instant::now(),
+            cpu: process_cpu_time(),
+        }
     }
 }

@@ -33,6 +33,13 @@ pub struct Summary {
     /// Wall-clock seconds of the training loop (periodic checkpoint writing and evaluation
     /// excluded).
     pub wall_seconds: f64,
+    /// CPU seconds of the process (user and system, every thread) over the same intervals as
+    /// `wall_seconds`: what the run cost, without the waits for a core that a shared machine
+    /// adds to the wall time. Counts the whole process, so it is a run's own only where the
+    /// process runs one run at a time (as `coachnet job` and `--jobs N` do). `null` where the
+    /// platform does not report it, or in summaries written before it was kept.
+    #[serde(default)]
+    pub cpu_seconds: Option<f64>,
     /// `env_steps_total / wall_seconds`, end to end (stepping, inference, updates).
     pub env_steps_per_second: f64,
     /// Wall-clock seconds spent writing and evaluating periodic checkpoints during the run.
@@ -65,6 +72,7 @@ pub const WALL_CLOCK_KEYS: &[&str] = &[
     "time/update_seconds",
     "time/elapsed_seconds",
     "wall_seconds",
+    "cpu_seconds",
     "env_steps_per_second",
     "evaluation_seconds",
     "coach_score_seconds",

@@ -368,11 +368,33 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     );
     let summary = figures(&out);
     assert_eq!(summary["arms"], serde_json::json!(["vmc", "adv"]));
+    // The cost, in wall and CPU time: each job ran in a process of its own.
+    let full: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
+            .unwrap();
+    let cpu = full["per_arm"]["adv"]["cpu_seconds"].as_f64().unwrap();
+    assert!(
+        cpu > 0.0 && full["per_arm"]["vmc"]["cpu_over_vmc"] == 1.0,
+        "{full}"
+    );
+    assert!(
+        md.contains("| arm | wall s | over VMC | CPU s | over VMC |"),
+        "{md}"
+    );
     // Seed 2's stage 1 goes on from where Ctrl-C stopped it, to an uninterrupted run's updates.
     let stderr = succeeds(&["job", dir, "stage1-seed-2", "--quiet"]);
     assert!(stderr.contains("resuming at"), "{stderr}");
     let stage1 = |root: &Path| metrics(&root.join("seed-2/stage1"));
     assert_eq!(stage1(&out), stage1(experiment()));
+    // Its CPU time was kept at the stop and carried over it.
+    let resumed: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("seed-2/stage1/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        resumed["cpu_seconds"].as_f64().is_some_and(|c| c > 0.0),
+        "{resumed}"
+    );
 }
 
 #[test]

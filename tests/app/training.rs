@@ -72,6 +72,12 @@ fn a_training_run_writes_its_directory() {
         (parts - wall).abs() < 1e-6 * wall.max(1.0),
         "{parts} vs {wall}"
     );
+    // The process's CPU time over the same intervals: measured, and spent (this process runs
+    // other tests beside it, so it is no bound on this run's share).
+    let cpu = summary["cpu_seconds"]
+        .as_f64()
+        .expect("cpu_seconds measured");
+    assert!(cpu.is_finite() && cpu > 0.0, "cpu_seconds {cpu}");
     assert_eq!(
         summary["stage_seconds"]["actuate"].as_f64().unwrap()
             + summary["stage_seconds"]["physics"].as_f64().unwrap()
