@@ -40,7 +40,10 @@ mod tests {
                 x = std::hint::black_box(x * 1.000_000_1 + 1e-9);
             }
             let now = process_cpu_time().unwrap();
-            assert!(now >= last, "CPU time ran backwards: {now:?} after {last:?}");
+            assert!(
+                now >= last,
+                "CPU time ran backwards: {now:?} after {last:?}"
+            );
             last = now;
             assert!(
                 Instant::now() < deadline,
