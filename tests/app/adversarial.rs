@@ -15,7 +15,7 @@ use coachnet::sampler::AcceptanceRule;
 use coachnet::train::{CoachSetup, RunSetup, TrainOptions, WALL_CLOCK_KEYS, run};
 use serde_json::Value;
 
-use crate::support::{instances, temp_dir};
+use crate::support::{instances, read_json, temp_dir};
 
 fn adversarial_config(mu0: f32) -> Config {
     Config::resolve(
@@ -191,12 +191,6 @@ fn a_predictor_that_says_always_fails_matches_vmc_exactly() {
     let adv = lines(&adv_dir.join("metrics.jsonl"), &ignore);
     assert!(!vmc.is_empty());
     assert_eq!(vmc, adv);
-    let summary = |dir: &std::path::Path| {
-        strip(
-            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
-                .unwrap(),
-            &["sampler"],
-        )
-    };
+    let summary = |dir: &std::path::Path| strip(read_json(&dir.join("summary.json")), &["sampler"]);
     assert_eq!(summary(&vmc_dir), summary(&adv_dir));
 }

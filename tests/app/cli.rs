@@ -1,6 +1,6 @@
 //! The `coachnet` binary: config errors come before anything is written; eval prints JSON.
 
-use crate::support::{coachnet, temp_dir};
+use crate::support::{coachnet, read_json, temp_dir};
 
 /// Fails with the command's stderr unless it exited with status 0.
 fn assert_succeeded(res: &std::process::Output) {
@@ -218,8 +218,7 @@ fn curves_draw_the_checkpoint_evaluations_of_training_runs() {
         "cartpole=500:CartPole's limit",
     ]);
     assert_succeeded(&res);
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("curves.json")).unwrap()).unwrap();
+    let report: serde_json::Value = read_json(&out.join("curves.json"));
     let env = &report["envs"][0];
     assert_eq!(env["env"], "cartpole");
     assert_eq!(env["seeds"], serde_json::json!([1, 2]));

@@ -6,13 +6,12 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::support::{coachnet, copy_tree, temp_dir};
+use crate::support::{coachnet, copy_tree, read_json, temp_dir};
 use crate::training::experiment;
 
 /// The report's figures, timing aside.
 fn figures(out: &Path) -> Value {
-    let text = std::fs::read_to_string(out.join("report/summary.json")).unwrap();
-    coachnet::report::report_figures(&serde_json::from_str(&text).unwrap())
+    coachnet::report::report_figures(&read_json(&out.join("report/summary.json")))
 }
 
 fn smoke_args<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
@@ -369,9 +368,7 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     let summary = figures(&out);
     assert_eq!(summary["arms"], serde_json::json!(["vmc", "adv"]));
     // The cost, in wall and CPU time: each job ran in a process of its own.
-    let full: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
-            .unwrap();
+    let full = read_json(&out.join("report/summary.json"));
     let cpu = full["per_arm"]["adv"]["cpu_seconds"].as_f64().unwrap();
     assert!(
         cpu > 0.0 && full["per_arm"]["vmc"]["cpu_over_vmc"] == 1.0,
@@ -387,10 +384,7 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     let stage1 = |root: &Path| metrics(&root.join("seed-2/stage1"));
     assert_eq!(stage1(&out), stage1(experiment()));
     // Its CPU time was kept at the stop and carried over it.
-    let resumed: Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("seed-2/stage1/summary.json")).unwrap(),
-    )
-    .unwrap();
+    let resumed = read_json(&out.join("seed-2/stage1/summary.json"));
     assert!(
         resumed["cpu_seconds"].as_f64().is_some_and(|c| c > 0.0),
         "{resumed}"
@@ -402,8 +396,7 @@ fn a_plan_runs_nothing_and_its_jobs_run_only_in_order() {
     let out = temp_dir("jobs-plan");
     let stderr = succeeds(&smoke_args(&out, &["--plan"]));
     assert!(stderr.contains("plan of 13 jobs"), "{stderr}");
-    let plan: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap();
+    let plan: Value = read_json(&out.join("plan.json"));
     assert_eq!(plan["jobs"].as_array().unwrap().len(), 13);
     assert!(!out.join("seed-1").exists(), "nothing ran");
     let dir = out.to_str().unwrap();

@@ -70,6 +70,13 @@ pub fn temp_dir(tag: &str) -> Scratch {
     Scratch { _root: root, path }
 }
 
+/// A JSON file of a run (`summary.json`, a report's `summary.json`), parsed.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{} is not JSON: {e}", path.display()))
+}
+
 /// Instance entities sorted by index.
 pub fn instances(app: &mut App) -> Vec<Entity> {
     let mut q = app

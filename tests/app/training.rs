@@ -13,7 +13,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use crate::support::{Scratch, coachnet, copy_tree, fails_saying, temp_dir};
+use crate::support::{Scratch, coachnet, copy_tree, fails_saying, read_json, temp_dir};
 
 fn smoke() -> Config {
     Config::resolve("smoke", &[]).unwrap()
@@ -38,8 +38,7 @@ fn a_training_run_writes_its_directory() {
     for file in ["config.toml", "metrics.jsonl", "summary.json"] {
         assert!(dir.join(file).is_file(), "{file} missing");
     }
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary: Value = read_json(&dir.join("summary.json"));
     for key in [
         "env",
         "sampler",
@@ -149,12 +148,8 @@ fn same_config_and_seed_give_the_same_run() {
     let mb = read_jsonl(&b.join("metrics.jsonl"));
     assert!(!ma.is_empty());
     assert_eq!(ma, mb, "metrics.jsonl differs between two runs of one seed");
-    let sa = strip_wall_clock(
-        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap(),
-    );
-    let sb = strip_wall_clock(
-        serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap(),
-    );
+    let sa = strip_wall_clock(read_json(&a.join("summary.json")));
+    let sb = strip_wall_clock(read_json(&b.join("summary.json")));
     assert_eq!(sa, sb);
     // And another seed gives another run.
     let c = train_smoke(
@@ -434,9 +429,7 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
             "report lacks {file}"
         );
     }
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
-            .unwrap();
+    let summary: Value = read_json(&out.join("report/summary.json"));
     assert_eq!(
         summary["arms"],
         serde_json::json!(["vmc", "adv", "random", "plr", "learnability"])
@@ -480,9 +473,7 @@ fn the_report_gives_intervals_at_every_checkpoint() {
             assert_eq!(failed, e.eval.failures, "the outcomes are the aggregate's");
         }
     }
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report/summary.json")).unwrap())
-            .unwrap();
+    let summary: Value = read_json(&out.join("report/summary.json"));
     let comparisons = summary["comparisons"].as_array().unwrap();
     assert_eq!(comparisons.len(), 4, "every arm but VMC against VMC");
     for (arm, per_checkpoint) in ["adv", "random", "plr", "learnability"]
