@@ -148,6 +148,29 @@ pub fn within_version<'a>(reports: impl IntoIterator<Item = &'a CoachEvalReport>
     }
 }
 
+/// Table 1 within agent versions, by the version's place among its seed's versions (oldest
+/// first): entry `k` summarises the `k`-th version of every seed that has one. The first version
+/// is the agent at the start of collection, the last the one stage 2 starts from and CoachNet
+/// scores first, so a predictor that ranks the late versions well and the early ones poorly
+/// shows it here, where the summary over every version would hide it.
+pub fn within_version_by_position<'a>(
+    tables: impl IntoIterator<Item = &'a StageOneTable>,
+) -> Vec<WithinVersion> {
+    let mut by_position: Vec<Vec<&CoachEvalReport>> = Vec::new();
+    for table in tables {
+        for (k, version) in table.versions.iter().enumerate() {
+            if by_position.len() <= k {
+                by_position.push(Vec::new());
+            }
+            by_position[k].push(&version.report);
+        }
+    }
+    by_position
+        .into_iter()
+        .map(|reports| within_version(reports))
+        .collect()
+}
+
 /// Calibration tables of several episode sets merged into one, as if their episodes had been
 /// binned together: counts add, and each bin's mean prediction and observed failure rate are
 /// the count-weighted means. Every table must have the same bins (as [`quality`] makes them);
@@ -629,6 +652,45 @@ mod tests {
         let none = within_version(&reports[1..2]);
         assert_eq!((none.versions, none.wsp_auc_mean), (1, None));
         assert_eq!(none.wsp_auc_pair_weighted, None);
+    }
+
+    #[test]
+    fn within_version_by_position_groups_each_seeds_kth_version() {
+        let version = |report| VersionQuality {
+            checkpoint: String::new(),
+            age: 0,
+            report,
+        };
+        let table = |reports: Vec<CoachEvalReport>| StageOneTable {
+            pooled: ScoredEpisodes::default().report(300),
+            versions: reports.into_iter().map(version).collect(),
+        };
+        // Seed A: versions with 1 and 5 failures of 10; seed B: 2, then 4, then a third one.
+        let a = table(vec![
+            report_with_aucs(Some(0.9), Some(0.7), 1),
+            report_with_aucs(Some(0.6), Some(0.8), 5),
+        ]);
+        let b = table(vec![
+            report_with_aucs(Some(0.3), Some(0.5), 2),
+            report_with_aucs(Some(0.8), Some(0.6), 4),
+            report_with_aucs(None, None, 0),
+        ]);
+        let w = within_version_by_position([&a, &b]);
+        assert_eq!(w.len(), 3);
+        assert_eq!((w[0].versions, w[1].versions, w[2].versions), (2, 2, 1));
+        // First versions: pairs 9 and 16, (0.9 * 9 + 0.3 * 16) / 25 = 12.9 / 25.
+        assert!((w[0].wsp_auc_pair_weighted.unwrap() - 0.516).abs() < 1e-12);
+        // (0.7 * 9 + 0.5 * 16) / 25 = 14.3 / 25.
+        assert!((w[0].mlp_auc_pair_weighted.unwrap() - 0.572).abs() < 1e-12);
+        assert_eq!(w[0].wsp_at_least_mlp, 1);
+        // Second versions: pairs 25 and 24, (0.6 * 25 + 0.8 * 24) / 49 = 34.2 / 49.
+        assert!((w[1].wsp_auc_pair_weighted.unwrap() - 34.2 / 49.0).abs() < 1e-12);
+        assert_eq!(w[1].wsp_at_least_mlp, 1);
+        // Only seed B has a third version, and it has one outcome only.
+        assert_eq!(
+            (w[2].with_both_outcomes, w[2].wsp_auc_pair_weighted),
+            (0, None)
+        );
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::coach::metrics::{
     CalibrationBin, StageOneTable, WithinVersion, calibration_markdown, pooled_calibration,
-    within_version,
+    within_version, within_version_by_position,
 };
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
@@ -371,6 +371,7 @@ pub fn write_report(
         runs.iter()
             .flat_map(|r| r.coach_eval.versions.iter().map(|v| &v.report)),
     );
+    let by_position = within_version_by_position(runs.iter().map(|r| &r.coach_eval));
     let calibration = [
         pooled_calibration(
             runs.iter()
@@ -430,6 +431,7 @@ pub fn write_report(
         "coach_eval": {
             "mean": table1,
             "within_version": versions,
+            "within_version_by_position": by_position,
             "calibration": {"wsp": calibration[0], "mlp": calibration[1]},
             "per_seed": runs.iter().map(|r| (r.seed.to_string(), json!(r.coach_eval.pooled))).collect::<Map<_, _>>(),
             // By age, not by checkpoint path: two runs of one experiment in different places agree.
@@ -525,6 +527,7 @@ pub fn write_report(
         config,
         &table1,
         &versions,
+        &by_position,
         &calibration,
     ));
 
@@ -647,6 +650,7 @@ fn table1_markdown(
     config: &Config,
     means: &Value,
     versions: &WithinVersion,
+    by_position: &[WithinVersion],
     [wsp_bins, mlp_bins]: &[Vec<CalibrationBin>; 2],
 ) -> String {
     let mut md = format!(
@@ -728,6 +732,31 @@ fn table1_markdown(
         fmt(versions.wsp_brier_mean),
         fmt(versions.mlp_brier_mean)
     ));
+    if by_position.len() > 1 {
+        md.push_str(
+            "By the version's place among its seed's versions: the first is the agent at the \
+             start of collection, the last the one stage 2 starts from, whose scenarios \
+             CoachNet ranks first.\n\n\
+             | version | versions with both outcomes | WSP AUC, over pairs | MLP AUC, over pairs | WSP at least MLP's |\n\
+             |---|---|---|---|---|\n",
+        );
+        for (k, w) in by_position.iter().enumerate() {
+            let place = match k {
+                0 => "1 (first)".to_string(),
+                k if k + 1 == by_position.len() => format!("{} (last)", k + 1),
+                k => format!("{}", k + 1),
+            };
+            md.push_str(&format!(
+                "| {place} | {} of {} | {} | {} | {} |\n",
+                w.with_both_outcomes,
+                w.versions,
+                fmt(w.wsp_auc_pair_weighted),
+                fmt(w.mlp_auc_pair_weighted),
+                w.wsp_at_least_mlp
+            ));
+        }
+        md.push('\n');
+    }
     md.push_str(
         "Calibration, every seed's held-out episodes together (predicted p(fail) bins: \
          episodes, mean prediction, observed failure rate):\n\n",

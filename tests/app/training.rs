@@ -511,6 +511,7 @@ fn the_report_gives_intervals_at_every_checkpoint() {
     // Table 1 within agent versions: every version of every seed, summarised, and in the text
     // one row each; the pooled calibration holds every held-out episode.
     let mut versions = 0;
+    let mut most_versions = 0;
     let mut rows = Vec::new();
     let mut held_out = 0;
     for seed in [1, 2] {
@@ -519,6 +520,7 @@ fn the_report_gives_intervals_at_every_checkpoint() {
         )
         .unwrap();
         versions += table.versions.len();
+        most_versions = most_versions.max(table.versions.len());
         held_out += table.pooled.episodes;
         for v in &table.versions {
             rows.push(format!(
@@ -530,6 +532,17 @@ fn the_report_gives_intervals_at_every_checkpoint() {
     let within = &summary["coach_eval"]["within_version"];
     assert_eq!(within["versions"].as_u64().unwrap() as usize, versions);
     assert!(within["with_both_outcomes"].as_u64().unwrap() as usize <= versions);
+    // By place: one entry per place up to the seed with most versions, each holding every
+    // seed's version at that place, so together every version once.
+    let by_position = summary["coach_eval"]["within_version_by_position"]
+        .as_array()
+        .unwrap();
+    assert_eq!(by_position.len(), most_versions);
+    let placed: u64 = by_position
+        .iter()
+        .map(|w| w["versions"].as_u64().unwrap())
+        .sum();
+    assert_eq!(placed as usize, versions);
     for predictor in ["wsp", "mlp"] {
         let bins = summary["coach_eval"]["calibration"][predictor]
             .as_array()
@@ -543,6 +556,11 @@ fn the_report_gives_intervals_at_every_checkpoint() {
         assert!(md.contains(row.as_str()), "{row}: {md}");
     }
     assert!(md.contains("Within one agent version"), "{md}");
+    assert_eq!(
+        md.contains("By the version's place among its seed's versions"),
+        most_versions > 1,
+        "{md}"
+    );
     assert!(
         md.contains("Calibration, every seed's held-out episodes together"),
         "{md}"
