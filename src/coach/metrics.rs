@@ -165,10 +165,7 @@ pub fn within_version_by_position<'a>(
             by_position[k].push(&version.report);
         }
     }
-    by_position
-        .into_iter()
-        .map(|reports| within_version(reports))
-        .collect()
+    by_position.into_iter().map(within_version).collect()
 }
 
 /// Calibration tables of several episode sets merged into one, as if their episodes had been
