@@ -1,7 +1,8 @@
-//! How sure the stage-2 comparison of an arm with VMC is at each checkpoint: failure rates and
-//! the IQM of the test return with 95 % intervals from a bootstrap over training seeds and their
-//! held-out episodes, the arm/VMC failure ratio with its interval (seeds paired: both arms start
-//! from the same stage-1 agent), and the probability that the arm fails less than VMC over seeds.
+//! How sure the stage-2 comparison of one arm with a baseline arm (VMC, or a control arm for ADV)
+//! is at each checkpoint: failure rates and the IQM of the test return with 95 % intervals from a
+//! bootstrap over training seeds and their held-out episodes, the arm/baseline failure ratio and
+//! the difference of mean returns with their intervals (seeds paired: every arm starts from the
+//! same stage-1 agent), and the probability that the arm fails less than the baseline over seeds.
 
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -21,28 +22,34 @@ pub const CONFIDENCE: f64 = 0.95;
 /// The bootstrap's seed: the same runs give the same report.
 const BOOTSTRAP_SEED: u64 = 0x5eed_2021;
 
-/// The comparison of one arm with VMC at one checkpoint.
+/// The comparison of one arm with a baseline arm at one checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CheckpointIntervals {
-    /// The arm compared with VMC.
+    /// The arm compared with the baseline.
     pub arm: Arm,
+    /// The arm it is compared with: VMC, or a control arm when the question is whether ADV's
+    /// ranking does more than rejecting at all.
+    pub baseline: Arm,
     /// Stage-2 environment steps at the checkpoint.
     pub env_steps: u64,
     /// Training seeds in the comparison (those where both runs have finished).
     pub seeds: usize,
-    /// VMC's held-out failure rate.
-    pub vmc_failure_rate: Interval,
+    /// The baseline's held-out failure rate.
+    pub baseline_failure_rate: Interval,
     /// The arm's held-out failure rate.
     pub arm_failure_rate: Interval,
-    /// The arm's failure rate over VMC's (below 1: the arm fails less); not finite when VMC
-    /// never fails.
+    /// The arm's failure rate over the baseline's (below 1: the arm fails less); not finite
+    /// when the baseline never fails.
     pub failure_ratio: Interval,
-    /// Interquartile mean of VMC's held-out returns.
-    pub vmc_return_iqm: Interval,
+    /// Interquartile mean of the baseline's held-out returns.
+    pub baseline_return_iqm: Interval,
     /// Interquartile mean of the arm's held-out returns.
     pub arm_return_iqm: Interval,
-    /// The probability that a training seed's agent of the arm fails less than a seed's VMC
-    /// agent (ties half): 0.5 when neither is better.
+    /// The arm's mean held-out return minus the baseline's, in return units (above 0: the arm
+    /// returns more); the test of "the mean test return is not lower".
+    pub mean_return_difference: Interval,
+    /// The probability that a training seed's agent of the arm fails less than a seed's
+    /// baseline agent (ties half): 0.5 when neither is better.
     pub probability_fails_less: f64,
 }
 
@@ -51,14 +58,27 @@ impl CheckpointIntervals {
     pub fn verdict(&self) -> String {
         let r = &self.failure_ratio;
         let arm = self.arm.name().to_uppercase();
+        let baseline = self.baseline.name().to_uppercase();
         if !(r.low.is_finite() && r.high.is_finite()) {
-            "not resolved (VMC did not fail)".into()
+            format!("not resolved ({baseline} did not fail)")
         } else if r.high < 1.0 {
-            format!("{arm} fails less, resolved at 95 %")
+            format!("{arm} fails less than {baseline}, resolved at 95 %")
         } else if r.low > 1.0 {
-            format!("{arm} fails more, resolved at 95 %")
+            format!("{arm} fails more than {baseline}, resolved at 95 %")
         } else {
             "not resolved at 95 % (the interval holds 1)".into()
+        }
+    }
+
+    /// What the mean-return difference's interval says, in words.
+    pub fn return_verdict(&self) -> &'static str {
+        let d = &self.mean_return_difference;
+        if d.low > 0.0 {
+            "higher, resolved"
+        } else if d.high < 0.0 {
+            "lower, resolved"
+        } else {
+            "not resolved"
         }
     }
 }
@@ -98,19 +118,33 @@ fn groups(
         .collect()
 }
 
-/// The comparison at one checkpoint from each seed's VMC and `arm` evaluation there (in seed
-/// order, the same seeds); `None` when an evaluation holds no per-episode outcomes.
+/// The bootstrap's seed for one comparison: against VMC it is the checkpoint's alone, so adding
+/// other baselines leaves the VMC comparisons' intervals as they were.
+fn comparison_seed(baseline: Arm, env_steps: u64) -> u64 {
+    let salt = match baseline {
+        Arm::Vmc => 0,
+        Arm::Adv => 1,
+        Arm::Random => 2,
+        Arm::Plr => 3,
+        Arm::Learnability => 4,
+    };
+    BOOTSTRAP_SEED ^ env_steps ^ (salt << 56)
+}
+
+/// The comparison at one checkpoint from each seed's `baseline` (`base`) and `arm` (`arm_evals`) evaluation there (in
+/// seed order, the same seeds); `None` when an evaluation holds no per-episode outcomes.
 pub fn checkpoint_intervals(
     arm: Arm,
+    baseline: Arm,
     env_steps: u64,
-    vmc: &[&CheckpointEvaluation],
-    adv: &[&CheckpointEvaluation],
+    base: &[&CheckpointEvaluation],
+    arm_evals: &[&CheckpointEvaluation],
 ) -> Option<CheckpointIntervals> {
     let failed = |f: bool, _: f64| if f { 1.0 } else { 0.0 };
     let returned = |_: bool, r: f64| r;
-    let (vmc_fail, adv_fail) = (groups(vmc, failed)?, groups(adv, failed)?);
-    let (vmc_ret, adv_ret) = (groups(vmc, returned)?, groups(adv, returned)?);
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED ^ env_steps);
+    let (base_fail, arm_fail) = (groups(base, failed)?, groups(arm_evals, failed)?);
+    let (base_ret, arm_ret) = (groups(base, returned)?, groups(arm_evals, returned)?);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(comparison_seed(baseline, env_steps));
     let rate = |g: &[Vec<f64>], rng: &mut Xoshiro256PlusPlus| {
         nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, pooled_mean)
     };
@@ -120,23 +154,33 @@ pub fn checkpoint_intervals(
     let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
     Some(CheckpointIntervals {
         arm,
+        baseline,
         env_steps,
-        seeds: vmc.len(),
-        vmc_failure_rate: rate(&vmc_fail, &mut rng),
-        arm_failure_rate: rate(&adv_fail, &mut rng),
+        seeds: base.len(),
+        baseline_failure_rate: rate(&base_fail, &mut rng),
+        arm_failure_rate: rate(&arm_fail, &mut rng),
         failure_ratio: paired_nested_bootstrap(
-            &adv_fail,
-            &vmc_fail,
+            &arm_fail,
+            &base_fail,
             BOOTSTRAP_REPS,
             CONFIDENCE,
             &mut rng,
-            |a, v| pooled_mean(a) / pooled_mean(v),
+            |a, b| pooled_mean(a) / pooled_mean(b),
         ),
-        vmc_return_iqm: return_iqm(&vmc_ret, &mut rng),
-        arm_return_iqm: return_iqm(&adv_ret, &mut rng),
+        baseline_return_iqm: return_iqm(&base_ret, &mut rng),
+        arm_return_iqm: return_iqm(&arm_ret, &mut rng),
+        // Drawn last, so that the intervals above stay those of the same seed without it.
+        mean_return_difference: paired_nested_bootstrap(
+            &arm_ret,
+            &base_ret,
+            BOOTSTRAP_REPS,
+            CONFIDENCE,
+            &mut rng,
+            |a, b| pooled_mean(a) - pooled_mean(b),
+        ),
         probability_fails_less: probability_of_improvement(
-            &seed_rates(&adv_fail),
-            &seed_rates(&vmc_fail),
+            &seed_rates(&arm_fail),
+            &seed_rates(&base_fail),
         ),
     })
 }
@@ -199,20 +243,41 @@ mod tests {
         let adv: Vec<CheckpointEvaluation> = (0..3)
             .map(|_| evaluation(&[true, false, false, false, false, false, false, false]))
             .collect();
-        let c = checkpoint_intervals(Arm::Adv, 100, &refs(&vmc), &refs(&adv)).unwrap();
-        assert_eq!(c.vmc_failure_rate.estimate, 0.5);
+        let c = checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &refs(&vmc), &refs(&adv)).unwrap();
+        assert_eq!(c.baseline_failure_rate.estimate, 0.5);
         assert_eq!(c.arm_failure_rate.estimate, 0.125);
         assert_eq!(c.failure_ratio.estimate, 0.25);
         assert_eq!(c.probability_fails_less, 1.0);
         assert_eq!(c.seeds, 3);
         // Returns 10 on failures and 100 otherwise: VMC's pooled IQM is that of 12 tens and
         // 12 hundreds (the middle 12: six of each), ADV's all hundreds.
-        assert_eq!(c.vmc_return_iqm.estimate, 55.0);
+        assert_eq!(c.baseline_return_iqm.estimate, 55.0);
         assert_eq!(c.arm_return_iqm.estimate, 100.0);
-        assert!(c.vmc_failure_rate.low < 0.5 && c.vmc_failure_rate.high > 0.5);
+        assert!(c.baseline_failure_rate.low < 0.5 && c.baseline_failure_rate.high > 0.5);
+        // Mean returns: VMC (4 × 10 + 4 × 100) / 8 = 55, ADV (10 + 7 × 100) / 8 = 88.75.
+        assert_eq!(c.mean_return_difference.estimate, 33.75);
+        assert!(c.mean_return_difference.low <= 33.75 && c.mean_return_difference.high >= 33.75);
+        assert_eq!(c.baseline, Arm::Vmc);
+        assert_eq!(c.verdict(), "ADV fails less than VMC, resolved at 95 %");
+        assert_eq!(c.return_verdict(), "higher, resolved");
+        // The other way round: the ratio inverts and the difference changes sign.
+        let back = checkpoint_intervals(Arm::Vmc, Arm::Adv, 100, &refs(&adv), &refs(&vmc)).unwrap();
+        assert_eq!(back.failure_ratio.estimate, 4.0);
+        assert_eq!(back.mean_return_difference.estimate, -33.75);
+        assert_eq!(back.verdict(), "VMC fails more than ADV, resolved at 95 %");
+        assert_eq!(back.return_verdict(), "lower, resolved");
+        // Against itself: ratio 1 and difference 0, neither resolved.
+        let same =
+            checkpoint_intervals(Arm::Random, Arm::Adv, 100, &refs(&adv), &refs(&adv)).unwrap();
+        assert_eq!(same.failure_ratio.estimate, 1.0);
+        assert_eq!(same.probability_fails_less, 0.5);
+        assert_eq!(
+            same.verdict(),
+            "not resolved at 95 % (the interval holds 1)"
+        );
         assert_eq!(
             c,
-            checkpoint_intervals(Arm::Adv, 100, &refs(&vmc), &refs(&adv)).unwrap()
+            checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &refs(&vmc), &refs(&adv)).unwrap()
         );
         // An arm's own intervals are those of its side of the comparison, estimate for estimate.
         let (rate, iqm) = arm_intervals(100, &refs(&adv)).unwrap();
@@ -222,7 +287,7 @@ mod tests {
         // Old evaluations without per-episode outcomes give no intervals.
         let mut bare = vmc[0].clone();
         bare.episodes.clear();
-        assert!(checkpoint_intervals(Arm::Adv, 100, &[&bare], &[&adv[0]]).is_none());
+        assert!(checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &[&bare], &[&adv[0]]).is_none());
         assert!(arm_intervals(100, &[&bare]).is_none());
     }
 }

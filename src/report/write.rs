@@ -243,23 +243,38 @@ pub fn write_report(
                 .collect()
         })
         .collect();
-    // Every other arm against VMC, over the seeds where both have finished.
-    let mut comparisons: Vec<Vec<CheckpointIntervals>> = Vec::new();
-    for a in arms.iter().filter(|a| a.arm != Arm::Vmc) {
+    // One arm against a baseline at every checkpoint, over the seeds where both have finished.
+    let compare = |a: &ArmRuns, base: &ArmRuns| -> Vec<CheckpointIntervals> {
         let seeds: Vec<u64> = a
             .seeds
             .iter()
             .copied()
-            .filter(|s| vmc.seeds.contains(s))
+            .filter(|s| base.seeds.contains(s))
             .collect();
-        comparisons.push(
-            grid.iter()
-                .filter_map(|&s| {
-                    checkpoint_intervals(a.arm, s, &vmc.at(&seeds, s)?, &a.at(&seeds, s)?)
-                })
-                .collect(),
-        );
-    }
+        grid.iter()
+            .filter_map(|&s| {
+                checkpoint_intervals(a.arm, base.arm, s, &base.at(&seeds, s)?, &a.at(&seeds, s)?)
+            })
+            .collect()
+    };
+    // Every other arm against VMC.
+    let comparisons: Vec<Vec<CheckpointIntervals>> = arms
+        .iter()
+        .filter(|a| a.arm != Arm::Vmc)
+        .map(|a| compare(a, vmc))
+        .collect();
+    // ADV against each control arm: whether its ranking of prefixes does more than rejecting
+    // the same share at random (random), or than the other ways of choosing scenarios.
+    let adv_against_controls: Vec<Vec<CheckpointIntervals>> = arms
+        .iter()
+        .find(|a| a.arm == Arm::Adv)
+        .map(|adv| {
+            arms.iter()
+                .filter(|a| !matches!(a.arm, Arm::Vmc | Arm::Adv))
+                .map(|base| compare(adv, base))
+                .collect()
+        })
+        .unwrap_or_default();
 
     // One curve per arm of one of its own intervals (failure rate or return IQM) at every
     // checkpoint: the estimate as the line, the interval as the band.
@@ -428,6 +443,7 @@ pub fn write_report(
         "eval_episodes": eval_episodes,
         "per_arm": per_arm,
         "comparisons": comparisons,
+        "adv_against_controls": adv_against_controls,
         "coach_eval": {
             "mean": table1,
             "within_version": versions,
@@ -535,37 +551,17 @@ pub fn write_report(
         "## How sure: {:.0} % intervals, each arm against VMC\n\n",
         100.0 * CONFIDENCE
     ));
-    for c in comparisons.iter().filter_map(|c| c.last()) {
+    md.push_str(&comparison_markdown(&comparisons, &grid));
+    if !adv_against_controls.is_empty() {
         md.push_str(&format!(
-            "- **{}** at {} steps, over {} seeds: failure ratio {}: **{}**; P(fails less) {:.2}.\n",
-            arm_label(c.arm),
-            c.env_steps,
-            c.seeds,
-            interval_cell(&c.failure_ratio, 2),
-            c.verdict(),
-            c.probability_fails_less
+            "## ADV against the control arms: {:.0} % intervals\n\n\
+             Whether ADV's lead comes from its ranking of prefixes: random rejection rejects at \
+             the same rate without reading them, and the other arms choose scenarios in other \
+             ways. The same bootstrap, with ADV as the arm and the control as the baseline \
+             (below 1: ADV fails less).\n\n",
+            100.0 * CONFIDENCE
         ));
-    }
-    md.push('\n');
-    md.push_str("| env steps | arm | failure rate | VMC failure rate | arm / VMC | verdict | IQM return | VMC IQM return | P(fails less) |\n|---|---|---|---|---|---|---|---|---|\n");
-    for &step in &grid {
-        for c in comparisons
-            .iter()
-            .filter_map(|c| c.iter().find(|c| c.env_steps == step))
-        {
-            md.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
-                c.env_steps,
-                c.arm.name(),
-                interval_cell(&c.arm_failure_rate, 3),
-                interval_cell(&c.vmc_failure_rate, 3),
-                interval_cell(&c.failure_ratio, 2),
-                c.verdict(),
-                interval_cell(&c.arm_return_iqm, 1),
-                interval_cell(&c.vmc_return_iqm, 1),
-                c.probability_fails_less
-            ));
-        }
+        md.push_str(&comparison_markdown(&adv_against_controls, &grid));
     }
     let last = grid.last().copied().unwrap_or(0);
     md.push_str(&format!(
@@ -610,6 +606,53 @@ pub fn write_report(
     }
     write_atomic(&dir.join("report.md"), md.as_bytes())?;
     Ok(())
+}
+
+/// The comparisons' text: a line per comparison at the last checkpoint, then a table of every
+/// checkpoint.
+fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -> String {
+    let mut md = String::new();
+    for c in comparisons.iter().filter_map(|c| c.last()) {
+        md.push_str(&format!(
+            "- **{}** against **{}** at {} steps, over {} seeds: failure ratio {}: **{}**; \
+             P(fails less) {:.2}; mean return difference {} ({}).\n",
+            arm_label(c.arm),
+            arm_label(c.baseline),
+            c.env_steps,
+            c.seeds,
+            interval_cell(&c.failure_ratio, 2),
+            c.verdict(),
+            c.probability_fails_less,
+            interval_cell(&c.mean_return_difference, 1),
+            c.return_verdict()
+        ));
+    }
+    md.push_str(
+        "\n| env steps | arm | baseline | failure rate | baseline failure rate | arm / baseline | verdict | IQM return | baseline IQM return | mean return, arm − baseline | P(fails less) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for &step in grid {
+        for c in comparisons
+            .iter()
+            .filter_map(|c| c.iter().find(|c| c.env_steps == step))
+        {
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
+                c.env_steps,
+                c.arm.name(),
+                c.baseline.name(),
+                interval_cell(&c.arm_failure_rate, 3),
+                interval_cell(&c.baseline_failure_rate, 3),
+                interval_cell(&c.failure_ratio, 2),
+                c.verdict(),
+                interval_cell(&c.arm_return_iqm, 1),
+                interval_cell(&c.baseline_return_iqm, 1),
+                interval_cell(&c.mean_return_difference, 1),
+                c.probability_fails_less
+            ));
+        }
+    }
+    md.push('\n');
+    md
 }
 
 /// What an arm does, in a phrase for the report.

@@ -484,12 +484,14 @@ fn the_report_gives_intervals_at_every_checkpoint() {
         assert_eq!(per_checkpoint.len(), 3, "one per checkpoint");
         for c in per_checkpoint {
             assert_eq!(c["arm"], *arm);
+            assert_eq!(c["baseline"], "vmc");
             assert_eq!(c["seeds"], 2);
             for key in [
-                "vmc_failure_rate",
+                "baseline_failure_rate",
                 "arm_failure_rate",
-                "vmc_return_iqm",
+                "baseline_return_iqm",
                 "arm_return_iqm",
+                "mean_return_difference",
             ] {
                 let (low, high) = (
                     c[key]["low"].as_f64().unwrap(),
@@ -499,6 +501,36 @@ fn the_report_gives_intervals_at_every_checkpoint() {
             }
             let p = c["probability_fails_less"].as_f64().unwrap();
             assert!((0.0..=1.0).contains(&p));
+        }
+    }
+    // ADV against each control arm, at every checkpoint, with ADV's own figures the same as in
+    // its comparison with VMC (the same episodes, the same statistic).
+    let controls = summary["adv_against_controls"].as_array().unwrap();
+    assert_eq!(
+        controls.len(),
+        3,
+        "ADV against random, PLR and learnability"
+    );
+    for (baseline, per_checkpoint) in ["random", "plr", "learnability"].iter().zip(controls) {
+        let per_checkpoint = per_checkpoint.as_array().unwrap();
+        assert_eq!(per_checkpoint.len(), 3, "one per checkpoint");
+        for (k, c) in per_checkpoint.iter().enumerate() {
+            assert_eq!(c["arm"], "adv");
+            assert_eq!(c["baseline"], *baseline);
+            assert_eq!(
+                c["arm_failure_rate"]["estimate"],
+                comparisons[0][k]["arm_failure_rate"]["estimate"]
+            );
+            let own = &summary["per_arm"][baseline]["failure_rate"][k]["estimate"];
+            assert_eq!(c["baseline_failure_rate"]["estimate"], *own);
+            let ratio = c["failure_ratio"]["estimate"].as_f64();
+            let (a, b) = (
+                c["arm_failure_rate"]["estimate"].as_f64().unwrap(),
+                own.as_f64().unwrap(),
+            );
+            if b > 0.0 {
+                assert!((ratio.unwrap() - a / b).abs() < 1e-12, "{c}");
+            }
         }
     }
     // The bands of the plots are the intervals of each arm's own failure rate.
@@ -566,10 +598,12 @@ fn the_report_gives_intervals_at_every_checkpoint() {
         "{md}"
     );
     assert!(md.contains("## How sure: 95 % intervals"), "{md}");
+    assert!(md.contains("## ADV against the control arms"), "{md}");
+    assert!(md.contains("against **random rejection**"), "{md}");
     for label in ["ADV (CoachNet)", "random rejection", "PLR", "learnability"] {
         assert!(
             md.contains(&format!(
-                "- **{label}** at 3000 steps, over 2 seeds: failure ratio"
+                "- **{label}** against **VMC** at 3000 steps, over 2 seeds: failure ratio"
             )),
             "{label}: {md}"
         );
