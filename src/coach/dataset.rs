@@ -104,6 +104,9 @@ pub struct SamplingSettings {
     pub min_failure_share: f64,
     /// Largest share of failures in a batch.
     pub max_failure_share: f64,
+    /// Runs of the store, in order of age, within each of which the failure share is held
+    /// (1: over the whole batch).
+    pub age_bins: usize,
 }
 
 /// The bounded store of records.
@@ -170,7 +173,14 @@ impl CoachDataset {
     /// Draws `batch` record indices with replacement: recency-weighted within each class, and
     /// with the number of failures equal to the recency-weighted failure share of the store,
     /// clamped to `[min_failure_share, max_failure_share] * batch`. When one class is empty the
-    /// batch holds the other only. Returns the indices and the number of failures among them.
+    /// batch holds the other only.
+    ///
+    /// With `age_bins = K > 1` the store (oldest first, so in order of the agent's age) is cut
+    /// into `K` runs of equal length; each run gets a part of the batch in proportion to its
+    /// recency weight, and the failure share is held within each run instead of over the whole
+    /// batch. An early agent fails far more often than a late one, so over the whole store phi
+    /// alone tells many failures apart; held within a run of similar ages, the label must be
+    /// read from the prefix.
     pub fn sample(
         &self,
         batch: usize,
@@ -178,33 +188,97 @@ impl CoachDataset {
         rng: &mut impl Rng,
     ) -> Vec<usize> {
         let weights = self.recency_weights(settings.recency_half_life);
+        let total: f64 = weights.iter().sum();
+        if total <= 0.0 || batch == 0 {
+            return Vec::new();
+        }
+        let bins = settings.age_bins.clamp(1, self.records.len().max(1));
+        let len = self.records.len();
+        let runs: Vec<std::ops::Range<usize>> = (0..bins)
+            .map(|k| k * len / bins..(k + 1) * len / bins)
+            .collect();
+        let sizes = if bins == 1 {
+            vec![batch]
+        } else {
+            let run_weights: Vec<f64> = runs
+                .iter()
+                .map(|r| weights[r.clone()].iter().sum())
+                .collect();
+            largest_remainder(batch, &run_weights)
+        };
+        let mut out = Vec::with_capacity(batch);
+        for (run, n) in runs.into_iter().zip(sizes) {
+            self.draw_balanced(run, n, &weights, settings, rng, &mut out);
+        }
+        out
+    }
+
+    /// Draws `n` indices of the records in `run`, failures and successes in the clamped
+    /// recency-weighted failure share of the run.
+    fn draw_balanced(
+        &self,
+        run: std::ops::Range<usize>,
+        n: usize,
+        weights: &[f64],
+        settings: &SamplingSettings,
+        rng: &mut impl Rng,
+        out: &mut Vec<usize>,
+    ) {
+        let total: f64 = weights[run.clone()].iter().sum();
         let (mut fail, mut succeed) = (Vec::new(), Vec::new());
-        for (i, r) in self.records.iter().enumerate() {
-            if r.failed {
+        for i in run {
+            if self.records[i].failed {
                 fail.push(i);
             } else {
                 succeed.push(i);
             }
         }
-        let total: f64 = weights.iter().sum();
-        if total <= 0.0 || batch == 0 {
-            return Vec::new();
+        if total <= 0.0 || n == 0 {
+            return;
         }
         let failure_weight: f64 = fail.iter().map(|&i| weights[i]).sum();
         let natural = failure_weight / total;
         let n_fail = if fail.is_empty() {
             0
         } else if succeed.is_empty() {
-            batch
+            n
         } else {
             let share = natural.clamp(settings.min_failure_share, settings.max_failure_share);
-            ((share * batch as f64).round() as usize).clamp(1, batch - 1)
+            let rounded = (share * n as f64).round() as usize;
+            if n >= 2 {
+                rounded.clamp(1, n - 1)
+            } else {
+                rounded.min(n)
+            }
         };
-        let mut out = Vec::with_capacity(batch);
-        draw_weighted(&fail, &weights, n_fail, rng, &mut out);
-        draw_weighted(&succeed, &weights, batch - n_fail, rng, &mut out);
-        out
+        draw_weighted(&fail, weights, n_fail, rng, out);
+        draw_weighted(&succeed, weights, n - n_fail, rng, out);
     }
+}
+
+/// `total` split in proportion to `weights` into whole parts that sum to `total`: each part's
+/// floor, then one more for the largest remainders (ties to the earlier part).
+pub fn largest_remainder(total: usize, weights: &[f64]) -> Vec<usize> {
+    let sum: f64 = weights.iter().sum();
+    if sum <= 0.0 || weights.is_empty() {
+        let mut parts = vec![0; weights.len()];
+        if let Some(first) = parts.first_mut() {
+            *first = total;
+        }
+        return parts;
+    }
+    let exact: Vec<f64> = weights.iter().map(|w| total as f64 * w / sum).collect();
+    let mut parts: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..weights.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ra, rb) = (exact[a] - parts[a] as f64, exact[b] - parts[b] as f64);
+        rb.total_cmp(&ra).then(a.cmp(&b))
+    });
+    let short = total.saturating_sub(parts.iter().sum());
+    for &k in order.iter().take(short) {
+        parts[k] += 1;
+    }
+    parts
 }
 
 /// Draws `n` of `pool` with replacement, in proportion to `weights[pool[k]]`.
@@ -306,6 +380,65 @@ mod tests {
 
     /// 100 successes and 5 failures: the batch holds 30% failures (the floor), recency-weighted:
     /// with a half-life of 10 records, the oldest successes are drawn rarely.
+    /// 7 / 3 by weight 0.7 / 0.3; 10 over 1, 1, 1 is 3.33 each, the one left over to the
+    /// first; 10 over 1, 2, 2 is 2, 4, 4; zero weights put everything in the first part.
+    #[test]
+    fn largest_remainder_splits_by_hand() {
+        assert_eq!(largest_remainder(10, &[0.7, 0.3]), vec![7, 3]);
+        assert_eq!(largest_remainder(10, &[1.0, 1.0, 1.0]), vec![4, 3, 3]);
+        assert_eq!(largest_remainder(10, &[1.0, 2.0, 2.0]), vec![2, 4, 4]);
+        // 0.7, 4.2 and 2.1: floors 0, 4, 2, and the one left to the largest remainder, 0.7.
+        assert_eq!(largest_remainder(7, &[0.1, 0.6, 0.3]), vec![1, 4, 2]);
+        assert_eq!(largest_remainder(4, &[0.0, 0.0]), vec![4, 0]);
+    }
+
+    /// The oldest 10 records fail but for 2, the newest 10 succeed but for 2 (equal weights):
+    /// over the whole store the failure share is 0.5, and most failures in a batch are old.
+    /// With two age bins each half gets 10 of a batch of 20, and the share is held in each:
+    /// 0.8 clamped to 0.7 in the old half (7 failures, 3 successes), 0.2 raised to 0.3 in the
+    /// new (3 and 7).
+    #[test]
+    fn age_bins_hold_the_failure_share_within_each_run_of_ages() {
+        let mut store = CoachDataset::new(1000, 4, 2);
+        for k in 0..20 {
+            let failed = if k < 10 { k >= 2 } else { k >= 18 };
+            store.push(record(failed));
+        }
+        let settings = |age_bins| SamplingSettings {
+            recency_half_life: 1e12,
+            min_failure_share: 0.3,
+            max_failure_share: 0.7,
+            age_bins,
+        };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let count = |batch: &[usize], old: bool, failed: bool| {
+            batch
+                .iter()
+                .filter(|&&i| (i < 10) == old && store.records[i].failed == failed)
+                .count()
+        };
+        for _ in 0..20 {
+            let batch = store.sample(20, &settings(2), &mut rng);
+            assert_eq!(batch.len(), 20);
+            assert_eq!(count(&batch, true, true), 7);
+            assert_eq!(count(&batch, true, false), 3);
+            assert_eq!(count(&batch, false, true), 3);
+            assert_eq!(count(&batch, false, false), 7);
+        }
+        // One bin: 10 failures in all, 8 of the 10 failing records old.
+        let mut old_failures = 0;
+        for _ in 0..200 {
+            let batch = store.sample(20, &settings(1), &mut rng);
+            assert_eq!(count(&batch, true, true) + count(&batch, false, true), 10);
+            old_failures += count(&batch, true, true);
+        }
+        let share = old_failures as f64 / 2000.0;
+        assert!((share - 0.8).abs() < 0.05, "{share}");
+        // More bins than records: one record per bin, every draw still made.
+        let batch = store.sample(30, &settings(50), &mut rng);
+        assert_eq!(batch.len(), 30);
+    }
+
     #[test]
     fn batches_hold_the_failure_share_and_favour_recent_records() {
         let mut store = CoachDataset::new(1000, 4, 2);
@@ -317,6 +450,7 @@ mod tests {
             recency_half_life: 10.0,
             min_failure_share: 0.3,
             max_failure_share: 0.7,
+            age_bins: 1,
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
         let batch = store.sample(1000, &settings, &mut rng);

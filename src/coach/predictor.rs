@@ -226,6 +226,7 @@ impl Coach {
             recency_half_life: self.config.recency_half_life,
             min_failure_share: self.config.min_failure_share,
             max_failure_share: self.config.max_failure_share,
+            age_bins: self.config.age_bins,
         };
         let batch = self.config.batch_size;
         for _ in 0..steps {

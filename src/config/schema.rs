@@ -91,6 +91,11 @@ pub struct CoachConfig {
     pub min_failure_share: f64,
     /// Largest failure share in a batch.
     pub max_failure_share: f64,
+    /// The failure share is held within each of this many runs of the store in order of the
+    /// agent's age (1: over the whole batch, as the paper states it). An early agent fails far
+    /// more often than a late one, so over the whole store phi alone separates many failures;
+    /// held within runs of similar age, the classes must be told apart by the prefix.
+    pub age_bins: usize,
 }
 
 /// The experiment: stage 1 to the threshold, then VMC and ADV with equal step budgets.
@@ -374,6 +379,7 @@ impl Default for Config {
                 recency_half_life: 2000.0,
                 min_failure_share: 0.3,
                 max_failure_share: 0.7,
+                age_bins: 1,
             },
             experiment: ExperimentConfig {
                 stage1_max_steps: 1_000_000,

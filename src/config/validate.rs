@@ -130,6 +130,7 @@ impl Config {
             c.min_failure_share,
             1.0,
         )?;
+        int_range("coach.age_bins", c.age_bins as u64, 1, 1_000)?;
         let e = &self.experiment;
         int_range(
             "experiment.stage1_max_steps",
