@@ -219,6 +219,21 @@ fn unknown_key(path: &str, level: &toml::Table) -> Error {
 mod tests {
     use super::*;
 
+    /// A checkpoint stores CoachNet's settings as JSON (`coach.json`); one written before
+    /// `coach.age_bins` existed still loads, with the batch-wide failure share it was trained
+    /// with.
+    #[test]
+    fn a_stored_coach_config_without_age_bins_reads_one() {
+        let mut config = Config::default().coach;
+        config.age_bins = 5;
+        let mut stored = serde_json::to_value(&config).unwrap();
+        stored.as_object_mut().unwrap().remove("age_bins").unwrap();
+        let read: crate::config::CoachConfig = serde_json::from_value(stored).unwrap();
+        assert_eq!(read.age_bins, 1);
+        config.age_bins = 1;
+        assert_eq!(read, config);
+    }
+
     #[test]
     fn every_preset_resolves_and_validates() {
         for (name, _) in PRESETS {

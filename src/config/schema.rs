@@ -95,7 +95,14 @@ pub struct CoachConfig {
     /// agent's age (1: over the whole batch, as the paper states it). An early agent fails far
     /// more often than a late one, so over the whole store phi alone separates many failures;
     /// held within runs of similar age, the classes must be told apart by the prefix.
+    /// Checkpoints written before the key existed read it as 1.
+    #[serde(default = "one_age_bin")]
     pub age_bins: usize,
+}
+
+/// `coach.age_bins` where a stored config predates it: the failure share over the whole batch.
+fn one_age_bin() -> usize {
+    1
 }
 
 /// The experiment: stage 1 to the threshold, then VMC and ADV with equal step budgets.
