@@ -187,13 +187,12 @@ impl CoachDataset {
         settings: &SamplingSettings,
         rng: &mut impl Rng,
     ) -> Vec<usize> {
-        let weights = self.recency_weights(settings.recency_half_life);
-        let total: f64 = weights.iter().sum();
-        if total <= 0.0 || batch == 0 {
+        let len = self.records.len();
+        if len == 0 || batch == 0 {
             return Vec::new();
         }
-        let bins = settings.age_bins.clamp(1, self.records.len().max(1));
-        let len = self.records.len();
+        let weights = self.recency_weights(settings.recency_half_life);
+        let bins = settings.age_bins.clamp(1, len);
         let runs: Vec<std::ops::Range<usize>> = (0..bins)
             .map(|k| k * len / bins..(k + 1) * len / bins)
             .collect();
@@ -214,7 +213,7 @@ impl CoachDataset {
     }
 
     /// Draws `n` indices of the records in `run`, failures and successes in the clamped
-    /// recency-weighted failure share of the run.
+    /// recency-weighted failure share of the run; none when the run weighs nothing.
     fn draw_balanced(
         &self,
         run: std::ops::Range<usize>,
@@ -378,8 +377,6 @@ mod tests {
         }
     }
 
-    /// 100 successes and 5 failures: the batch holds 30% failures (the floor), recency-weighted:
-    /// with a half-life of 10 records, the oldest successes are drawn rarely.
     /// 7 / 3 by weight 0.7 / 0.3; 10 over 1, 1, 1 is 3.33 each, the one left over to the
     /// first; 10 over 1, 2, 2 is 2, 4, 4; zero weights put everything in the first part.
     #[test]
@@ -439,6 +436,8 @@ mod tests {
         assert_eq!(batch.len(), 30);
     }
 
+    /// 100 successes and 5 failures: the batch holds 30% failures (the floor), recency-weighted:
+    /// with a half-life of 10 records, the oldest successes are drawn rarely.
     #[test]
     fn batches_hold_the_failure_share_and_favour_recent_records() {
         let mut store = CoachDataset::new(1000, 4, 2);

@@ -131,8 +131,9 @@ fn comparison_seed(baseline: Arm, env_steps: u64) -> u64 {
     BOOTSTRAP_SEED ^ env_steps ^ (salt << 56)
 }
 
-/// The comparison at one checkpoint from each seed's `baseline` (`base`) and `arm` (`arm_evals`) evaluation there (in
-/// seed order, the same seeds); `None` when an evaluation holds no per-episode outcomes.
+/// The comparison at one checkpoint from each seed's evaluation there of `baseline` (`base`)
+/// and of `arm` (`arm_evals`), in seed order with the same seeds; `None` when an evaluation
+/// holds no per-episode outcomes.
 pub fn checkpoint_intervals(
     arm: Arm,
     baseline: Arm,
