@@ -30,7 +30,8 @@ pub(crate) enum Command {
     /// to end with where the time went (`--config`).
     Bench(BenchArgs),
     /// The experiment, end to end, with its report: stage 1 per seed, then every stage-2 arm.
-    /// The same command continues a killed one.
+    /// The same command continues a killed one; with more seeds or arms it widens a finished
+    /// one, running only their jobs.
     Experiment(ExperimentArgs),
     /// Run one job of an experiment's plan (skipped if it has finished).
     Job(JobArgs),

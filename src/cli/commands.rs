@@ -90,8 +90,17 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
             args.jobs
         );
     }
-    let plan = experiment::open_experiment(&out, &config, &seeds)
+    let (plan, opening) = experiment::open_experiment(&out, &config, &seeds)
         .with_context(|| format!("experiment into {}", out.display()))?;
+    if let experiment::Opening::Widened { new_jobs } = opening {
+        eprintln!(
+            "widened the experiment in {} to seeds {:?} and arms {:?}: {new_jobs} new jobs; its \
+             finished jobs are kept, and its report is made again",
+            out.display(),
+            plan.seeds,
+            plan.arms.iter().map(|a| a.name()).collect::<Vec<_>>()
+        );
+    }
     if args.plan {
         eprintln!(
             "plan of {} jobs written to {}; run one with `coachnet job {} <id>`, all with the same \

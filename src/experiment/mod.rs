@@ -23,7 +23,7 @@ use crate::train::TrainOptions;
 
 pub use jobs::{JobContext, JobOutcome, report_finished, run_job};
 pub use local::{Processes, run_in_process, run_in_processes};
-pub use plan::{Plan, load_experiment, open_experiment};
+pub use plan::{Opening, Plan, load_experiment, open_experiment};
 
 /// The spec of an environment (built in a throw-away App).
 pub fn env_spec(env: &EnvFactory) -> Result<EnvSpec> {
@@ -71,7 +71,7 @@ pub fn run_experiment(
     options: &TrainOptions,
     telemetry: Option<&rerun::RecordingStream>,
 ) -> Result<Plan> {
-    let plan = open_experiment(out, config, seeds)?;
+    let (plan, _) = open_experiment(out, config, seeds)?;
     let ctx = JobContext {
         out,
         config,

@@ -142,6 +142,13 @@ impl Plan {
         })
     }
 
+    /// Whether every seed and every arm of `other` is in this plan too, and so every job of
+    /// `other` but its report.
+    pub fn includes(&self, other: &Plan) -> bool {
+        other.seeds.iter().all(|s| self.seeds.contains(s))
+            && other.arms.iter().all(|a| self.arms.contains(a))
+    }
+
     /// The jobs in dependency layers: each layer's jobs wait only for earlier layers'.
     pub fn layers(&self) -> Vec<Vec<&Job>> {
         let mut depth: Vec<usize> = Vec::with_capacity(self.jobs.len());
@@ -211,43 +218,89 @@ pub fn job_outputs(out: &Path, kind: JobKind) -> Vec<PathBuf> {
     }
 }
 
+/// What [`open_experiment`] found in the directory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Opening {
+    /// No experiment: the config and the plan were written.
+    New,
+    /// The same experiment, continued as it is.
+    Continued,
+    /// A narrower experiment, widened to the plan; its finished jobs are kept.
+    Widened {
+        /// Jobs of the plan that the stored one did not have.
+        new_jobs: usize,
+    },
+}
+
 /// Starts an experiment in `out` or continues the one there. A new (or empty) directory gets
-/// the config and the plan; one that holds a plan continues only if it is the same experiment
-/// (same config, seeds and arms), so that finished jobs are never mixed with others.
-pub fn open_experiment(out: &Path, config: &Config, seeds: &[u64]) -> Result<Plan> {
+/// the config and the plan. One that holds a plan continues only with the same config, and
+/// with seeds and arms that include all of its own, so that finished jobs are never mixed with
+/// others: the same seeds and arms continue it, and more of either widen it.
+pub fn open_experiment(out: &Path, config: &Config, seeds: &[u64]) -> Result<(Plan, Opening)> {
     config.validate()?;
     let plan = Plan::new(seeds, &config.experiment.arms)?;
     let plan_file = out.join("plan.json");
     if plan_file.is_file() {
         let (stored_config, stored) = load_experiment(out)?;
-        if stored_config != *config {
+        let mut arms_aside = config.clone();
+        arms_aside.experiment.arms = stored_config.experiment.arms.clone();
+        if stored_config != arms_aside {
             return Err(Error::InvalidConfig(format!(
                 "{} holds an experiment with another config (see its config.toml); continue it \
-                 with the same --config and --set, or pass another --out",
+                 with the same --config and --set (experiment.arms may add arms), or pass \
+                 another --out",
                 out.display()
             )));
         }
-        if stored != plan {
+        if stored == plan {
+            return Ok((stored, Opening::Continued));
+        }
+        if !plan.includes(&stored) {
             return Err(Error::InvalidConfig(format!(
                 "{} holds an experiment over seeds {:?} and arms {:?}; continue it with the same \
-                 --seeds, or pass another --out",
+                 --seeds and experiment.arms, widen it with more (keeping every one it has), or \
+                 pass another --out",
                 out.display(),
                 stored.seeds,
                 stored.arms.iter().map(|a| a.name()).collect::<Vec<_>>()
             )));
         }
-        return Ok(stored);
+        widen(out, config, &plan)?;
+        let new_jobs = plan
+            .jobs
+            .iter()
+            .filter(|job| stored.job(&job.id).is_err())
+            .count();
+        return Ok((plan, Opening::Widened { new_jobs }));
     }
     create_run_dir(out)?;
     std::fs::create_dir_all(out.join("jobs")).map_err(|e| Error::io(out.join("jobs"), e))?;
+    write_experiment(out, config, &plan)?;
+    Ok((plan, Opening::New))
+}
+
+/// Replaces the experiment in `out` by `plan`, which includes it: its finished jobs are kept
+/// (no job reads the list of arms or seeds, so each is what it would have been in the wider
+/// plan), the new jobs run when it is continued, and the report is made again. The report's
+/// marker goes first and the plan last, so that an experiment stopped part-way through this
+/// is widened again by the same command.
+fn widen(out: &Path, config: &Config, plan: &Plan) -> Result<()> {
+    let marker = done_marker(out, REPORT_ID);
+    if marker.is_file() {
+        std::fs::remove_file(&marker).map_err(|e| Error::io(&marker, e))?;
+    }
+    write_experiment(out, config, plan)
+}
+
+/// Writes `config.toml`, then `plan.json`, each atomically.
+fn write_experiment(out: &Path, config: &Config, plan: &Plan) -> Result<()> {
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     write_atomic(
-        &plan_file,
-        serde_json::to_string_pretty(&plan)
+        &out.join("plan.json"),
+        serde_json::to_string_pretty(plan)
             .expect("a plan serialises")
             .as_bytes(),
-    )?;
-    Ok(plan)
+    )
 }
 
 /// The config and plan of the experiment in `out`.
@@ -311,6 +364,74 @@ mod tests {
         assert!(plan.job("nope").is_err());
         assert!(Plan::new(&[1, 1], &Arm::ALL).is_err());
         assert!(Plan::new(&[], &Arm::ALL).is_err());
+    }
+
+    fn smoke(arms: &str) -> Config {
+        Config::resolve("smoke", &[format!("experiment.arms={arms}")]).unwrap()
+    }
+
+    #[test]
+    fn more_seeds_or_arms_widen_an_experiment_and_fewer_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("exp");
+        let narrow = smoke(r#"["vmc", "adv"]"#);
+        let (plan, opening) = open_experiment(&out, &narrow, &[1, 2]).unwrap();
+        assert_eq!(opening, Opening::New);
+        assert_eq!(plan.jobs.len(), 2 + 4 + 1);
+        for id in ["stage1-seed-1", "vmc-seed-1", REPORT_ID] {
+            std::fs::write(done_marker(&out, id), "{}").unwrap();
+        }
+        // The same experiment continues unchanged.
+        assert_eq!(
+            open_experiment(&out, &narrow, &[1, 2]).unwrap(),
+            (plan.clone(), Opening::Continued)
+        );
+        assert!(is_done(&out, REPORT_ID));
+        // Fewer arms, fewer seeds, or another seed in place of one are refused, and the
+        // directory is left as it was.
+        for (config, seeds) in [
+            (smoke(r#"["vmc"]"#), vec![1, 2]),
+            (narrow.clone(), vec![1]),
+            (narrow.clone(), vec![1, 3]),
+            (smoke(r#"["vmc", "plr"]"#), vec![1, 2]),
+        ] {
+            let err = open_experiment(&out, &config, &seeds)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("widen it with more"), "{err}");
+        }
+        let mut other = narrow.clone();
+        other.seed += 1;
+        let err = open_experiment(&out, &other, &[1, 2])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("another config"), "{err}");
+        assert_eq!(
+            load_experiment(&out).unwrap(),
+            (narrow.clone(), plan.clone())
+        );
+        assert!(is_done(&out, REPORT_ID));
+        // A third arm and a third seed: the wider plan and config are stored, the finished
+        // jobs stay finished, and the report is to be made again.
+        let wide = smoke(r#"["vmc", "adv", "random"]"#);
+        let (widened, opening) = open_experiment(&out, &wide, &[1, 2, 3]).unwrap();
+        // Seed 3's stage 1 and three arms, and a random arm for seeds 1 and 2.
+        assert_eq!(opening, Opening::Widened { new_jobs: 6 });
+        assert_eq!(
+            widened,
+            Plan::new(&[1, 2, 3], &wide.experiment.arms).unwrap()
+        );
+        assert!(widened.includes(&plan) && !plan.includes(&widened));
+        assert_eq!(
+            load_experiment(&out).unwrap(),
+            (wide.clone(), widened.clone())
+        );
+        assert!(is_done(&out, "stage1-seed-1") && is_done(&out, "vmc-seed-1"));
+        assert!(!is_done(&out, REPORT_ID));
+        assert_eq!(
+            open_experiment(&out, &wide, &[1, 2, 3]).unwrap(),
+            (widened, Opening::Continued)
+        );
     }
 
     #[test]

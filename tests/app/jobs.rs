@@ -449,3 +449,44 @@ fn ctrl_c_stops_every_job_process_of_a_run_by_jobs() {
     succeeds(&smoke_args(&out, &["--jobs", "2"]));
     assert_eq!(figures(&out), figures(experiment()));
 }
+
+#[test]
+fn more_arms_widen_a_finished_experiment_to_the_figures_of_one_run_with_them_all() {
+    // The shared experiment cut down to VMC and ADV, as if it had been run with those alone.
+    let out = temp_dir("jobs-widened");
+    std::fs::create_dir_all(&out).unwrap();
+    copy_tree(experiment(), &out);
+    let narrow =
+        coachnet::config::Config::resolve("smoke", &[r#"experiment.arms=["vmc", "adv"]"#.into()])
+            .unwrap();
+    let plan = coachnet::experiment::Plan::new(&[1, 2], &narrow.experiment.arms).unwrap();
+    std::fs::write(out.join("config.toml"), narrow.to_toml()).unwrap();
+    std::fs::write(out.join("plan.json"), serde_json::to_string(&plan).unwrap()).unwrap();
+    std::fs::remove_dir_all(out.join("report")).unwrap();
+    std::fs::remove_file(out.join("jobs/report.done.json")).unwrap();
+    for seed in [1, 2] {
+        for arm in ["plr", "random", "learnability"] {
+            std::fs::remove_dir_all(out.join(format!("seed-{seed}/{arm}"))).unwrap();
+            std::fs::remove_file(out.join(format!("jobs/{arm}-seed-{seed}.done.json"))).unwrap();
+        }
+    }
+    let dir = out.to_str().unwrap();
+    succeeds(&["report", dir]);
+    assert_eq!(figures(&out)["arms"], serde_json::json!(["vmc", "adv"]));
+    let modified = |run: &str| {
+        std::fs::metadata(out.join(run).join("evaluations.jsonl"))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
+    let finished = modified("seed-1/adv");
+    // The preset's five arms over the same seeds: only the three new arms and the report run.
+    let stderr = succeeds(&smoke_args(&out, &[]));
+    assert!(stderr.contains("6 new jobs"), "{stderr}");
+    assert_eq!(
+        modified("seed-1/adv"),
+        finished,
+        "a finished arm is not run again"
+    );
+    assert_eq!(figures(&out), figures(experiment()));
+}
