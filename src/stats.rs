@@ -5,7 +5,10 @@
 //! Held-out results are nested: a few training seeds, each evaluated on many episodes. Both
 //! levels vary, so the bootstrap resamples both ([`nested_bootstrap`]); two arms that start
 //! from the same stage-1 agent of each seed are resampled with the same seeds
-//! ([`paired_nested_bootstrap`]), so that a ratio of the two keeps its pairing.
+//! ([`paired_nested_bootstrap`]), so that a ratio of the two keeps its pairing. When every seed
+//! of both arms was evaluated on the same held-out scenarios, seeds and scenarios are crossed
+//! factors, and [`crossed_paired_bootstrap`] resamples the two independently, the same draws for
+//! both arms.
 
 use rand::{Rng, RngExt};
 
@@ -151,6 +154,49 @@ pub fn paired_nested_bootstrap(
     percentile_interval(estimate, draws, confidence)
 }
 
+/// As [`paired_nested_bootstrap`] for a crossed design: every seed of both arms was evaluated
+/// on the same held-out scenarios in the same order (`a[i][j]` and `b[i][j]` are seed `i`'s
+/// episodes on scenario `j`). Each resample draws one set of seed indices and one set of
+/// scenario indices, both with replacement, and takes the cells where they cross for both arms
+/// (Owen 2007, "The pigeonhole bootstrap"). A scenario's own difficulty, which both arms meet,
+/// then cancels out of a ratio or a difference instead of being drawn once per arm, and the
+/// interval covers another draw of scenarios as well as of seeds.
+///
+/// # Panics
+/// If the arms have different seeds, or any seed of either arm another number of scenarios.
+pub fn crossed_paired_bootstrap(
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+    reps: usize,
+    confidence: f64,
+    rng: &mut impl Rng,
+    statistic: impl Fn(&[Vec<f64>], &[Vec<f64>]) -> f64,
+) -> Interval {
+    assert_eq!(a.len(), b.len(), "paired arms have the same seeds");
+    let scenarios = a.first().map_or(0, Vec::len);
+    assert!(
+        a.iter().chain(b).all(|g| g.len() == scenarios),
+        "crossed arms have the same scenarios for every seed"
+    );
+    let estimate = statistic(a, b);
+    let cells = |groups: &[Vec<f64>], seeds: &[usize], columns: &[usize]| -> Vec<Vec<f64>> {
+        seeds
+            .iter()
+            .map(|&s| columns.iter().map(|&c| groups[s][c]).collect())
+            .collect()
+    };
+    let draws = (0..reps)
+        .map(|_| {
+            let seeds: Vec<usize> = (0..a.len()).map(|_| rng.random_range(0..a.len())).collect();
+            let columns: Vec<usize> = (0..scenarios)
+                .map(|_| rng.random_range(0..scenarios))
+                .collect();
+            statistic(&cells(a, &seeds, &columns), &cells(b, &seeds, &columns))
+        })
+        .collect();
+    percentile_interval(estimate, draws, confidence)
+}
+
 /// The pooled mean of nested data: every value of every group, each counted once.
 pub fn pooled_mean(groups: &[Vec<f64>]) -> f64 {
     let (sum, n) = groups
@@ -268,5 +314,54 @@ mod tests {
         // Drawn without the pairing, the seeds' spread would show in the difference.
         let spread_a = nested_bootstrap(&a, 300, 0.95, &mut rng, pooled_mean);
         assert!(spread_a.high - spread_a.low > 1.0, "{spread_a:?}");
+    }
+
+    /// Crossed arms keep both pairings: arm b is arm a plus one on every cell, where both the
+    /// seeds and the scenarios differ a lot, so the difference of the two arms' means is exactly
+    /// one in every resample that draws the same seeds and scenarios for both. Resampling each
+    /// arm's scenarios on their own, as the nested bootstrap does, shows the scenarios' spread.
+    #[test]
+    fn a_crossed_bootstrap_draws_the_same_seeds_and_scenarios_for_both_arms() {
+        let a = vec![
+            vec![0.0, 9.0, 3.0],
+            vec![5.0, 14.0, 8.0],
+            vec![1.0, 10.0, 4.0],
+        ];
+        let b: Vec<Vec<f64>> = a
+            .iter()
+            .map(|g| g.iter().map(|v| v + 1.0).collect())
+            .collect();
+        let difference = |x: &[Vec<f64>], y: &[Vec<f64>]| pooled_mean(y) - pooled_mean(x);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+        let crossed = crossed_paired_bootstrap(&a, &b, 300, 0.95, &mut rng, difference);
+        for end in [crossed.estimate, crossed.low, crossed.high] {
+            assert!((end - 1.0).abs() < 1e-12, "{crossed:?}");
+        }
+        let nested = paired_nested_bootstrap(&a, &b, 300, 0.95, &mut rng, difference);
+        assert!(nested.high - nested.low > 1.0, "{nested:?}");
+        // The scenarios are resampled too: one arm alone (a difference from a constant) spreads
+        // with one seed only, where a seed resample cannot move it.
+        let one_seed = [a[0].clone()];
+        let zero = [vec![0.0; 3]];
+        let alone = crossed_paired_bootstrap(&one_seed, &zero, 2000, 0.95, &mut rng, |x, _| {
+            pooled_mean(x)
+        });
+        // Means of three draws from {0, 3, 9}: 0 and 9 each with probability 1/27.
+        assert_eq!(alone.estimate, 4.0);
+        assert!(alone.low == 0.0 && alone.high == 9.0, "{alone:?}");
+    }
+
+    #[test]
+    #[should_panic(expected = "the same scenarios")]
+    fn a_crossed_bootstrap_refuses_seeds_with_other_scenarios() {
+        let a = vec![vec![0.0, 1.0], vec![1.0]];
+        crossed_paired_bootstrap(
+            &a,
+            &a,
+            10,
+            0.95,
+            &mut Xoshiro256PlusPlus::seed_from_u64(1),
+            |x, _| pooled_mean(x),
+        );
     }
 }

@@ -3,6 +3,9 @@
 //! bootstrap over training seeds and their held-out episodes, the arm/baseline failure ratio and
 //! the difference of mean returns with their intervals (seeds paired: every arm starts from the
 //! same stage-1 agent), and the probability that the arm fails less than the baseline over seeds.
+//! Where every evaluation of both arms ran on the same held-out scenarios, the ratio and the
+//! difference also get intervals with scenarios paired too (seeds and scenarios resampled as
+//! crossed factors).
 
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -10,8 +13,8 @@ use serde::Serialize;
 
 use crate::config::Arm;
 use crate::stats::{
-    Interval, iqm, mean, nested_bootstrap, paired_nested_bootstrap, pooled_mean,
-    probability_of_improvement,
+    Interval, crossed_paired_bootstrap, iqm, mean, nested_bootstrap, paired_nested_bootstrap,
+    pooled_mean, probability_of_improvement,
 };
 use crate::train::summary::CheckpointEvaluation;
 
@@ -51,6 +54,13 @@ pub struct CheckpointIntervals {
     /// The probability that a training seed's agent of the arm fails less than a seed's
     /// baseline agent (ties half): 0.5 when neither is better.
     pub probability_fails_less: f64,
+    /// [`Self::failure_ratio`] with the held-out scenarios paired as well as the seeds: each
+    /// resample draws seeds and scenarios, the same for both arms, so that how hard a scenario
+    /// is counts once, not once per arm. `None` unless every evaluation of both arms ran on
+    /// the same scenario seeds in the same order.
+    pub failure_ratio_scenarios_paired: Option<Interval>,
+    /// [`Self::mean_return_difference`] with the scenarios paired, as above.
+    pub mean_return_difference_scenarios_paired: Option<Interval>,
 }
 
 impl CheckpointIntervals {
@@ -153,6 +163,7 @@ pub fn checkpoint_intervals(
         nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, |g| iqm(&g.concat()))
     };
     let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
+    let crossed = same_scenarios(&[base, arm_evals].concat());
     Some(CheckpointIntervals {
         arm,
         baseline,
@@ -183,7 +194,36 @@ pub fn checkpoint_intervals(
             &seed_rates(&arm_fail),
             &seed_rates(&base_fail),
         ),
+        // Drawn after every interval above, which so stay as they were without these.
+        failure_ratio_scenarios_paired: crossed.then(|| {
+            crossed_paired_bootstrap(
+                &arm_fail,
+                &base_fail,
+                BOOTSTRAP_REPS,
+                CONFIDENCE,
+                &mut rng,
+                |a, b| pooled_mean(a) / pooled_mean(b),
+            )
+        }),
+        mean_return_difference_scenarios_paired: crossed.then(|| {
+            crossed_paired_bootstrap(
+                &arm_ret,
+                &base_ret,
+                BOOTSTRAP_REPS,
+                CONFIDENCE,
+                &mut rng,
+                |a, b| pooled_mean(a) - pooled_mean(b),
+            )
+        }),
     })
+}
+
+/// Whether every evaluation in `evals` ran on the same scenario seeds, in the same order.
+fn same_scenarios(evals: &[&CheckpointEvaluation]) -> bool {
+    let seeds = |e: &CheckpointEvaluation| e.episodes.iter().map(|ep| ep.seed).collect::<Vec<_>>();
+    evals
+        .split_first()
+        .is_none_or(|(first, rest)| rest.iter().all(|e| seeds(e) == seeds(first)))
 }
 
 /// `x [low, high]`, with `–` for what is not finite.
@@ -290,5 +330,40 @@ mod tests {
         bare.episodes.clear();
         assert!(checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &[&bare], &[&adv[0]]).is_none());
         assert!(arm_intervals(100, &[&bare]).is_none());
+    }
+
+    /// Both arms fail on the same four of eight scenarios in every seed: with the scenarios
+    /// paired, every resample draws the same cells for both, so the ratio is exactly 1 and the
+    /// return difference exactly 0, where resampling each arm's episodes on its own spreads
+    /// them. Evaluations on other scenario seeds get no such interval.
+    #[test]
+    fn scenarios_paired_only_where_both_arms_ran_the_same_scenarios() {
+        let outcomes = [true, false, true, false, true, false, true, false];
+        let vmc: Vec<CheckpointEvaluation> = (0..4).map(|_| evaluation(&outcomes)).collect();
+        let adv = vmc.clone();
+        let c = checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &refs(&vmc), &refs(&adv)).unwrap();
+        let paired = c.failure_ratio_scenarios_paired.unwrap();
+        assert_eq!((paired.estimate, paired.low, paired.high), (1.0, 1.0, 1.0));
+        assert!(
+            c.failure_ratio.low < 0.9 && c.failure_ratio.high > 1.1,
+            "{c:?}"
+        );
+        let difference = c.mean_return_difference_scenarios_paired.unwrap();
+        assert_eq!(
+            (difference.estimate, difference.low, difference.high),
+            (0.0, 0.0, 0.0)
+        );
+        assert!(c.mean_return_difference.high - c.mean_return_difference.low > 10.0);
+        // The intervals drawn before these are those of the same seed without them.
+        let mut shifted = adv.clone();
+        for episode in &mut shifted[1].episodes {
+            episode.seed += 100;
+        }
+        let unpaired =
+            checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &refs(&vmc), &refs(&shifted)).unwrap();
+        assert!(unpaired.failure_ratio_scenarios_paired.is_none());
+        assert!(unpaired.mean_return_difference_scenarios_paired.is_none());
+        assert_eq!(unpaired.failure_ratio, c.failure_ratio);
+        assert_eq!(unpaired.mean_return_difference, c.mean_return_difference);
     }
 }

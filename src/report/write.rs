@@ -530,7 +530,11 @@ pub fn write_report(
          and its mean predicted failure probability of scored prefixes.\n\
          - **Failure ratio** = arm / VMC failure rate at the same checkpoint, seeds paired (below \
          1: the arm fails less); **P(fails less)** = the probability that a seed's agent of the \
-         arm fails less often than a seed's VMC agent (ties half).\n\
+         arm fails less often than a seed's VMC agent (ties half). **Scenarios paired**: where \
+         every run was evaluated on the same held-out scenario seeds, the ratio and the return \
+         difference again with seeds and scenarios resampled as crossed factors, the same draws \
+         for both arms, so that a scenario's own difficulty counts once rather than once per \
+         arm: the interval for a claim about this scenario distribution.\n\
          - **Table 1**: CoachNet's mean predicted p(fail) on held-out episodes that failed within \
          H and on those that did not (the paper's Table 1), plus ROC AUC and Brier score, pooled \
          over the agent versions of each seed and within each version; then calibration.\n\n",
@@ -615,7 +619,7 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
     for c in comparisons.iter().filter_map(|c| c.last()) {
         md.push_str(&format!(
             "- **{}** against **{}** at {} steps, over {} seeds: failure ratio {}: **{}**; \
-             P(fails less) {:.2}; mean return difference {} ({}).\n",
+             P(fails less) {:.2}; mean return difference {} ({}){}.\n",
             arm_label(c.arm),
             arm_label(c.baseline),
             c.env_steps,
@@ -624,11 +628,23 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
             c.verdict(),
             c.probability_fails_less,
             interval_cell(&c.mean_return_difference, 1),
-            c.return_verdict()
+            c.return_verdict(),
+            match (
+                &c.failure_ratio_scenarios_paired,
+                &c.mean_return_difference_scenarios_paired
+            ) {
+                (Some(ratio), Some(difference)) => format!(
+                    "; with the held-out scenarios paired too, failure ratio {} and mean return \
+                     difference {}",
+                    interval_cell(ratio, 2),
+                    interval_cell(difference, 1)
+                ),
+                _ => String::new(),
+            }
         ));
     }
     md.push_str(
-        "\n| env steps | arm | baseline | failure rate | baseline failure rate | arm / baseline | verdict | IQM return | baseline IQM return | mean return, arm − baseline | P(fails less) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "\n| env steps | arm | baseline | failure rate | baseline failure rate | arm / baseline | verdict | arm / baseline, scenarios paired | IQM return | baseline IQM return | mean return, arm − baseline | the same, scenarios paired | P(fails less) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for &step in grid {
         for c in comparisons
@@ -636,7 +652,7 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
             .filter_map(|c| c.iter().find(|c| c.env_steps == step))
         {
             md.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
                 c.env_steps,
                 c.arm.name(),
                 c.baseline.name(),
@@ -644,15 +660,24 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
                 interval_cell(&c.baseline_failure_rate, 3),
                 interval_cell(&c.failure_ratio, 2),
                 c.verdict(),
+                paired_cell(&c.failure_ratio_scenarios_paired, 2),
                 interval_cell(&c.arm_return_iqm, 1),
                 interval_cell(&c.baseline_return_iqm, 1),
                 interval_cell(&c.mean_return_difference, 1),
+                paired_cell(&c.mean_return_difference_scenarios_paired, 1),
                 c.probability_fails_less
             ));
         }
     }
     md.push('\n');
     md
+}
+
+/// An interval that exists only where the arms ran the same scenarios: `–` elsewhere.
+fn paired_cell(interval: &Option<Interval>, digits: usize) -> String {
+    interval
+        .as_ref()
+        .map_or("–".into(), |i| interval_cell(i, digits))
 }
 
 /// What an arm does, in a phrase for the report.

@@ -501,6 +501,23 @@ fn the_report_gives_intervals_at_every_checkpoint() {
             }
             let p = c["probability_fails_less"].as_f64().unwrap();
             assert!((0.0..=1.0).contains(&p));
+            // Every arm ran the same held-out scenarios, so the scenario-paired intervals exist,
+            // around the same estimates.
+            for (key, paired) in [
+                ("failure_ratio", "failure_ratio_scenarios_paired"),
+                (
+                    "mean_return_difference",
+                    "mean_return_difference_scenarios_paired",
+                ),
+            ] {
+                assert!(c[paired].is_object(), "{paired}: {c}");
+                assert_eq!(c[paired]["estimate"], c[key]["estimate"], "{c}");
+                if let (Some(low), Some(high)) =
+                    (c[paired]["low"].as_f64(), c[paired]["high"].as_f64())
+                {
+                    assert!(low <= high, "{paired}: {c}");
+                }
+            }
         }
     }
     // ADV against each control arm, at every checkpoint, with ADV's own figures the same as in
