@@ -5,10 +5,10 @@
 //! Held-out results are nested: a few training seeds, each evaluated on many episodes. Both
 //! levels vary, so the bootstrap resamples both ([`nested_bootstrap`]); two arms that start
 //! from the same stage-1 agent of each seed are resampled with the same seeds
-//! ([`paired_nested_bootstrap`]), so that a ratio of the two keeps its pairing. When every seed
-//! of both arms was evaluated on the same held-out scenarios, seeds and scenarios are crossed
-//! factors, and [`crossed_paired_bootstrap`] resamples the two independently, the same draws for
-//! both arms.
+//! ([`paired_bootstrap`] with [`Pairing::Seeds`]), so that a ratio of the two keeps its
+//! pairing. When every seed of both arms was evaluated on the same held-out scenarios, seeds and
+//! scenarios are crossed factors, and [`Pairing::SeedsAndScenarios`] resamples the two
+//! independently, the same draws for both arms.
 
 use rand::{Rng, RngExt};
 
@@ -121,52 +121,38 @@ pub fn nested_bootstrap(
     let estimate = statistic(groups);
     let draws = (0..reps)
         .map(|_| {
-            let picks: Vec<usize> = (0..groups.len())
-                .map(|_| rng.random_range(0..groups.len()))
-                .collect();
+            let picks = indices(groups.len(), rng);
             statistic(&resample(groups, &picks, rng))
         })
         .collect();
     percentile_interval(estimate, draws, confidence)
 }
 
-/// As [`nested_bootstrap`] for two arms paired by seed (`a[i]` and `b[i]` come from the same
-/// training seed): each resample draws one set of seed indices for both arms, then the values
-/// within each arm's seed independently.
-pub fn paired_nested_bootstrap(
-    a: &[Vec<f64>],
-    b: &[Vec<f64>],
-    reps: usize,
-    confidence: f64,
-    rng: &mut impl Rng,
-    statistic: impl Fn(&[Vec<f64>], &[Vec<f64>]) -> f64,
-) -> Interval {
-    assert_eq!(a.len(), b.len(), "paired arms have the same seeds");
-    let estimate = statistic(a, b);
-    let draws = (0..reps)
-        .map(|_| {
-            let picks: Vec<usize> = (0..a.len()).map(|_| rng.random_range(0..a.len())).collect();
-            let ra = resample(a, &picks, rng);
-            let rb = resample(b, &picks, rng);
-            statistic(&ra, &rb)
-        })
-        .collect();
-    percentile_interval(estimate, draws, confidence)
+/// How [`paired_bootstrap`] draws the two arms' resamples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pairing {
+    /// `a[i]` and `b[i]` come from the same training seed: each resample draws one set of seed
+    /// indices for both arms, then the values within each arm's seed independently.
+    Seeds,
+    /// A crossed design: every seed of both arms was evaluated on the same held-out scenarios
+    /// in the same order (`a[i][j]` and `b[i][j]` are seed `i`'s episodes on scenario `j`). Each
+    /// resample draws one set of seed indices and one set of scenario indices, both with
+    /// replacement, and takes the cells where they cross for both arms (Owen 2007, "The
+    /// pigeonhole bootstrap"). A scenario's own difficulty, which both arms meet, then cancels
+    /// out of a ratio or a difference instead of being drawn once per arm, and the interval
+    /// covers another draw of scenarios as well as of seeds.
+    SeedsAndScenarios,
 }
 
-/// As [`paired_nested_bootstrap`] for a crossed design: every seed of both arms was evaluated
-/// on the same held-out scenarios in the same order (`a[i][j]` and `b[i][j]` are seed `i`'s
-/// episodes on scenario `j`). Each resample draws one set of seed indices and one set of
-/// scenario indices, both with replacement, and takes the cells where they cross for both arms
-/// (Owen 2007, "The pigeonhole bootstrap"). A scenario's own difficulty, which both arms meet,
-/// then cancels out of a ratio or a difference instead of being drawn once per arm, and the
-/// interval covers another draw of scenarios as well as of seeds.
+/// As [`nested_bootstrap`] for a statistic of two arms, resampled together as `pairing` says.
 ///
 /// # Panics
-/// If the arms have different seeds, or any seed of either arm another number of scenarios.
-pub fn crossed_paired_bootstrap(
+/// If the arms have different numbers of seeds, or, paired by scenario, if any seed of either
+/// arm has another number of scenarios than the first.
+pub fn paired_bootstrap(
     a: &[Vec<f64>],
     b: &[Vec<f64>],
+    pairing: Pairing,
     reps: usize,
     confidence: f64,
     rng: &mut impl Rng,
@@ -175,26 +161,35 @@ pub fn crossed_paired_bootstrap(
     assert_eq!(a.len(), b.len(), "paired arms have the same seeds");
     let scenarios = a.first().map_or(0, Vec::len);
     assert!(
-        a.iter().chain(b).all(|g| g.len() == scenarios),
+        pairing == Pairing::Seeds || a.iter().chain(b).all(|g| g.len() == scenarios),
         "crossed arms have the same scenarios for every seed"
     );
-    let estimate = statistic(a, b);
     let cells = |groups: &[Vec<f64>], seeds: &[usize], columns: &[usize]| -> Vec<Vec<f64>> {
         seeds
             .iter()
             .map(|&s| columns.iter().map(|&c| groups[s][c]).collect())
             .collect()
     };
+    let estimate = statistic(a, b);
     let draws = (0..reps)
         .map(|_| {
-            let seeds: Vec<usize> = (0..a.len()).map(|_| rng.random_range(0..a.len())).collect();
-            let columns: Vec<usize> = (0..scenarios)
-                .map(|_| rng.random_range(0..scenarios))
-                .collect();
-            statistic(&cells(a, &seeds, &columns), &cells(b, &seeds, &columns))
+            let seeds = indices(a.len(), rng);
+            let (ra, rb) = match pairing {
+                Pairing::Seeds => (resample(a, &seeds, rng), resample(b, &seeds, rng)),
+                Pairing::SeedsAndScenarios => {
+                    let columns = indices(scenarios, rng);
+                    (cells(a, &seeds, &columns), cells(b, &seeds, &columns))
+                }
+            };
+            statistic(&ra, &rb)
         })
         .collect();
     percentile_interval(estimate, draws, confidence)
+}
+
+/// `n` indices into `0..n`, drawn with replacement.
+fn indices(n: usize, rng: &mut impl Rng) -> Vec<usize> {
+    (0..n).map(|_| rng.random_range(0..n)).collect()
 }
 
 /// The pooled mean of nested data: every value of every group, each counted once.
@@ -307,7 +302,7 @@ mod tests {
             .collect();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
         let difference = |x: &[Vec<f64>], y: &[Vec<f64>]| pooled_mean(y) - pooled_mean(x);
-        let paired = paired_nested_bootstrap(&a, &b, 300, 0.95, &mut rng, difference);
+        let paired = paired_bootstrap(&a, &b, Pairing::Seeds, 300, 0.95, &mut rng, difference);
         for end in [paired.estimate, paired.low, paired.high] {
             assert!((end - 1.0).abs() < 1e-12, "{paired:?}");
         }
@@ -333,19 +328,33 @@ mod tests {
             .collect();
         let difference = |x: &[Vec<f64>], y: &[Vec<f64>]| pooled_mean(y) - pooled_mean(x);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
-        let crossed = crossed_paired_bootstrap(&a, &b, 300, 0.95, &mut rng, difference);
+        let crossed = paired_bootstrap(
+            &a,
+            &b,
+            Pairing::SeedsAndScenarios,
+            300,
+            0.95,
+            &mut rng,
+            difference,
+        );
         for end in [crossed.estimate, crossed.low, crossed.high] {
             assert!((end - 1.0).abs() < 1e-12, "{crossed:?}");
         }
-        let nested = paired_nested_bootstrap(&a, &b, 300, 0.95, &mut rng, difference);
+        let nested = paired_bootstrap(&a, &b, Pairing::Seeds, 300, 0.95, &mut rng, difference);
         assert!(nested.high - nested.low > 1.0, "{nested:?}");
         // The scenarios are resampled too: one arm alone (a difference from a constant) spreads
         // with one seed only, where a seed resample cannot move it.
         let one_seed = [a[0].clone()];
         let zero = [vec![0.0; 3]];
-        let alone = crossed_paired_bootstrap(&one_seed, &zero, 2000, 0.95, &mut rng, |x, _| {
-            pooled_mean(x)
-        });
+        let alone = paired_bootstrap(
+            &one_seed,
+            &zero,
+            Pairing::SeedsAndScenarios,
+            2000,
+            0.95,
+            &mut rng,
+            |x, _| pooled_mean(x),
+        );
         // Means of three draws from {0, 3, 9}: 0 and 9 each with probability 1/27.
         assert_eq!(alone.estimate, 4.0);
         assert!(alone.low == 0.0 && alone.high == 9.0, "{alone:?}");
@@ -355,9 +364,10 @@ mod tests {
     #[should_panic(expected = "the same scenarios")]
     fn a_crossed_bootstrap_refuses_seeds_with_other_scenarios() {
         let a = vec![vec![0.0, 1.0], vec![1.0]];
-        crossed_paired_bootstrap(
+        paired_bootstrap(
             &a,
             &a,
+            Pairing::SeedsAndScenarios,
             10,
             0.95,
             &mut Xoshiro256PlusPlus::seed_from_u64(1),

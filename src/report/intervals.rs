@@ -13,8 +13,8 @@ use serde::Serialize;
 
 use crate::config::Arm;
 use crate::stats::{
-    Interval, crossed_paired_bootstrap, iqm, mean, nested_bootstrap, paired_nested_bootstrap,
-    pooled_mean, probability_of_improvement,
+    Interval, Pairing, iqm, mean, nested_bootstrap, paired_bootstrap, pooled_mean,
+    probability_of_improvement,
 };
 use crate::train::summary::CheckpointEvaluation;
 
@@ -164,6 +164,13 @@ pub fn checkpoint_intervals(
     };
     let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
     let crossed = same_scenarios(&[base, arm_evals].concat());
+    let compare = |a: &[Vec<f64>],
+                   b: &[Vec<f64>],
+                   pairing,
+                   rng: &mut Xoshiro256PlusPlus,
+                   statistic: Statistic| {
+        paired_bootstrap(a, b, pairing, BOOTSTRAP_REPS, CONFIDENCE, rng, statistic)
+    };
     Some(CheckpointIntervals {
         arm,
         baseline,
@@ -171,24 +178,22 @@ pub fn checkpoint_intervals(
         seeds: base.len(),
         baseline_failure_rate: rate(&base_fail, &mut rng),
         arm_failure_rate: rate(&arm_fail, &mut rng),
-        failure_ratio: paired_nested_bootstrap(
+        failure_ratio: compare(
             &arm_fail,
             &base_fail,
-            BOOTSTRAP_REPS,
-            CONFIDENCE,
+            Pairing::Seeds,
             &mut rng,
-            |a, b| pooled_mean(a) / pooled_mean(b),
+            ratio_of_means,
         ),
         baseline_return_iqm: return_iqm(&base_ret, &mut rng),
         arm_return_iqm: return_iqm(&arm_ret, &mut rng),
         // Drawn last, so that the intervals above stay those of the same seed without it.
-        mean_return_difference: paired_nested_bootstrap(
+        mean_return_difference: compare(
             &arm_ret,
             &base_ret,
-            BOOTSTRAP_REPS,
-            CONFIDENCE,
+            Pairing::Seeds,
             &mut rng,
-            |a, b| pooled_mean(a) - pooled_mean(b),
+            difference_of_means,
         ),
         probability_fails_less: probability_of_improvement(
             &seed_rates(&arm_fail),
@@ -196,26 +201,37 @@ pub fn checkpoint_intervals(
         ),
         // Drawn after every interval above, which so stay as they were without these.
         failure_ratio_scenarios_paired: crossed.then(|| {
-            crossed_paired_bootstrap(
+            compare(
                 &arm_fail,
                 &base_fail,
-                BOOTSTRAP_REPS,
-                CONFIDENCE,
+                Pairing::SeedsAndScenarios,
                 &mut rng,
-                |a, b| pooled_mean(a) / pooled_mean(b),
+                ratio_of_means,
             )
         }),
         mean_return_difference_scenarios_paired: crossed.then(|| {
-            crossed_paired_bootstrap(
+            compare(
                 &arm_ret,
                 &base_ret,
-                BOOTSTRAP_REPS,
-                CONFIDENCE,
+                Pairing::SeedsAndScenarios,
                 &mut rng,
-                |a, b| pooled_mean(a) - pooled_mean(b),
+                difference_of_means,
             )
         }),
     })
+}
+
+/// A statistic of an arm's values and a baseline's, each per seed.
+type Statistic = fn(&[Vec<f64>], &[Vec<f64>]) -> f64;
+
+/// The arm's pooled mean over the baseline's (`arm`, `baseline`: values per seed).
+fn ratio_of_means(arm: &[Vec<f64>], baseline: &[Vec<f64>]) -> f64 {
+    pooled_mean(arm) / pooled_mean(baseline)
+}
+
+/// The arm's pooled mean minus the baseline's.
+fn difference_of_means(arm: &[Vec<f64>], baseline: &[Vec<f64>]) -> f64 {
+    pooled_mean(arm) - pooled_mean(baseline)
 }
 
 /// Whether every evaluation in `evals` ran on the same scenario seeds, in the same order.
