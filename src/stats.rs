@@ -140,7 +140,8 @@ pub enum Pairing {
     /// replacement, and takes the cells where they cross for both arms (Owen 2007, "The
     /// pigeonhole bootstrap"). A scenario's own difficulty, which both arms meet, then cancels
     /// out of a ratio or a difference instead of being drawn once per arm, and the interval
-    /// covers another draw of scenarios as well as of seeds.
+    /// covers another draw of scenarios as well as of seeds. No bootstrap of a crossed design
+    /// is exact; this one errs wide (Owen shows its variance mildly conservative).
     SeedsAndScenarios,
 }
 
