@@ -236,10 +236,10 @@ fn difference_of_means(arm: &[Vec<f64>], baseline: &[Vec<f64>]) -> f64 {
 
 /// Whether every evaluation in `evals` ran on the same scenario seeds, in the same order.
 fn same_scenarios(evals: &[&CheckpointEvaluation]) -> bool {
-    let seeds = |e: &CheckpointEvaluation| e.episodes.iter().map(|ep| ep.seed).collect::<Vec<_>>();
-    evals
-        .split_first()
-        .is_none_or(|(first, rest)| rest.iter().all(|e| seeds(e) == seeds(first)))
+    evals.windows(2).all(|w| {
+        let [a, b] = [w[0], w[1]].map(|e| e.episodes.iter().map(|ep| ep.seed));
+        a.eq(b)
+    })
 }
 
 /// `x [low, high]`, with `–` for what is not finite.
