@@ -140,5 +140,20 @@ fn main() {
         per_step(|r| r.breakdown.update),
         per_step(|r| r.breakdown.bookkeeping)
     );
+    let simulation_ratios: Vec<f64> = ours
+        .iter()
+        .zip(&theirs)
+        .map(|(o, t)| o.simulation_only_steps_per_second / t.timesteps_per_second)
+        .collect();
+    println!(
+        "coachnet's simulation alone (the ceiling with a learner that took no time): median {:.0} \
+         env steps/s, {:.1}x SB3",
+        median(
+            ours.iter()
+                .map(|r| r.simulation_only_steps_per_second)
+                .collect()
+        ),
+        median(simulation_ratios)
+    );
     println!("SB3 side: {}", theirs[0].versions);
 }

@@ -188,6 +188,10 @@ pub struct TrainBenchReport {
     pub env_steps_per_second: f64,
     /// Simulation, inference, updates and bookkeeping, in seconds.
     pub breakdown: TimeBreakdown,
+    /// Environment steps per second of simulation alone (actuation, physics, observation): the
+    /// end-to-end rate if inference, updates and bookkeeping took no time, so the most that
+    /// work on the learner could give without touching the physics.
+    pub simulation_only_steps_per_second: f64,
     /// Seconds per stage.
     pub stage_seconds: StageSeconds,
 }
@@ -220,6 +224,8 @@ pub fn train(config: &Config, env: &EnvFactory, steps: u64) -> Result<TrainBench
         wall_seconds: summary.wall_seconds,
         env_steps_per_second: summary.env_steps_per_second,
         breakdown: summary.time_breakdown,
+        simulation_only_steps_per_second: summary.env_steps_total as f64
+            / summary.time_breakdown.simulation.max(1e-9),
         stage_seconds: summary.stage_seconds,
     })
 }

@@ -516,11 +516,12 @@ fn run_train_bench(registry: &EnvRegistry, args: &BenchArgs) -> Result<()> {
         report.wall_seconds
     );
     println!(
-        "  simulation {:.1}%, inference {:.1}%, update {:.1}%, bookkeeping {:.1}%",
+        "  simulation {:.1}%, inference {:.1}%, update {:.1}%, bookkeeping {:.1}%; simulation alone: {:.0} env steps/s",
         100.0 * report.share(b.simulation),
         100.0 * report.share(b.inference),
         100.0 * report.share(b.update),
-        100.0 * report.share(b.bookkeeping)
+        100.0 * report.share(b.bookkeeping),
+        report.simulation_only_steps_per_second
     );
     let stages: Vec<String> = report
         .stage_seconds

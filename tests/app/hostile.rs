@@ -108,7 +108,8 @@ fn a_bench_is_of_an_environment_or_of_a_config_and_says_which_flags_go_with_whic
     fails_saying(&res, &["ppo.n_steps"]);
 }
 
-/// `bench --config` trains the preset for `--steps` and says where the time went.
+/// `bench --config` trains the preset for `--steps` and says where the time went, and how fast
+/// the simulation alone ran.
 #[test]
 fn a_training_bench_reports_its_breakdown() {
     let res = coachnet(&["bench", "--config", "smoke", "--steps", "3000", "--json"]);
@@ -128,6 +129,18 @@ fn a_training_bench_reports_its_breakdown() {
     assert!((parts - wall).abs() < 1e-6 * wall.max(1.0), "{report}");
     assert!(
         report["breakdown"]["update"].as_f64().unwrap() > 0.0,
+        "{report}"
+    );
+    // The simulation alone is the end-to-end rate with the rest of the time taken away.
+    let steps = report["env_steps"].as_f64().unwrap();
+    let simulation = report["breakdown"]["simulation"].as_f64().unwrap();
+    let ceiling = report["simulation_only_steps_per_second"].as_f64().unwrap();
+    assert!(
+        (ceiling - steps / simulation).abs() < 1e-6 * ceiling,
+        "{report}"
+    );
+    assert!(
+        ceiling > report["env_steps_per_second"].as_f64().unwrap(),
         "{report}"
     );
 }
