@@ -31,6 +31,51 @@ impl Interval {
     }
 }
 
+/// How a statistic compares two arms, for [`seeds_to_resolve`]: a ratio, compared with 1 on the
+/// log scale (where a bootstrap interval of a ratio is roughly symmetric), or a difference,
+/// compared with 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Contrast {
+    /// `arm / baseline`; no difference is 1.
+    Ratio,
+    /// `arm − baseline`; no difference is 0.
+    Difference,
+}
+
+/// A planning figure for an unresolved comparison: how many training seeds the interval would
+/// need to exclude no difference if the estimate held and the interval's width on the estimate's
+/// side towards no difference shrank as `1 / sqrt(seeds)` (the classical sample size from a
+/// pilot study). `None` when the interval already excludes no difference, or when the estimate
+/// is no difference itself (or not finite), so that no number of seeds would do. The figure is
+/// optimistic where the estimate is a lucky draw, so it is where to start a widening, not a
+/// promise.
+pub fn seeds_to_resolve(interval: &Interval, contrast: Contrast, seeds: usize) -> Option<usize> {
+    let (estimate, low, high) = match contrast {
+        Contrast::Ratio => (
+            interval.estimate.ln(),
+            interval.low.ln(),
+            interval.high.ln(),
+        ),
+        Contrast::Difference => (interval.estimate, interval.low, interval.high),
+    };
+    if !(estimate.is_finite() && low.is_finite() && high.is_finite())
+        || estimate == 0.0
+        || low > 0.0
+        || high < 0.0
+    {
+        return None;
+    }
+    // The side of the interval that crosses no difference, as a share of the distance to it.
+    let reach = if estimate < 0.0 {
+        (high - estimate) / -estimate
+    } else {
+        (estimate - low) / estimate
+    };
+    let needed = seeds as f64 * reach * reach;
+    // The smallest whole number of seeds strictly past the boundary.
+    Some(needed.floor() as usize + 1)
+}
+
 /// Mean of `values`; NaN when empty.
 pub fn mean(values: &[f64]) -> f64 {
     values.iter().sum::<f64>() / values.len() as f64
@@ -204,6 +249,57 @@ pub fn pooled_mean(groups: &[Vec<f64>]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn seeds_to_resolve_scales_the_interval_as_one_over_the_root_of_the_seeds() {
+        use super::{Contrast, Interval, seeds_to_resolve};
+        // 0.88 [0.68, 1.14] over 10 seeds: ln(1.14 / 0.88) = 0.258874 against -ln 0.88 =
+        // 0.127833, a ratio of 2.024993, squared 4.100595, times 10 seeds: 41.006, so 42.
+        let ratio = Interval {
+            estimate: 0.88,
+            low: 0.68,
+            high: 1.14,
+        };
+        assert_eq!(seeds_to_resolve(&ratio, Contrast::Ratio, 10), Some(42));
+        // Above 1 the lower side counts: 1.25 [0.9, 2.0] over 5 seeds:
+        // ln(1.25 / 0.9) / ln 1.25 = 0.328504 / 0.223144 = 1.472165, squared 2.167269, times 5:
+        // 10.836, so 11.
+        let above = Interval {
+            estimate: 1.25,
+            low: 0.9,
+            high: 2.0,
+        };
+        assert_eq!(seeds_to_resolve(&above, Contrast::Ratio, 5), Some(11));
+        // A difference of +13.3 [-17.4, 44.9] over 10 seeds: (30.7 / 13.3)^2 x 10 = 53.28, so 54.
+        let difference = Interval {
+            estimate: 13.3,
+            low: -17.4,
+            high: 44.9,
+        };
+        assert_eq!(
+            seeds_to_resolve(&difference, Contrast::Difference, 10),
+            Some(54)
+        );
+        // Resolved already, no difference at all, or a baseline that never failed: none.
+        let resolved = Interval {
+            estimate: 0.74,
+            low: 0.60,
+            high: 0.92,
+        };
+        assert_eq!(seeds_to_resolve(&resolved, Contrast::Ratio, 10), None);
+        let level = Interval {
+            estimate: 1.0,
+            low: 0.7,
+            high: 1.4,
+        };
+        assert_eq!(seeds_to_resolve(&level, Contrast::Ratio, 10), None);
+        let never = Interval {
+            estimate: f64::INFINITY,
+            low: 0.5,
+            high: f64::INFINITY,
+        };
+        assert_eq!(seeds_to_resolve(&never, Contrast::Ratio, 10), None);
+    }
+
     use super::*;
     use rand::SeedableRng;
     use rand::rngs::Xoshiro256PlusPlus;

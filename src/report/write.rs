@@ -16,7 +16,7 @@ use crate::report::intervals::{
 };
 use crate::report::plot::{Curve, binned, curve, line_plot, read_json};
 use crate::run_dir::{read_jsonl, write_atomic};
-use crate::stats::Interval;
+use crate::stats::{Contrast, Interval, seeds_to_resolve};
 use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
 
 /// The finished runs of one training seed.
@@ -534,7 +534,11 @@ pub fn write_report(
          every run was evaluated on the same held-out scenario seeds, the ratio and the return \
          difference again with seeds and scenarios resampled as crossed factors, the same draws \
          for both arms, so that a scenario's own difficulty counts once rather than once per \
-         arm: the interval for a claim about this scenario distribution.\n\
+         arm: the interval for a claim about this scenario distribution. **About N seeds would \
+         resolve it at this estimate**, beside an unresolved comparison: the training seeds whose \
+         interval would exclude no difference if the estimate held and the interval narrowed as \
+         1/√seeds; a planning figure for widening the experiment, optimistic where the \
+         estimate is a lucky draw.\n\
          - **Table 1**: CoachNet's mean predicted p(fail) on held-out episodes that failed within \
          H and on those that did not (the paper's Table 1), plus ROC AUC and Brier score, pooled \
          over the agent versions of each seed and within each version; then calibration.\n\n",
@@ -618,17 +622,19 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
     let mut md = String::new();
     for c in comparisons.iter().filter_map(|c| c.last()) {
         md.push_str(&format!(
-            "- **{}** against **{}** at {} steps, over {} seeds: failure ratio {}: **{}**; \
-             P(fails less) {:.2}; mean return difference {} ({}){}.\n",
+            "- **{}** against **{}** at {} steps, over {} seeds: failure ratio {}: **{}**{}; \
+             P(fails less) {:.2}; mean return difference {} ({}{}){}.\n",
             arm_label(c.arm),
             arm_label(c.baseline),
             c.env_steps,
             c.seeds,
             interval_cell(&c.failure_ratio, 2),
             c.verdict(),
+            seeds_note(&c.failure_ratio, Contrast::Ratio, c.seeds),
             c.probability_fails_less,
             interval_cell(&c.mean_return_difference, 1),
             c.return_verdict(),
+            seeds_note(&c.mean_return_difference, Contrast::Difference, c.seeds),
             match (
                 &c.failure_ratio_scenarios_paired,
                 &c.mean_return_difference_scenarios_paired
@@ -671,6 +677,19 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
     }
     md.push('\n');
     md
+}
+
+/// For an unresolved comparison, the seeds that would resolve it if the estimate held
+/// ([`seeds_to_resolve`]); nothing where it is resolved or can never be.
+fn seeds_note(interval: &Interval, contrast: Contrast, seeds: usize) -> String {
+    match seeds_to_resolve(interval, contrast, seeds) {
+        None => String::new(),
+        // An estimate this close to no difference: the exact count says nothing more.
+        Some(needed) if needed > 1000 => {
+            "; more than 1000 seeds would resolve it at this estimate".into()
+        }
+        Some(needed) => format!("; about {needed} seeds would resolve it at this estimate"),
+    }
 }
 
 /// An interval that exists only where the arms ran the same scenarios: `–` elsewhere.

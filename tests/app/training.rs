@@ -8,6 +8,7 @@ use coachnet::error::Error;
 use coachnet::eval::evaluate_checkpoint;
 use coachnet::registry::builtin;
 use coachnet::replay::replay;
+use coachnet::stats::{Contrast, Interval, seeds_to_resolve};
 use coachnet::train::{TrainOptions, WALL_CLOCK_KEYS, train};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -617,13 +618,48 @@ fn the_report_gives_intervals_at_every_checkpoint() {
     assert!(md.contains("## How sure: 95 % intervals"), "{md}");
     assert!(md.contains("## ADV against the control arms"), "{md}");
     assert!(md.contains("against **random rejection**"), "{md}");
-    for label in ["ADV (CoachNet)", "random rejection", "PLR", "learnability"] {
-        assert!(
-            md.contains(&format!(
-                "- **{label}** against **VMC** at 3000 steps, over 2 seeds: failure ratio"
-            )),
-            "{label}: {md}"
+    for (label, per_checkpoint) in ["ADV (CoachNet)", "random rejection", "PLR", "learnability"]
+        .iter()
+        .zip(comparisons)
+    {
+        let start =
+            format!("- **{label}** against **VMC** at 3000 steps, over 2 seeds: failure ratio");
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&start))
+            .unwrap_or_else(|| panic!("{label}: {md}"));
+        // An unresolved comparison says how many seeds would resolve it at its estimate, and a
+        // resolved one says nothing of the kind.
+        let last = per_checkpoint.as_array().unwrap().last().unwrap();
+        let notes: Vec<String> = [
+            ("failure_ratio", Contrast::Ratio),
+            ("mean_return_difference", Contrast::Difference),
+        ]
+        .iter()
+        .filter_map(|(key, contrast)| {
+            // JSON writes an infinite end (a baseline that never failed) as null.
+            let end = |name: &str| last[*key][name].as_f64().unwrap_or(f64::NAN);
+            let interval = Interval {
+                estimate: end("estimate"),
+                low: end("low"),
+                high: end("high"),
+            };
+            seeds_to_resolve(&interval, *contrast, 2)
+        })
+        .map(|n| match n {
+            n if n > 1000 => "more than 1000 seeds would resolve it at this estimate".into(),
+            n => format!("about {n} seeds would resolve it at this estimate"),
+        })
+        .collect();
+        assert_eq!(
+            line.matches("seeds would resolve it at this estimate")
+                .count(),
+            notes.len(),
+            "{line}"
         );
+        for note in &notes {
+            assert!(line.contains(note.as_str()), "{note}: {line}");
+        }
     }
 }
 
