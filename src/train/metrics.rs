@@ -88,6 +88,8 @@ pub(crate) fn metrics_line(
         json!(s.explained_variance),
     );
     m.insert("losses/grad_norm".into(), json!(s.grad_norm));
+    // Below `n_epochs * n_minibatches` where `ppo.target_kl` stopped the update early.
+    m.insert("losses/minibatch_steps".into(), json!(s.minibatch_steps));
     let acceptance = if window.verdicts == 0 {
         Value::Null
     } else {

@@ -114,6 +114,12 @@ fn a_training_run_writes_its_directory() {
     ] {
         assert!(lines[0].get(key).is_some(), "metrics lack {key}");
     }
+    // Each update takes at least one minibatch step and at most every epoch's.
+    let most = (config.ppo.n_epochs * config.ppo.n_minibatches) as u64;
+    for line in &lines {
+        let steps = line["losses/minibatch_steps"].as_u64().unwrap();
+        assert!((1..=most).contains(&steps), "{line}");
+    }
     assert_eq!(
         summary["eval"]["episodes"].as_u64().unwrap() as usize,
         config.eval.episodes,
