@@ -249,9 +249,12 @@ pub fn pooled_mean(groups: &[Vec<f64>]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand::rngs::Xoshiro256PlusPlus;
+
     #[test]
     fn seeds_to_resolve_scales_the_interval_as_one_over_the_root_of_the_seeds() {
-        use super::{Contrast, Interval, seeds_to_resolve};
         // 0.88 [0.68, 1.14] over 10 seeds: ln(1.14 / 0.88) = 0.258874 against -ln 0.88 =
         // 0.127833, a ratio of 2.024993, squared 4.100595, times 10 seeds: 41.006, so 42.
         let ratio = Interval {
@@ -299,10 +302,6 @@ mod tests {
         };
         assert_eq!(seeds_to_resolve(&never, Contrast::Ratio, 10), None);
     }
-
-    use super::*;
-    use rand::SeedableRng;
-    use rand::rngs::Xoshiro256PlusPlus;
 
     /// Ten per-seed scores, and what `rliable` 1.2.0 gives for them.
     const SCORES: [f64; 10] = [3.2, 1.5, 4.8, 2.2, 9.9, 0.4, 3.3, 2.9, 5.1, 3.0];
