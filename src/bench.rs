@@ -93,7 +93,8 @@ fn random_actions(
 
 /// Runs the benchmark: `steps` environment steps (rounded up to whole control steps of all
 /// instances) after a warm-up of 200 control steps. With `physics.counters`, rapier's timers are
-/// recorded too (they cost time of their own, so leave them off for headline figures).
+/// recorded too (they cost time of their own, so leave them off for headline figures; they
+/// read zero unless the crate is built with the `physics-profiler` feature).
 pub fn run(
     env: &EnvFactory,
     n_envs: usize,

@@ -243,7 +243,8 @@ pub(crate) struct BenchArgs {
     /// Threads stepping separate worlds.
     #[arg(long, default_value_t = 2, value_parser = at_least::<usize>(1))]
     pub(crate) threads: usize,
-    /// Also record rapier's timers (slower; for profiling, not for headline figures).
+    /// Also record rapier's timers (slower; for profiling, not for headline figures). Needs a
+    /// build with `--features physics-profiler`.
     #[arg(long)]
     pub(crate) profile: bool,
     /// Seed of scenarios and random actions (with `--config`: the run's seed).

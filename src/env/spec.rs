@@ -105,7 +105,8 @@ pub struct PhysicsSettings {
     pub layout: WorldLayout,
     /// Threads that step separate worlds (the calling thread counts as one).
     pub threads: usize,
-    /// Record rapier's per-stage timers (for the throughput benchmark).
+    /// Record rapier's per-stage timers (for the throughput benchmark). They read zero unless
+    /// the crate is built with the `physics-profiler` feature.
     pub counters: bool,
 }
 
