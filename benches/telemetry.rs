@@ -12,6 +12,10 @@ use coachnet::telemetry::stream::{RerunMode, TelemetrySink, open};
 use coachnet::train::{RunSetup, TrainOptions, run};
 use std::time::Instant;
 
+/// The `coachnet` binary's allocator, so that the timings are the binary's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> coachnet::error::Result<()> {
     let args: Vec<String> = std::env::args()
         .skip(1)

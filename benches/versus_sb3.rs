@@ -15,6 +15,10 @@ use serde::Deserialize;
 use std::path::PathBuf;
 use std::process::Command;
 
+/// The `coachnet` binary's allocator, so that the timings are the binary's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Deserialize)]
 struct Sb3Report {
     timesteps: u64,
