@@ -4,9 +4,13 @@
 //! coachnet's time (simulation, inference, update, bookkeeping).
 //!
 //! Run with `cargo bench --bench versus_sb3 [-- ROUNDS COACHNET_STEPS SB3_STEPS]` (default 3
-//! rounds of 200,000 and 20,480 steps). SB3 comes from the virtual environment at `$SB3_VENV`
-//! (default `~/.cache/coachnet/sb3`), which `benches/sb3/install.sh` makes. Both sides train
-//! from scratch, so both include the short episodes of an untrained agent.
+//! rounds of the preset's whole run, `total_steps`, and 20,480 SB3 timesteps). The preset's
+//! whole run is the default because its cost per env step changes as it learns: `ppo.target_kl`
+//! stops more updates early once the agent hops, so a run's first steps are dearer than its
+//! mean. SB3's update costs the same at every step (fixed epochs, no KL stop), so a short run
+//! gives its rate. SB3 comes from the virtual environment at `$SB3_VENV` (default
+//! `~/.cache/coachnet/sb3`), which `benches/sb3/install.sh` makes. Both sides train from
+//! scratch, so both include the short episodes of an untrained agent.
 
 use coachnet::bench::{TrainBenchReport, train};
 use coachnet::config::Config;
@@ -67,7 +71,7 @@ fn main() {
         .filter_map(|a| a.parse().ok())
         .collect();
     let rounds = args.first().copied().unwrap_or(3) as usize;
-    let coachnet_steps = args.get(1).copied().unwrap_or(200_000);
+    let coachnet_steps = args.get(1).copied();
     let sb3_steps = args.get(2).copied().unwrap_or(20_480);
     let python = sb3_python();
     if !python.exists() {
@@ -82,6 +86,7 @@ fn main() {
     let env = EnvRegistry::builtin()
         .for_config(&config)
         .expect("hopper is built in");
+    let coachnet_steps = coachnet_steps.unwrap_or(config.total_steps);
     println!(
         "{rounds} rounds, alternating: SB3 PPO on Hopper-v5 for {sb3_steps} timesteps (1 env, 1 \
          torch thread), then coachnet's hopper preset for {coachnet_steps} env steps ({} \

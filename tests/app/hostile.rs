@@ -108,6 +108,15 @@ fn a_bench_is_of_an_environment_or_of_a_config_and_says_which_flags_go_with_whic
     fails_saying(&res, &["ppo.n_steps"]);
 }
 
+/// rapier's timers are compiled in only with the `physics-profiler` feature; without it, a
+/// profile would print zeros, so it is refused with the build that gives one.
+#[cfg(not(feature = "physics-profiler"))]
+#[test]
+fn a_physics_profile_needs_the_profiler_build() {
+    let res = coachnet(&["bench", "--env", "cartpole", "--steps", "100", "--profile"]);
+    fails_saying(&res, &["--profile", "--features physics-profiler"]);
+}
+
 /// `bench --config` trains the preset for `--steps` and says where the time went, and how fast
 /// the simulation alone ran.
 #[test]
