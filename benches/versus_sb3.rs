@@ -71,7 +71,6 @@ fn main() {
         .filter_map(|a| a.parse().ok())
         .collect();
     let rounds = args.first().copied().unwrap_or(3) as usize;
-    let coachnet_steps = args.get(1).copied();
     let sb3_steps = args.get(2).copied().unwrap_or(20_480);
     let python = sb3_python();
     if !python.exists() {
@@ -86,7 +85,7 @@ fn main() {
     let env = EnvRegistry::builtin()
         .for_config(&config)
         .expect("hopper is built in");
-    let coachnet_steps = coachnet_steps.unwrap_or(config.total_steps);
+    let coachnet_steps = args.get(1).copied().unwrap_or(config.total_steps);
     println!(
         "{rounds} rounds, alternating: SB3 PPO on Hopper-v5 for {sb3_steps} timesteps (1 env, 1 \
          torch thread), then coachnet's hopper preset for {coachnet_steps} env steps ({} \

@@ -93,8 +93,9 @@ fn random_actions(
 
 /// Runs the benchmark: `steps` environment steps (rounded up to whole control steps of all
 /// instances) after a warm-up of 200 control steps. With `physics.counters`, rapier's timers are
-/// recorded too (they cost time of their own, so leave them off for headline figures; they
-/// read zero unless the crate is built with the `physics-profiler` feature).
+/// recorded too (they cost time of their own, so leave them off for headline figures). They
+/// exist only in a build with the `physics-profiler` feature, and asking for them in another is
+/// an error rather than a report of zeros.
 pub fn run(
     env: &EnvFactory,
     n_envs: usize,
@@ -102,6 +103,14 @@ pub fn run(
     physics: PhysicsSettings,
     seed: u64,
 ) -> Result<BenchReport> {
+    if physics.counters && !cfg!(feature = "physics-profiler") {
+        return Err(Error::Physics(
+            "rapier's per-stage timers (`coachnet bench --profile`, `PhysicsSettings::counters`) \
+             are not in this build: build it with `cargo build --release --features \
+             physics-profiler`"
+                .into(),
+        ));
+    }
     let pipeline = CoachNetPlugin {
         settings: PipelineSettings {
             n_envs,

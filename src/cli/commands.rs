@@ -445,12 +445,6 @@ pub(crate) fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
             args.worlds
         )
     })?;
-    if args.profile && !cfg!(feature = "physics-profiler") {
-        bail!(
-            "--profile reads rapier's timers, which this binary was built without: build it with \
-             `cargo build --release --features physics-profiler`"
-        );
-    }
     let physics = PhysicsSettings {
         layout,
         threads: args.threads,
