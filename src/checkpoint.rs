@@ -7,7 +7,8 @@
 //! - `optimizer.bpk`: the Adam state (burnpack);
 //! - `config.toml`: the config of the run that wrote it;
 //! - with CoachNet: `coach.json` (sizes, state statistics, random generator),
-//!   `coach_wsp.bpk` / `coach_mlp.bpk` (the predictors), their optimisers, and
+//!   `coach_wsp.bpk` / `coach_mlp.bpk` (the predictors; with `coach.ensemble = K > 1` also
+//!   `coach_wsp_1.bpk` to `coach_wsp_<K-1>.bpk` and likewise MLP), their optimisers, and
 //!   `coach_dataset.cbor` (every stored episode).
 //!
 //! It is written into a temporary sibling directory and renamed into place, so a checkpoint
@@ -87,11 +88,14 @@ pub struct CoachManifest {
 const COACH_FILE: &str = "coach.json";
 const COACH_DATASET_FILE: &str = "coach_dataset.cbor";
 
-fn coach_files(kind: CoachKind) -> (String, String) {
-    (
-        format!("coach_{}.bpk", kind.name()),
-        format!("coach_{}_optimizer.bpk", kind.name()),
-    )
+/// The model and optimiser files of `kind`'s `member` (the first member's names are those of
+/// a single network, so that checkpoints without an ensemble read as one of one).
+fn coach_files(kind: CoachKind, member: usize) -> (String, String) {
+    let stem = match member {
+        0 => format!("coach_{}", kind.name()),
+        m => format!("coach_{}_{m}", kind.name()),
+    };
+    (format!("{stem}.bpk"), format!("{stem}_optimizer.bpk"))
 }
 
 fn save_coach(dir: &Path, coach: &Coach, with_dataset: bool) -> Result<()> {
@@ -107,18 +111,19 @@ fn save_coach(dir: &Path, coach: &Coach, with_dataset: bool) -> Result<()> {
     let json = serde_json::to_string_pretty(&manifest).expect("coach manifest serialises");
     write_file(&dir.join(COACH_FILE), json.as_bytes())?;
     for kind in [CoachKind::Wsp, CoachKind::Mlp] {
-        let (model_file, optimizer_file) = coach_files(kind);
-        let predictor = coach.predictor(kind);
-        predictor
-            .model
-            .clone()
-            .into_record()
-            .save(dir.join(&model_file))
-            .map_err(|e| Error::checkpoint(dir.join(&model_file), e.to_string()))?;
-        predictor
-            .optimizer
-            .save(dir.join(&optimizer_file))
-            .map_err(|e| Error::checkpoint(dir.join(&optimizer_file), e.to_string()))?;
+        for (m, member) in coach.predictor(kind).members.iter().enumerate() {
+            let (model_file, optimizer_file) = coach_files(kind, m);
+            member
+                .model
+                .clone()
+                .into_record()
+                .save(dir.join(&model_file))
+                .map_err(|e| Error::checkpoint(dir.join(&model_file), e.to_string()))?;
+            member
+                .optimizer
+                .save(dir.join(&optimizer_file))
+                .map_err(|e| Error::checkpoint(dir.join(&optimizer_file), e.to_string()))?;
+        }
     }
     if with_dataset {
         let path = dir.join(COACH_DATASET_FILE);
@@ -346,32 +351,38 @@ impl Checkpoint {
             seed,
         )?;
         for kind in [CoachKind::Wsp, CoachKind::Mlp] {
-            let (model_file, optimizer_file) = coach_files(kind);
-            let model_path = self.dir.join(&model_file);
-            if !model_path.is_file() {
-                return Err(Error::checkpoint(
-                    &self.dir,
-                    format!("missing {model_file}"),
-                ));
-            }
-            let record = ModuleRecord::load(&model_path)
-                .map_err(|e| Error::checkpoint(&model_path, format!("corrupt: {e}")))?;
             let predictor = match kind {
                 CoachKind::Wsp => &mut coach.wsp,
                 CoachKind::Mlp => &mut coach.mlp,
             };
-            predictor.model = predictor
-                .model
-                .clone()
-                .try_load_record(record)
-                .map_err(|e| Error::checkpoint(&model_path, e.to_string()))?;
-            predictor.scoring = predictor.model.valid();
-            let optimizer_path = self.dir.join(&optimizer_file);
-            predictor.optimizer = predictor
-                .optimizer
-                .clone()
-                .load(&optimizer_path)
-                .map_err(|e| Error::checkpoint(&optimizer_path, format!("corrupt: {e}")))?;
+            for (m, member) in predictor.members.iter_mut().enumerate() {
+                let (model_file, optimizer_file) = coach_files(kind, m);
+                let model_path = self.dir.join(&model_file);
+                if !model_path.is_file() {
+                    return Err(Error::checkpoint(
+                        &self.dir,
+                        format!(
+                            "missing {model_file} (coach.json's coach.ensemble = {} asks for \
+                             that many networks per predictor)",
+                            manifest.config.ensemble
+                        ),
+                    ));
+                }
+                let record = ModuleRecord::load(&model_path)
+                    .map_err(|e| Error::checkpoint(&model_path, format!("corrupt: {e}")))?;
+                member.model = member
+                    .model
+                    .clone()
+                    .try_load_record(record)
+                    .map_err(|e| Error::checkpoint(&model_path, e.to_string()))?;
+                member.scoring = member.model.valid();
+                let optimizer_path = self.dir.join(&optimizer_file);
+                member.optimizer = member
+                    .optimizer
+                    .clone()
+                    .load(&optimizer_path)
+                    .map_err(|e| Error::checkpoint(&optimizer_path, format!("corrupt: {e}")))?;
+            }
         }
         coach.wsp.steps = manifest.wsp_steps;
         coach.mlp.steps = manifest.mlp_steps;

@@ -12,13 +12,17 @@
 use crate::agent::state::AgentMode;
 use crate::checkpoint::Checkpoint;
 use crate::coach::baseline::{PREFIX_BASELINE_FOLDS, PREFIX_BASELINE_L2, grouped_cv_auc};
-use crate::coach::metrics::{ScenarioOutcomes, ScenarioPredictability, scenario_predictability};
+use crate::coach::metrics::{
+    ScenarioOutcomes, ScenarioPredictability, ScoredEpisodes, scenario_predictability,
+};
+use crate::coach::predictor::Coach;
 use crate::coach_eval::{coach_for, collect_episodes};
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::episode::EpisodeEnd;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// One episode of a predictability measurement, as CoachNet sees it: what a researcher needs to
 /// fit their own predictor of the prefix against the same labels.
@@ -38,6 +42,79 @@ pub struct PrefixEpisode {
     pub wsp: Option<f32>,
     /// CoachNet-MLP's p(fail) for the prefix, when a CoachNet scored it.
     pub mlp: Option<f32>,
+}
+
+/// Reads the episodes of a `predictability --episodes` file, one JSON object per line (blank
+/// lines skipped), naming the line of the first that does not parse.
+pub fn read_prefix_episodes(path: &Path) -> Result<Vec<PrefixEpisode>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, line)| !line.trim().is_empty())
+        .map(|(i, line)| {
+            serde_json::from_str(line).map_err(|e| Error::Serde {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "line {}: {e}; expected one episode of `coachnet predictability \
+                     --episodes` per line",
+                    i + 1
+                ),
+            })
+        })
+        .collect()
+}
+
+/// Both predictors of `coach` on the prefixes of stored episodes, with their labels: several
+/// CoachNets compared on the very same episodes, none run again. Refuses an episode whose
+/// prefix is not `[l][state size]` of this CoachNet, or holds a non-finite value.
+pub fn score_prefix_episodes(coach: &Coach, episodes: &[PrefixEpisode]) -> Result<ScoredEpisodes> {
+    let (l, s) = (coach.dims.prefix_len, coach.dims.state_dim);
+    let mut flat = Vec::with_capacity(episodes.len());
+    for (i, episode) in episodes.iter().enumerate() {
+        let what = |part: &str| format!("episode {} (scenario {}): {part}", i + 1, episode.seed);
+        if episode.phi.len() != l {
+            return Err(Error::Dimension {
+                what: what("phi steps"),
+                expected: l,
+                got: episode.phi.len(),
+            });
+        }
+        if episode.prefix.len() != l {
+            return Err(Error::Dimension {
+                what: what("prefix steps"),
+                expected: l,
+                got: episode.prefix.len(),
+            });
+        }
+        if let Some(row) = episode.prefix.iter().find(|row| row.len() != s) {
+            return Err(Error::Dimension {
+                what: what("prefix state"),
+                expected: s,
+                got: row.len(),
+            });
+        }
+        let states: Vec<f32> = episode.prefix.concat();
+        if states.iter().chain(&episode.phi).any(|x| !x.is_finite()) {
+            return Err(Error::NonFinite(what("prefix or phi")));
+        }
+        flat.push(states);
+    }
+    let prefixes: Vec<(&[f32], &[f32])> = flat
+        .iter()
+        .zip(episodes)
+        .map(|(states, episode)| (states.as_slice(), episode.phi.as_slice()))
+        .collect();
+    let predict = |kind| {
+        prefixes
+            .chunks(256)
+            .flat_map(|chunk| coach.predict(kind, chunk))
+            .collect()
+    };
+    Ok(ScoredEpisodes {
+        wsp: predict(crate::config::CoachKind::Wsp),
+        mlp: predict(crate::config::CoachKind::Mlp),
+        labels: episodes.iter().map(|e| e.failed).collect(),
+    })
 }
 
 /// Runs the agent of `checkpoint` `repeats` times on each seed, learning nothing, and measures

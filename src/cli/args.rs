@@ -167,6 +167,11 @@ pub(crate) struct CoachEvalArgs {
     /// Take CoachNet from this checkpoint instead (to score an earlier agent version).
     #[arg(long)]
     pub(crate) coach: Option<PathBuf>,
+    /// Score the episodes of this file (written by `predictability --episodes` for this
+    /// checkpoint's agent) instead of running new ones, so that several CoachNets are compared
+    /// on the very same episodes.
+    #[arg(long, conflicts_with_all = ["seeds", "n_envs"])]
+    pub(crate) episodes: Option<PathBuf>,
 }
 
 #[derive(Args)]

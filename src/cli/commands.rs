@@ -12,7 +12,7 @@ use crate::cli::args::{
     TrainArgs, parse_seeds,
 };
 use crate::coach::metrics::{CoachEvalReport, to_markdown};
-use crate::coach_eval::coach_eval;
+use crate::coach_eval::{coach_eval, coach_for};
 use crate::coach_retrain::retrain_coach;
 use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
@@ -22,7 +22,7 @@ use crate::experiment::slurm::write_slurm_scripts;
 use crate::experiment::{self, JobContext, JobOutcome, Processes};
 use crate::interrupt;
 use crate::policy_import::{ExternalPolicy, export_policy, import_policy};
-use crate::predictability::measure_predictability;
+use crate::predictability::{measure_predictability, read_prefix_episodes, score_prefix_episodes};
 use crate::registry::EnvRegistry;
 use crate::replay;
 use crate::report::curves::{CurveRun, write_curves};
@@ -283,7 +283,10 @@ fn create_before_work(path: Option<&std::path::Path>) -> Result<Option<std::fs::
 pub(crate) fn run_coach_eval(registry: &EnvRegistry, args: CoachEvalArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
     let markdown_file = create_before_work(args.markdown.as_deref())?;
-    let report = held_out_quality(registry, &args, &seeds);
+    let report = match &args.episodes {
+        Some(path) => stored_episode_quality(&args, path),
+        None => held_out_quality(registry, &args, &seeds),
+    };
     if let (Err(_), Some(path)) = (&report, &args.markdown) {
         let _ = std::fs::remove_file(path);
     }
@@ -317,6 +320,21 @@ fn held_out_quality(
         args.n_envs,
         PhysicsSettings::from_config(&checkpoint.config.physics),
     )?)
+}
+
+/// `coach-eval --episodes`: Table 1 of the CoachNet of `--coach` (or the checkpoint's) on the
+/// stored episodes of the checkpoint's agent.
+fn stored_episode_quality(args: &CoachEvalArgs, path: &std::path::Path) -> Result<CoachEvalReport> {
+    let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let coach_checkpoint = load_with_coach(args.coach.as_ref().unwrap_or(&args.checkpoint))?;
+    let coach = coach_for(&checkpoint, &coach_checkpoint)?;
+    let episodes = read_prefix_episodes(path)?;
+    anyhow::ensure!(
+        !episodes.is_empty(),
+        "{} holds no episodes; write some with `coachnet predictability --episodes`",
+        path.display()
+    );
+    Ok(score_prefix_episodes(&coach, &episodes)?.report(coach.dims.horizon))
 }
 
 /// A checkpoint that holds CoachNet, or an error that says where to find one.

@@ -26,28 +26,33 @@ use crate::rl::normalize::RunningMeanStd;
 use crate::rl::policy::to_vec1;
 use crate::seed::splitmix64;
 
-/// One predictor with its optimiser.
-pub struct Predictor {
+/// One network of a predictor, with its optimiser.
+pub struct Member {
     /// The model on the autodiff device.
     pub model: CoachModel,
     /// Snapshot for scoring (no autodiff graph).
     pub scoring: CoachModel,
     /// Adam.
     pub optimizer: ModuleOptimizer,
-    /// Minibatch steps taken.
-    pub steps: u64,
 }
 
-impl Predictor {
+impl Member {
     fn new(model: CoachModel) -> Self {
         let scoring = model.valid();
-        Predictor {
+        Member {
             model,
             scoring,
             optimizer: AdamConfig::new().with_epsilon(1e-8).init(),
-            steps: 0,
         }
     }
+}
+
+/// One predictor (WSP or MLP): `coach.ensemble` networks whose p(fail) is averaged.
+pub struct Predictor {
+    /// The networks, at least one.
+    pub members: Vec<Member>,
+    /// Minibatch steps taken (by each member).
+    pub steps: u64,
 }
 
 /// Mean losses of a training pass.
@@ -108,27 +113,38 @@ impl Coach {
         };
         let device = Device::flex().autodiff();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(splitmix64(seed ^ 0xc0ac));
-        let wsp = CoachModel::new(
-            CoachKind::Wsp,
-            dims,
-            &config.wsp_lstm,
-            &config.wsp_classifier,
-            &mut rng,
-            &device,
-        );
-        let mlp = CoachModel::new(
-            CoachKind::Mlp,
-            dims,
-            &[],
-            &config.mlp_hidden,
-            &mut rng,
-            &device,
-        );
+        // Member by member, WSP then MLP, so that the first members are drawn as the single
+        // networks of `ensemble = 1` are.
+        let (mut wsp, mut mlp) = (Vec::new(), Vec::new());
+        for _ in 0..config.ensemble.max(1) {
+            wsp.push(Member::new(CoachModel::new(
+                CoachKind::Wsp,
+                dims,
+                &config.wsp_lstm,
+                &config.wsp_classifier,
+                &mut rng,
+                &device,
+            )));
+            mlp.push(Member::new(CoachModel::new(
+                CoachKind::Mlp,
+                dims,
+                &[],
+                &config.mlp_hidden,
+                &mut rng,
+                &device,
+            )));
+        }
         Ok(Coach {
             config: config.clone(),
             dims,
-            wsp: Predictor::new(wsp),
-            mlp: Predictor::new(mlp),
+            wsp: Predictor {
+                members: wsp,
+                steps: 0,
+            },
+            mlp: Predictor {
+                members: mlp,
+                steps: 0,
+            },
             dataset: CoachDataset::new(config.capacity, config.horizon, state_dim),
             state_stats: RunningMeanStd::new(state_dim),
             rng,
@@ -170,10 +186,30 @@ impl Coach {
         out
     }
 
-    /// p(fail) for each prefix: `states` are `[l * S]` raw states, `phi` `[l]`.
+    /// p(fail) for each prefix: `states` are `[l * S]` raw states, `phi` `[l]`. The mean over
+    /// the predictor's members.
     pub fn predict(&self, kind: CoachKind, prefixes: &[(&[f32], &[f32])]) -> Vec<f32> {
+        let per_member = self.member_predictions(kind, prefixes);
+        let n = per_member.len() as f32;
+        let mut mean = vec![0.0f32; prefixes.len()];
+        for member in per_member {
+            for (sum, p) in mean.iter_mut().zip(member) {
+                *sum += p;
+            }
+        }
+        mean.iter_mut().for_each(|p| *p /= n);
+        mean
+    }
+
+    /// Each member's p(fail) for each prefix, `[members][prefixes]`.
+    pub fn member_predictions(
+        &self,
+        kind: CoachKind,
+        prefixes: &[(&[f32], &[f32])],
+    ) -> Vec<Vec<f32>> {
+        let members = &self.predictor(kind).members;
         if prefixes.is_empty() {
-            return Vec::new();
+            return vec![Vec::new(); members.len()];
         }
         let (l, s) = (self.dims.prefix_len, self.dims.state_dim);
         let mut states = Vec::with_capacity(prefixes.len() * l * s);
@@ -184,11 +220,15 @@ impl Coach {
         }
         let b = prefixes.len();
         let d = &self.scoring_device;
-        let out = self.predictor(kind).scoring.forward(
-            Tensor::from_data(TensorData::new(states, [b, l, s]), d),
-            Tensor::from_data(TensorData::new(phi, [b, l]), d),
-        );
-        to_vec1(sigmoid(out.logits))
+        let states = Tensor::from_data(TensorData::new(states, [b, l, s]), d);
+        let phi = Tensor::from_data(TensorData::new(phi, [b, l]), d);
+        members
+            .iter()
+            .map(|member| {
+                let out = member.scoring.forward(states.clone(), phi.clone());
+                to_vec1(sigmoid(out.logits))
+            })
+            .collect()
     }
 
     /// p(fail) for stored-format records (their prefixes).
@@ -213,12 +253,37 @@ impl Coach {
         }
     }
 
-    /// `steps` minibatch steps of `kind` on recency-weighted, failure-balanced batches.
+    /// `steps` minibatch steps of `kind` on recency-weighted, failure-balanced batches, for each
+    /// member in turn at every step, each on a batch of its own. The losses are the means over
+    /// members and steps.
     pub fn train(&mut self, kind: CoachKind, steps: usize) -> Result<CoachTrainStats> {
         let mut stats = CoachTrainStats::default();
         if self.dataset.is_empty() || steps == 0 {
             return Ok(stats);
         }
+        let members = self.predictor(kind).members.len();
+        for _ in 0..steps {
+            for member in 0..members {
+                let (loss, mse, bce) = self.minibatch_step(kind, member)?;
+                stats.loss += loss;
+                stats.mse += mse;
+                stats.bce += bce;
+            }
+            self.predictor_mut(kind).steps += 1;
+            stats.steps += 1;
+        }
+        for member in &mut self.predictor_mut(kind).members {
+            member.scoring = member.model.valid();
+        }
+        let k = (stats.steps * members).max(1) as f32;
+        stats.loss /= k;
+        stats.mse /= k;
+        stats.bce /= k;
+        Ok(stats)
+    }
+
+    /// One Adam step of `kind`'s `member` on a freshly drawn batch: its `(loss, mse, bce)`.
+    fn minibatch_step(&mut self, kind: CoachKind, member: usize) -> Result<(f32, f32, f32)> {
         let (l, s, h) = (self.dims.prefix_len, self.dims.state_dim, self.dims.horizon);
         let predicted_steps = self.dims.predicted_steps();
         let p = predicted_steps.len();
@@ -228,54 +293,42 @@ impl Coach {
             max_failure_share: self.config.max_failure_share,
             age_bins: self.config.age_bins,
         };
-        let batch = self.config.batch_size;
-        for _ in 0..steps {
-            let indices = self.dataset.sample(batch, &settings, &mut self.rng);
-            let b = indices.len();
-            let mut prefix = Vec::with_capacity(b * l * s);
-            let mut phi = Vec::with_capacity(b * l);
-            let mut target = Vec::with_capacity(b * p * s);
-            let mut labels = Vec::with_capacity(b);
-            for &i in &indices {
-                let r = &self.dataset.records[i];
-                let normalized = self.normalize_rows(&r.states, h, r.length);
-                prefix.extend_from_slice(&normalized[..l * s]);
-                for &t in &predicted_steps {
-                    target.extend_from_slice(&normalized[t * s..(t + 1) * s]);
-                }
-                phi.extend_from_slice(&r.phi[..l]);
-                labels.push(if r.failed { 1.0 } else { 0.0 });
+        let indices = self
+            .dataset
+            .sample(self.config.batch_size, &settings, &mut self.rng);
+        let b = indices.len();
+        let mut prefix = Vec::with_capacity(b * l * s);
+        let mut phi = Vec::with_capacity(b * l);
+        let mut target = Vec::with_capacity(b * p * s);
+        let mut labels = Vec::with_capacity(b);
+        for &i in &indices {
+            let r = &self.dataset.records[i];
+            let normalized = self.normalize_rows(&r.states, h, r.length);
+            prefix.extend_from_slice(&normalized[..l * s]);
+            for &t in &predicted_steps {
+                target.extend_from_slice(&normalized[t * s..(t + 1) * s]);
             }
-            let d = self.device.clone();
-            let (k1, k2, lr) = (self.config.k1, self.config.k2, self.config.learning_rate);
-            let predictor = self.predictor_mut(kind);
-            let output = predictor.model.forward(
-                Tensor::from_data(TensorData::new(prefix, [b, l, s]), &d),
-                Tensor::from_data(TensorData::new(phi, [b, l]), &d),
-            );
-            let targets = (kind == CoachKind::Wsp)
-                .then(|| Tensor::from_data(TensorData::new(target, [b, p, s]), &d));
-            let labels = Tensor::from_data(TensorData::new(labels, [b]), &d);
-            let (loss, mse, bce) = coach_loss(output, targets, labels, k1, k2);
-            let value: f32 = loss.clone().into_scalar();
-            if !value.is_finite() {
-                return Err(Error::NonFinite(format!("CoachNet-{} loss", kind.name())));
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &predictor.model);
-            predictor.model = predictor.optimizer.step(lr, predictor.model.clone(), grads);
-            predictor.steps += 1;
-            stats.loss += value;
-            stats.mse += mse.into_scalar::<f32>();
-            stats.bce += bce.into_scalar::<f32>();
-            stats.steps += 1;
+            phi.extend_from_slice(&r.phi[..l]);
+            labels.push(if r.failed { 1.0 } else { 0.0 });
         }
-        let predictor = self.predictor_mut(kind);
-        predictor.scoring = predictor.model.valid();
-        let k = stats.steps.max(1) as f32;
-        stats.loss /= k;
-        stats.mse /= k;
-        stats.bce /= k;
-        Ok(stats)
+        let d = self.device.clone();
+        let (k1, k2, lr) = (self.config.k1, self.config.k2, self.config.learning_rate);
+        let member = &mut self.predictor_mut(kind).members[member];
+        let output = member.model.forward(
+            Tensor::from_data(TensorData::new(prefix, [b, l, s]), &d),
+            Tensor::from_data(TensorData::new(phi, [b, l]), &d),
+        );
+        let targets = (kind == CoachKind::Wsp)
+            .then(|| Tensor::from_data(TensorData::new(target, [b, p, s]), &d));
+        let labels = Tensor::from_data(TensorData::new(labels, [b]), &d);
+        let (loss, mse, bce) = coach_loss(output, targets, labels, k1, k2);
+        let value: f32 = loss.clone().into_scalar();
+        if !value.is_finite() {
+            return Err(Error::NonFinite(format!("CoachNet-{} loss", kind.name())));
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &member.model);
+        member.model = member.optimizer.step(lr, member.model.clone(), grads);
+        Ok((value, mse.into_scalar::<f32>(), bce.into_scalar::<f32>()))
     }
 
     /// The BCE of `kind` on `records`, without training (for tests and reports).
@@ -367,6 +420,46 @@ mod tests {
                 / held_out.len() as f32;
             assert!(accuracy > 0.85, "{}: accuracy {accuracy}", kind.name());
         }
+    }
+
+    /// p(fail) of an ensemble is the plain mean of its members' (hand-computed here from each
+    /// member's own output), its members start apart, and its first member starts as the single
+    /// network of the same seed, so `ensemble = 1` draws what it drew before the key existed.
+    #[test]
+    fn an_ensemble_scores_the_mean_of_its_independent_members() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+        let records = synthetic(40, &mut rng);
+        let (l, s) = (4, 3);
+        let prefixes: Vec<(&[f32], &[f32])> = records
+            .iter()
+            .map(|r| (&r.states[..l * s], &r.phi[..l]))
+            .collect();
+        let single = small_coach();
+        let mut config = single.config.clone();
+        config.ensemble = 3;
+        let mut ensemble = Coach::new(&config, 3, 4, 5).unwrap();
+        for record in &records {
+            ensemble.add_record(record.clone());
+        }
+        let mut single = single;
+        for record in &records {
+            single.add_record(record.clone());
+        }
+        for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+            let members = ensemble.member_predictions(kind, &prefixes);
+            assert_eq!(members.len(), 3);
+            assert_eq!(members[0], single.predict(kind, &prefixes), "{kind:?}");
+            assert_ne!(members[0], members[1], "{kind:?}");
+            let mean = ensemble.predict(kind, &prefixes);
+            for (i, p) in mean.iter().enumerate() {
+                let hand = (members[0][i] + members[1][i] + members[2][i]) / 3.0;
+                assert!((p - hand).abs() < 1e-7, "{kind:?} {i}: {p} against {hand}");
+            }
+        }
+        let stats = ensemble.train(CoachKind::Mlp, 3).unwrap();
+        assert_eq!((stats.steps, ensemble.mlp.steps), (3, 3));
+        let trained = ensemble.member_predictions(CoachKind::Mlp, &prefixes);
+        assert_ne!(trained[1], trained[2]);
     }
 
     #[test]

@@ -220,17 +220,21 @@ mod tests {
     use super::*;
 
     /// A checkpoint stores CoachNet's settings as JSON (`coach.json`); one written before
-    /// `coach.age_bins` existed still loads, with the batch-wide failure share it was trained
-    /// with.
+    /// `coach.age_bins` or `coach.ensemble` existed still loads, with the batch-wide failure
+    /// share and the single network per predictor it was trained with.
     #[test]
-    fn a_stored_coach_config_without_age_bins_reads_one() {
+    fn a_stored_coach_config_without_later_keys_reads_their_old_behaviour() {
         let mut config = Config::default().coach;
         config.age_bins = 5;
+        config.ensemble = 3;
         let mut stored = serde_json::to_value(&config).unwrap();
-        stored.as_object_mut().unwrap().remove("age_bins").unwrap();
+        for key in ["age_bins", "ensemble"] {
+            stored.as_object_mut().unwrap().remove(key).unwrap();
+        }
         let read: crate::config::CoachConfig = serde_json::from_value(stored).unwrap();
-        assert_eq!(read.age_bins, 1);
+        assert_eq!((read.age_bins, read.ensemble), (1, 1));
         config.age_bins = 1;
+        config.ensemble = 1;
         assert_eq!(read, config);
     }
 

@@ -98,10 +98,22 @@ pub struct CoachConfig {
     /// Checkpoints written before the key existed read it as 1.
     #[serde(default = "one_age_bin")]
     pub age_bins: usize,
+    /// Networks per predictor, each initialised from its own draws and trained on its own
+    /// minibatches; p(fail) is their mean. One network's ranking of the scenarios of one agent
+    /// version carries the accidents of its initialisation and batches, which a mean over
+    /// independent members averages out. Training and scoring cost grow in proportion.
+    /// Checkpoints written before the key existed read it as 1.
+    #[serde(default = "one_member")]
+    pub ensemble: usize,
 }
 
 /// `coach.age_bins` where a stored config predates it: the failure share over the whole batch.
 fn one_age_bin() -> usize {
+    1
+}
+
+/// `coach.ensemble` where a stored config predates it: one network per predictor.
+fn one_member() -> usize {
     1
 }
 
@@ -387,6 +399,7 @@ impl Default for Config {
                 min_failure_share: 0.3,
                 max_failure_share: 0.7,
                 age_bins: 1,
+                ensemble: 1,
             },
             experiment: ExperimentConfig {
                 stage1_max_steps: 1_000_000,

@@ -131,6 +131,7 @@ impl Config {
             1.0,
         )?;
         int_range("coach.age_bins", c.age_bins as u64, 1, 1_000)?;
+        int_range("coach.ensemble", c.ensemble as u64, 1, 64)?;
         let e = &self.experiment;
         int_range(
             "experiment.stage1_max_steps",

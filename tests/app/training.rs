@@ -6,6 +6,7 @@ use coachnet::checkpoint;
 use coachnet::config::{CoachKind, Config};
 use coachnet::error::Error;
 use coachnet::eval::evaluate_checkpoint;
+use coachnet::predictability::PrefixEpisode;
 use coachnet::registry::builtin;
 use coachnet::replay::replay;
 use coachnet::stats::{Contrast, Interval, seeds_to_resolve};
@@ -791,6 +792,44 @@ fn predictability_counts_every_repeat_and_is_reproducible() {
         (None, 0) => {}
         other => panic!("the table's mean on failed episodes and the failures disagree: {other:?}"),
     }
+    // Stored episodes, read back from their file, score as they scored when they ran, and an
+    // episode that does not fit the CoachNet is refused with what is wrong.
+    let file = temp_dir("prefix-episodes");
+    std::fs::create_dir_all(&*file).unwrap();
+    let file = file.join("episodes.jsonl");
+    let lines: Vec<String> = episodes
+        .iter()
+        .map(|e| serde_json::to_string(e).unwrap())
+        .collect();
+    std::fs::write(&file, lines.join("\n") + "\n").unwrap();
+    let read = coachnet::predictability::read_prefix_episodes(&file).unwrap();
+    assert_eq!(read, episodes);
+    let coach = stage1.to_coach(stage1.config.seed).unwrap();
+    let rescored = coachnet::predictability::score_prefix_episodes(&coach, &read).unwrap();
+    let stored = |p: fn(&PrefixEpisode) -> Option<f32>| -> Vec<f32> {
+        episodes.iter().map(|e| p(e).unwrap()).collect()
+    };
+    assert_eq!(rescored.wsp, stored(|e| e.wsp));
+    assert_eq!(rescored.mlp, stored(|e| e.mlp));
+    assert_eq!(
+        rescored.labels,
+        episodes.iter().map(|e| e.failed).collect::<Vec<_>>()
+    );
+    let mut short = read.clone();
+    short[1].prefix[0].pop();
+    let err = coachnet::predictability::score_prefix_episodes(&coach, &short)
+        .expect_err("a short state is refused")
+        .to_string();
+    assert!(
+        err.contains("episode 2") && err.contains("prefix state"),
+        "{err}"
+    );
+    std::fs::write(&file, format!("{}\n{{\"seed\": 7}}\n", lines[0])).unwrap();
+    let err = coachnet::predictability::read_prefix_episodes(&file)
+        .expect_err("a truncated line is refused")
+        .to_string();
+    assert!(err.contains("line 2"), "{err}");
+
     let deterministic = measure(AgentMode::Evaluate);
     assert!(
         deterministic
@@ -873,6 +912,84 @@ fn coach_train_gives_stage_ones_coachnet_again_and_takes_changed_settings() {
             .unwrap()
             .predict_records(CoachKind::Wsp, &records),
         original.predict_records(CoachKind::Wsp, &records)
+    );
+
+    // An ensemble: its members in their own files, scored as their mean; a checkpoint that
+    // lost one member's file is refused, naming the file.
+    let res = run(&path("ensemble"), &["coach.ensemble=3"]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let ensemble = checkpoint::load(&path("ensemble")).unwrap();
+    let coach = ensemble.to_coach(1).unwrap();
+    let (l, s) = (coach.dims.prefix_len, coach.dims.state_dim);
+    let prefixes: Vec<(&[f32], &[f32])> = records
+        .iter()
+        .map(|r| (&r.states[..l * s], &r.phi[..l]))
+        .collect();
+    for kind in [CoachKind::Wsp, CoachKind::Mlp] {
+        let members = coach.member_predictions(kind, &prefixes);
+        assert_eq!(members.len(), 3, "{kind:?}");
+        let mean = coach.predict(kind, &prefixes);
+        for (i, p) in mean.iter().enumerate() {
+            let hand = members.iter().map(|m| m[i]).sum::<f32>() / 3.0;
+            assert!((p - hand).abs() < 1e-6, "{kind:?} {i}: {p} against {hand}");
+        }
+    }
+    // `coach-eval --episodes` scores stored episodes with it, none run again.
+    let episodes_file = path("store.jsonl");
+    let lines: Vec<String> = records
+        .iter()
+        .map(|r| {
+            serde_json::to_string(&PrefixEpisode {
+                seed: r.seed,
+                length: r.length,
+                failed: r.failed,
+                phi: r.phi[..l].to_vec(),
+                prefix: r.states[..l * s].chunks(s).map(<[f32]>::to_vec).collect(),
+                wsp: None,
+                mlp: None,
+            })
+            .unwrap()
+        })
+        .collect();
+    std::fs::write(&episodes_file, lines.join("\n")).unwrap();
+    let res = coachnet(&[
+        "coach-eval",
+        "--checkpoint",
+        stage1.to_str().unwrap(),
+        "--coach",
+        path("ensemble").to_str().unwrap(),
+        "--episodes",
+        episodes_file.to_str().unwrap(),
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let table: Value = serde_json::from_slice(&res.stdout).unwrap();
+    let expected = coachnet::coach::metrics::ScoredEpisodes {
+        wsp: coach.predict(CoachKind::Wsp, &prefixes),
+        mlp: coach.predict(CoachKind::Mlp, &prefixes),
+        labels: records.iter().map(|r| r.failed).collect(),
+    }
+    .report(coach.dims.horizon);
+    assert_eq!(table["episodes"], records.len());
+    assert_eq!(table["wsp"]["brier"], serde_json::json!(expected.wsp.brier));
+    assert_eq!(table["mlp"]["auc"], serde_json::json!(expected.mlp.auc));
+    std::fs::remove_file(ensemble.dir.join("coach_wsp_2.bpk")).unwrap();
+    let err = checkpoint::load(&path("ensemble"))
+        .unwrap()
+        .to_coach(1)
+        .err()
+        .expect("a missing member is refused")
+        .to_string();
+    assert!(
+        err.contains("coach_wsp_2.bpk") && err.contains("coach.ensemble = 3"),
+        "{err}"
     );
 
     fails_saying(
