@@ -17,6 +17,7 @@ use crate::coach::metrics::{
 };
 use crate::coach::predictor::Coach;
 use crate::coach_eval::{coach_for, collect_episodes};
+use crate::config::CoachKind;
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
 use crate::episode::EpisodeEnd;
@@ -104,15 +105,9 @@ pub fn score_prefix_episodes(coach: &Coach, episodes: &[PrefixEpisode]) -> Resul
         .zip(episodes)
         .map(|(states, episode)| (states.as_slice(), episode.phi.as_slice()))
         .collect();
-    let predict = |kind| {
-        prefixes
-            .chunks(256)
-            .flat_map(|chunk| coach.predict(kind, chunk))
-            .collect()
-    };
     Ok(ScoredEpisodes {
-        wsp: predict(crate::config::CoachKind::Wsp),
-        mlp: predict(crate::config::CoachKind::Mlp),
+        wsp: coach.predict_all(CoachKind::Wsp, &prefixes),
+        mlp: coach.predict_all(CoachKind::Mlp, &prefixes),
         labels: episodes.iter().map(|e| e.failed).collect(),
     })
 }

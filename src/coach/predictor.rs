@@ -231,6 +231,15 @@ impl Coach {
             .collect()
     }
 
+    /// p(fail) for any number of prefixes, scored 256 at a time so that the scoring tensors stay
+    /// small however many there are.
+    pub fn predict_all(&self, kind: CoachKind, prefixes: &[(&[f32], &[f32])]) -> Vec<f32> {
+        prefixes
+            .chunks(256)
+            .flat_map(|chunk| self.predict(kind, chunk))
+            .collect()
+    }
+
     /// p(fail) for stored-format records (their prefixes).
     pub fn predict_records(&self, kind: CoachKind, records: &[EpisodeRecord]) -> Vec<f32> {
         let (l, s) = (self.dims.prefix_len, self.dims.state_dim);
@@ -238,10 +247,7 @@ impl Coach {
             .iter()
             .map(|r| (&r.states[..l * s], &r.phi[..l]))
             .collect();
-        prefixes
-            .chunks(256)
-            .flat_map(|chunk| self.predict(kind, chunk))
-            .collect()
+        self.predict_all(kind, &prefixes)
     }
 
     /// Both predictors' p(fail) on `records`, with their labels: the input of Table 1.
@@ -262,9 +268,17 @@ impl Coach {
             return Ok(stats);
         }
         let members = self.predictor(kind).members.len();
+        let predicted_steps = self.dims.predicted_steps();
+        let settings = SamplingSettings {
+            recency_half_life: self.config.recency_half_life,
+            min_failure_share: self.config.min_failure_share,
+            max_failure_share: self.config.max_failure_share,
+            age_bins: self.config.age_bins,
+        };
         for _ in 0..steps {
             for member in 0..members {
-                let (loss, mse, bce) = self.minibatch_step(kind, member)?;
+                let (loss, mse, bce) =
+                    self.minibatch_step(kind, member, &settings, &predicted_steps)?;
                 stats.loss += loss;
                 stats.mse += mse;
                 stats.bce += bce;
@@ -282,20 +296,20 @@ impl Coach {
         Ok(stats)
     }
 
-    /// One Adam step of `kind`'s `member` on a freshly drawn batch: its `(loss, mse, bce)`.
-    fn minibatch_step(&mut self, kind: CoachKind, member: usize) -> Result<(f32, f32, f32)> {
+    /// One Adam step of `kind`'s `member` on a batch freshly drawn under `settings`, WSP's
+    /// targets at `predicted_steps`: its `(loss, mse, bce)`.
+    fn minibatch_step(
+        &mut self,
+        kind: CoachKind,
+        member: usize,
+        settings: &SamplingSettings,
+        predicted_steps: &[usize],
+    ) -> Result<(f32, f32, f32)> {
         let (l, s, h) = (self.dims.prefix_len, self.dims.state_dim, self.dims.horizon);
-        let predicted_steps = self.dims.predicted_steps();
         let p = predicted_steps.len();
-        let settings = SamplingSettings {
-            recency_half_life: self.config.recency_half_life,
-            min_failure_share: self.config.min_failure_share,
-            max_failure_share: self.config.max_failure_share,
-            age_bins: self.config.age_bins,
-        };
         let indices = self
             .dataset
-            .sample(self.config.batch_size, &settings, &mut self.rng);
+            .sample(self.config.batch_size, settings, &mut self.rng);
         let b = indices.len();
         let mut prefix = Vec::with_capacity(b * l * s);
         let mut phi = Vec::with_capacity(b * l);
@@ -305,7 +319,7 @@ impl Coach {
             let r = &self.dataset.records[i];
             let normalized = self.normalize_rows(&r.states, h, r.length);
             prefix.extend_from_slice(&normalized[..l * s]);
-            for &t in &predicted_steps {
+            for &t in predicted_steps {
                 target.extend_from_slice(&normalized[t * s..(t + 1) * s]);
             }
             phi.extend_from_slice(&r.phi[..l]);
