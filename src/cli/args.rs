@@ -60,6 +60,9 @@ pub(crate) enum Command {
     /// How much of an agent's failure within H its scenario decides: the bound on what any
     /// predictor of the prefix, CoachNet included, can rank. Prints JSON.
     Predictability(PredictabilityArgs),
+    /// What each scenario seed draws (joint offsets, terrain, pushes, initial velocity, dynamics)
+    /// under a config's `[scenario]`, one JSON object per line, without simulating anything.
+    Scenarios(ScenariosArgs),
 }
 
 #[derive(Args)]
@@ -362,6 +365,19 @@ pub(crate) struct ConfigArgs {
     /// List the presets instead.
     #[arg(long)]
     pub(crate) list: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct ScenariosArgs {
+    /// A preset name or a TOML file (a run's or checkpoint's `config.toml` too).
+    #[arg(long, default_value = DEFAULT_PRESET)]
+    pub(crate) config: String,
+    /// Override a config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+    /// Scenario seeds, e.g. `7000000..7000400`.
+    #[arg(long)]
+    pub(crate) seeds: String,
 }
 
 /// A count of at least `min`: instances, episodes, threads, steps, repeats (a scenario's failure

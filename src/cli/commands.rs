@@ -2,20 +2,23 @@
 //! runs the job through the drivers and prints its result.
 
 use anyhow::{Context, Result, bail};
+use std::io::Write;
 
 use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
 use crate::cli::args::{
     BenchArgs, CoachEvalArgs, CoachTrainArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs,
-    ExportArgs, ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, SlurmArgs,
-    TrainArgs, parse_seeds,
+    ExportArgs, ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, ScenariosArgs,
+    SlurmArgs, TrainArgs, parse_seeds,
 };
 use crate::coach::metrics::{CoachEvalReport, to_markdown};
 use crate::coach_eval::{coach_eval, coach_for};
 use crate::coach_retrain::retrain_coach;
 use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
+use crate::envs::locomotion::env::Locomotion;
+use crate::envs::locomotion::robot::builtin_robot;
 use crate::error::Error;
 use crate::eval::{EvalReport, evaluate};
 use crate::experiment::slurm::write_slurm_scripts;
@@ -295,7 +298,6 @@ pub(crate) fn run_coach_eval(registry: &EnvRegistry, args: CoachEvalArgs) -> Res
     eprintln!("{markdown}");
     println!("{}", serde_json::to_string_pretty(&report)?);
     if let (Some(mut file), Some(path)) = (markdown_file, &args.markdown) {
-        use std::io::Write;
         file.write_all(markdown.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
@@ -407,7 +409,6 @@ pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArg
     }
     let (report, episodes) = measured?;
     if let (Some(file), Some(path)) = (episodes_file, &args.episodes) {
-        use std::io::Write;
         let mut out = std::io::BufWriter::new(file);
         for episode in &episodes {
             serde_json::to_writer(&mut out, episode)?;
@@ -709,5 +710,26 @@ pub(crate) fn run_config(args: ConfigArgs) -> Result<()> {
     }
     let config = Config::resolve(&args.config, &args.overrides)?;
     print!("{}", config.to_toml());
+    Ok(())
+}
+
+pub(crate) fn run_scenarios(args: ScenariosArgs) -> Result<()> {
+    let config = Config::resolve(&args.config, &args.overrides)
+        .with_context(|| format!("resolving config `{}`", args.config))?;
+    let seeds = parse_seeds(&args.seeds)?;
+    let robot = builtin_robot(&config.env.name).map_err(|_| {
+        anyhow::anyhow!(
+            "`{}` has no scenario families: `[scenario]` belongs to the locomotion envs \
+             (hopper, walker2d, halfcheetah)",
+            config.env.name
+        )
+    })?;
+    let env = Locomotion::with_scenario(robot, config.scenario.clone());
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for seed in seeds {
+        serde_json::to_writer(&mut out, &env.scenario_record(seed))?;
+        writeln!(out)?;
+    }
+    out.flush()?;
     Ok(())
 }

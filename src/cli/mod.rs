@@ -23,8 +23,8 @@ use clap::Parser;
 use crate::cli::args::{Cli, Command, ExperimentArgs};
 use crate::cli::commands::{
     run_bench, run_coach_eval, run_coach_train, run_config, run_curves, run_eval, run_experiment,
-    run_export, run_import, run_job, run_predictability, run_replay, run_report, run_slurm,
-    run_train,
+    run_export, run_import, run_job, run_predictability, run_replay, run_report, run_scenarios,
+    run_slurm, run_train,
 };
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
@@ -80,5 +80,6 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Export(args)) => run_export(registry, args),
         Some(Command::Replay(args)) => run_replay(registry, args),
         Some(Command::Predictability(args)) => run_predictability(registry, args),
+        Some(Command::Scenarios(args)) => run_scenarios(args),
     }
 }

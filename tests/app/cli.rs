@@ -435,3 +435,46 @@ fn an_exported_policy_imports_back_and_evaluates_the_same() {
     refused(no_time.to_string(), "5 inputs, expected 4");
     refused("{\"env\": \"cartpole\"".into(), "not a policy file");
 }
+
+/// `scenarios` prints one JSON line per seed, in the seeds' order, the same on every call, with
+/// the families of the config (none on the paper's reset), and refuses an env without them.
+#[test]
+fn scenarios_prints_each_seeds_draws_as_a_json_line() {
+    let lines = |config: &str, seeds: &str| -> Vec<serde_json::Value> {
+        let res = coachnet(&["scenarios", "--config", config, "--seeds", seeds]);
+        assert_succeeded(&res);
+        String::from_utf8(res.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let terrain = lines("hopper-terrain", "7000000..7000003,5");
+    let seeds: Vec<u64> = terrain
+        .iter()
+        .map(|r| r["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds, [7000000, 7000001, 7000002, 5]);
+    assert_eq!(terrain, lines("hopper-terrain", "7000000..7000003,5"));
+    for record in &terrain {
+        let blocks = record["terrain"]["blocks"].as_array().unwrap();
+        assert_eq!(blocks.len(), 6, "{record}");
+        let hard = record["terrain"]["hard"].as_bool().unwrap();
+        for block in blocks {
+            let h = block["height"].as_f64().unwrap();
+            let (lo, hi) = if hard { (0.10, 0.20) } else { (0.01, 0.04) };
+            assert!(h >= lo - 1e-6 && h <= hi + 1e-6, "{record}");
+        }
+        assert_eq!(record["joint_offsets"].as_array().unwrap().len(), 3);
+    }
+    let paper = lines("hopper", "7000000");
+    assert!(paper[0]["terrain"].is_null() && paper[0]["pushes"] == serde_json::json!([]));
+    // The joint offsets do not depend on the families: the same seed, the same reset.
+    assert_eq!(paper[0]["joint_offsets"], terrain[0]["joint_offsets"]);
+    let res = coachnet(&["scenarios", "--config", "smoke", "--seeds", "1"]);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success() && stderr.contains("cartpole") && stderr.contains("hopper"),
+        "{stderr}"
+    );
+}

@@ -46,8 +46,13 @@ fn every_family() -> ScenarioConfig {
     scenario
 }
 
-/// One finished episode with the terrain it ran on and the pushes it took.
-type Seen = (FinishedEpisode, Vec<(Vec3, Vec3)>, Vec<(u32, Vec3)>);
+/// One finished episode with the terrain it ran on, the pushes it took and its first observation.
+type Seen = (
+    FinishedEpisode,
+    Vec<(Vec3, Vec3)>,
+    Vec<(u32, Vec3)>,
+    Vec<f32>,
+);
 
 /// Runs `seeds` one after another on one instance, actions a function of (scenario, step).
 fn run_seeds(scenario: ScenarioConfig, seeds: &[u64]) -> Vec<Seen> {
@@ -63,7 +68,7 @@ fn run_seeds(scenario: ScenarioConfig, seeds: &[u64]) -> Vec<Seen> {
     .unwrap();
     app.update();
     let e = instances(&mut app)[0];
-    let (mut boxes, mut pushes) = (Vec::new(), Vec::new());
+    let (mut boxes, mut pushes, mut first) = (Vec::new(), Vec::new(), Vec::new());
     let mut seen = Vec::new();
     for _ in 0..5000 {
         let episode = app.world().get::<Episode>(e).unwrap().clone();
@@ -72,6 +77,7 @@ fn run_seeds(scenario: ScenarioConfig, seeds: &[u64]) -> Vec<Seen> {
         }
         if episode.step == 0 {
             boxes = app.world().get::<ScenarioMarks>(e).unwrap().boxes.clone();
+            first = app.world().get::<Observation>(e).unwrap().0.clone();
             pushes.clear();
         }
         let mut rng =
@@ -84,7 +90,12 @@ fn run_seeds(scenario: ScenarioConfig, seeds: &[u64]) -> Vec<Seen> {
         pushes.extend(marks.pushes.iter().map(|&(_, j)| (episode.step, j)));
         let log = &app.world().resource::<EpisodeLog>().finished;
         if log.len() > seen.len() {
-            seen.push((log[seen.len()].clone(), boxes.clone(), pushes.clone()));
+            seen.push((
+                log[seen.len()].clone(),
+                boxes.clone(),
+                pushes.clone(),
+                first.clone(),
+            ));
         }
     }
     seen
@@ -115,6 +126,56 @@ fn a_scenario_seed_gives_the_same_terrain_pushes_and_episode_every_time() {
     assert_eq!(
         fresh[0].0.episode_return.to_bits(),
         first.0.episode_return.to_bits()
+    );
+}
+
+/// `coachnet scenarios` writes `Locomotion::scenario_record`: what a reset on that seed set in a
+/// running App, read back from the App itself: the terrain boxes placed in the world, the pushes
+/// the torso took, and the joint positions of the first observation.
+#[test]
+fn a_scenario_record_is_what_the_reset_of_its_seed_set() {
+    use coachnet::envs::locomotion::measure::scaled_position;
+    let config = every_family();
+    let env = Locomotion::with_scenario(builtin_robot("hopper").unwrap(), config.clone());
+    let mut pushes_taken = 0;
+    for (seen, seed) in run_seeds(config, &[21, 34]).iter().zip([21, 34]) {
+        let (episode, boxes, pushes, first) = seen;
+        let record = env.scenario_record(seed);
+        assert_eq!((episode.seed, record.seed), (seed, seed));
+        let origin = Vec3::new(env.model.description.root_origin[0], 0.0, 0.0);
+        let blocks = &record.terrain.as_ref().unwrap().blocks;
+        assert_eq!(blocks.len(), boxes.len());
+        for (block, (centre, half)) in blocks.iter().zip(boxes) {
+            let (c, h) = block.center_and_half_size();
+            assert!(
+                (origin + c - *centre).length() < 1e-5,
+                "{block:?} at {centre}"
+            );
+            assert!((h - *half).length() < 1e-5, "{block:?}: {half}");
+        }
+        let taken: Vec<(u32, Vec3)> = record
+            .pushes
+            .iter()
+            .filter(|p| p.step < episode.length)
+            .map(|p| (p.step, Vec3::from_array(p.impulse)))
+            .collect();
+        assert_eq!(&taken, pushes, "seed {seed}");
+        pushes_taken += taken.len();
+        let joints = &env.model.actuated;
+        assert_eq!(record.joint_offsets.len(), joints.len());
+        for (k, (q, j)) in record.joint_offsets.iter().zip(joints).enumerate() {
+            let observed = first[8 + 2 * k];
+            assert!(
+                (scaled_position(*q, j.lower, j.upper) - observed).abs() < 1e-4,
+                "seed {seed}, joint {k}: offset {q} rad, observed {observed}"
+            );
+        }
+        assert_ne!(record.torso_velocity, [0.0; 3]);
+        assert_ne!(record.dynamics.mass, 1.0);
+    }
+    assert!(
+        pushes_taken > 0,
+        "no push was taken: the comparison says nothing"
     );
 }
 

@@ -13,7 +13,8 @@ use crate::envs::locomotion::measure::{
 use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, RobotModel};
 use crate::envs::locomotion::robot::RobotDescription;
 use crate::envs::locomotion::scenario::{
-    BLOCK_HALF_WIDTH, ScenarioDraw, draw_scenario, extra_observation_dim, height_scan,
+    BLOCK_HALF_WIDTH, ScenarioDraw, ScenarioRecord, draw_scenario, extra_observation_dim,
+    height_scan,
 };
 use crate::envs::systems::with_instance;
 use crate::error::{Error, Result};
@@ -40,6 +41,22 @@ impl Locomotion {
             model: RobotModel::new(description),
             scenario,
         }
+    }
+
+    /// The spread of the reset's joint offsets, rad: Roboschool's unless the init family widens it.
+    fn joint_spread(&self) -> f32 {
+        if self.scenario.init.enabled {
+            self.scenario.init.joint_spread
+        } else {
+            RESET_NOISE
+        }
+    }
+
+    /// What a reset on scenario `seed` sets, drawn as the reset draws it.
+    pub fn scenario_record(&self, seed: u64) -> ScenarioRecord {
+        let mut scenario = Scenario::new(seed);
+        let pose = reset_pose(&self.model, &mut scenario, self.joint_spread());
+        ScenarioRecord::new(seed, pose, draw_scenario(&self.scenario, &scenario))
     }
 }
 
@@ -413,12 +430,7 @@ impl Environment for Locomotion {
         obs: &mut [f32],
     ) -> Result<()> {
         let model = &self.model;
-        let spread = if self.scenario.init.enabled {
-            self.scenario.init.joint_spread
-        } else {
-            RESET_NOISE
-        };
-        let pose = reset_pose(model, scenario, spread);
+        let pose = reset_pose(model, scenario, self.joint_spread());
         let draw = draw_scenario(&self.scenario, scenario);
         place_robot(model, robot, &pose, draw.torso_velocity, physics)?;
         if let Some(layout) = &draw.terrain {

@@ -5,6 +5,7 @@
 use bevy::prelude::*;
 use rand::RngExt;
 use rand::rngs::Xoshiro256PlusPlus;
+use serde::Serialize;
 
 use crate::config::{DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig};
 use crate::seed::Scenario;
@@ -19,7 +20,7 @@ const DYNAMICS_STREAM: u64 = 4;
 pub const BLOCK_HALF_WIDTH: f32 = 1.0;
 
 /// One block of terrain, in metres along the path from the robot's start.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Block {
     /// Near edge, m ahead of the start.
     pub start: f32,
@@ -40,7 +41,7 @@ impl Block {
 }
 
 /// The terrain of one scenario.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TerrainLayout {
     /// Whether the scenario drew the hard heights.
     pub hard: bool,
@@ -148,7 +149,7 @@ pub fn draw_torso_velocity(config: &InitConfig, scenario: &Scenario) -> [f32; 3]
 }
 
 /// The dynamics of one scenario: scales of mass, friction and actuator torque (1 when off).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DynamicsScales {
     /// Scale of every body's mass.
     pub mass: f32,
@@ -213,6 +214,56 @@ pub fn draw_scenario(config: &ScenarioConfig, scenario: &Scenario) -> ScenarioDr
         } else {
             DynamicsScales::default()
         },
+    }
+}
+
+/// Everything one scenario seed sets at a reset, as data: what `coachnet scenarios` writes, one
+/// JSON object per seed, so that a scenario's features can be joined to how its episodes went
+/// (`predictability --episodes`) without simulating it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioRecord {
+    /// The scenario seed.
+    pub seed: u64,
+    /// Each actuated joint's initial position, rad, in the robot description's actuator order
+    /// (uniform in +/- the reset spread, clipped to the joint's range).
+    pub joint_offsets: Vec<f32>,
+    /// The terrain (`null` without the terrain family).
+    pub terrain: Option<TerrainLayout>,
+    /// The pushes, in the order of their steps (empty without the push family).
+    pub pushes: Vec<PushRecord>,
+    /// The torso's initial planar velocity `[forward m/s, up m/s, pitch rad/s]`.
+    pub torso_velocity: [f32; 3],
+    /// The dynamics scales (all 1 without the dynamics family).
+    pub dynamics: DynamicsScales,
+}
+
+/// One push of a [`ScenarioRecord`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PushRecord {
+    /// Control step at which it acts.
+    pub step: u32,
+    /// Impulse on the torso, N·s, world frame `[x forward, y, z up]`.
+    pub impulse: [f32; 3],
+}
+
+impl ScenarioRecord {
+    /// The record of `seed` from its joint offsets and its families' draws.
+    pub fn new(seed: u64, joint_offsets: Vec<f32>, draw: ScenarioDraw) -> Self {
+        ScenarioRecord {
+            seed,
+            joint_offsets,
+            terrain: draw.terrain,
+            pushes: draw
+                .pushes
+                .iter()
+                .map(|p| PushRecord {
+                    step: p.step,
+                    impulse: p.impulse.to_array(),
+                })
+                .collect(),
+            torso_velocity: draw.torso_velocity,
+            dynamics: draw.dynamics,
+        }
     }
 }
 
