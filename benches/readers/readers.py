@@ -12,7 +12,8 @@ feature set: `scenario` (the exact draws: hard flag, every block's start, length
 joint offsets, and any pushes, initial velocity and dynamics), `scan` (the first step's height
 scan, `--scan`), `prefix` (every state of the prefix). Scores are out of fold: 5 folds of whole
 scenarios, so a scenario's repeats are never on both sides. Totals weight each version by its
-(failed, successful) pairs, as coachnet's reports do.
+(failed, successful) pairs, as coachnet's reports do. With terrain, each version's failure rate
+on easy and on hard scenarios comes first, and the AUC of the hard flag alone.
 
 `--curve` instead holds out 200 scenarios of each file and fits on n of the others, n from 80
 up, three draws each: how the AUC grows with the scenarios a reader learns from.
@@ -80,9 +81,12 @@ def main():
     lo, hi = (int(v) for v in args.scan.split(":"))
     scan = slice(lo, hi)
     scenarios = {}
+    hard_of = {}
     for line in open(args.scenarios):
         record = json.loads(line)
         scenarios[record["seed"]] = scenario_features(record)
+        if record.get("terrain") is not None:
+            hard_of[record["seed"]] = record["terrain"]["hard"]
     totals = {}
     for path in args.episodes:
         y, groups, sets = load(path, scenarios, scan)
@@ -116,6 +120,13 @@ def main():
                 print(f"  {n:5d} training scenarios: " + ", ".join(cells), flush=True)
                 n *= 2
             continue
+        hard = np.array([hard_of.get(s) for s in groups])
+        if all(h is not None for h in hard) and len(set(hard)) == 2:
+            hard = hard.astype(bool)
+            head += (
+                f", failing {y[~hard].mean():.3f} of easy and {y[hard].mean():.3f} of hard"
+                f" terrain (the hard flag alone: AUC {roc_auc_score(y, hard):.3f})"
+            )
         weight = int(y.sum()) * int(len(y) - y.sum())
         cells = {"ceiling": ceiling} if ceiling is not None else {}
         for feature, x in sets.items():
