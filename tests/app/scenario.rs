@@ -143,7 +143,7 @@ fn a_scenario_record_is_what_the_reset_of_its_seed_set() {
         let record = env.scenario_record(seed);
         assert_eq!((episode.seed, record.seed), (seed, seed));
         let origin = Vec3::new(env.model.description.root_origin[0], 0.0, 0.0);
-        let blocks = &record.terrain.as_ref().unwrap().blocks;
+        let blocks = &record.draw.terrain.as_ref().unwrap().blocks;
         assert_eq!(blocks.len(), boxes.len());
         for (block, (centre, half)) in blocks.iter().zip(boxes) {
             let (c, h) = block.center_and_half_size();
@@ -154,10 +154,11 @@ fn a_scenario_record_is_what_the_reset_of_its_seed_set() {
             assert!((h - *half).length() < 1e-5, "{block:?}: {half}");
         }
         let taken: Vec<(u32, Vec3)> = record
+            .draw
             .pushes
             .iter()
             .filter(|p| p.step < episode.length)
-            .map(|p| (p.step, Vec3::from_array(p.impulse)))
+            .map(|p| (p.step, p.impulse))
             .collect();
         assert_eq!(&taken, pushes, "seed {seed}");
         pushes_taken += taken.len();
@@ -170,8 +171,8 @@ fn a_scenario_record_is_what_the_reset_of_its_seed_set() {
                 "seed {seed}, joint {k}: offset {q} rad, observed {observed}"
             );
         }
-        assert_ne!(record.torso_velocity, [0.0; 3]);
-        assert_ne!(record.dynamics.mass, 1.0);
+        assert_ne!(record.draw.torso_velocity, [0.0; 3]);
+        assert_ne!(record.draw.dynamics.mass, 1.0);
     }
     assert!(
         pushes_taken > 0,

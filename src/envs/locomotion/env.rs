@@ -56,7 +56,11 @@ impl Locomotion {
     pub fn scenario_record(&self, seed: u64) -> ScenarioRecord {
         let mut scenario = Scenario::new(seed);
         let pose = reset_pose(&self.model, &mut scenario, self.joint_spread());
-        ScenarioRecord::new(seed, pose, draw_scenario(&self.scenario, &scenario))
+        ScenarioRecord {
+            seed,
+            joint_offsets: pose,
+            draw: draw_scenario(&self.scenario, &scenario),
+        }
     }
 }
 

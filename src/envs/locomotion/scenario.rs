@@ -109,12 +109,17 @@ pub fn height_scan(layout: &TerrainLayout, config: &TerrainConfig, x: f32, out: 
 
 /// One push: at control step `step` of the episode, an impulse `impulse` (N·s, world frame) on
 /// the torso.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Push {
     /// Control step at which the push acts (during the step from `step` to `step + 1`).
     pub step: u32,
-    /// Impulse, N·s, in the x-z plane.
+    /// Impulse, N·s, in the x-z plane (as `[x, y, z]` in JSON).
+    #[serde(serialize_with = "vec3_as_array")]
     pub impulse: Vec3,
+}
+
+fn vec3_as_array<S: serde::Serializer>(v: &Vec3, serializer: S) -> Result<S::Ok, S::Error> {
+    v.to_array().serialize(serializer)
 }
 
 /// Draws a scenario's pushes, in the order of their steps.
@@ -180,7 +185,7 @@ pub fn draw_dynamics(config: &DynamicsConfig, scenario: &Scenario) -> DynamicsSc
 }
 
 /// Everything a scenario draws beyond the joint offsets.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct ScenarioDraw {
     /// The terrain, when the family is on.
     pub terrain: Option<TerrainLayout>,
@@ -218,8 +223,9 @@ pub fn draw_scenario(config: &ScenarioConfig, scenario: &Scenario) -> ScenarioDr
 }
 
 /// Everything one scenario seed sets at a reset, as data: what `coachnet scenarios` writes, one
-/// JSON object per seed, so that a scenario's features can be joined to how its episodes went
-/// (`predictability --episodes`) without simulating it.
+/// JSON object per seed (`seed`, `joint_offsets`, then the draw's fields), so that a scenario's
+/// features can be joined to how its episodes went (`predictability --episodes`) without
+/// simulating it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ScenarioRecord {
     /// The scenario seed.
@@ -227,44 +233,9 @@ pub struct ScenarioRecord {
     /// Each actuated joint's initial position, rad, in the robot description's actuator order
     /// (uniform in +/- the reset spread, clipped to the joint's range).
     pub joint_offsets: Vec<f32>,
-    /// The terrain (`null` without the terrain family).
-    pub terrain: Option<TerrainLayout>,
-    /// The pushes, in the order of their steps (empty without the push family).
-    pub pushes: Vec<PushRecord>,
-    /// The torso's initial planar velocity `[forward m/s, up m/s, pitch rad/s]`.
-    pub torso_velocity: [f32; 3],
-    /// The dynamics scales (all 1 without the dynamics family).
-    pub dynamics: DynamicsScales,
-}
-
-/// One push of a [`ScenarioRecord`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct PushRecord {
-    /// Control step at which it acts.
-    pub step: u32,
-    /// Impulse on the torso, N·s, world frame `[x forward, y, z up]`.
-    pub impulse: [f32; 3],
-}
-
-impl ScenarioRecord {
-    /// The record of `seed` from its joint offsets and its families' draws.
-    pub fn new(seed: u64, joint_offsets: Vec<f32>, draw: ScenarioDraw) -> Self {
-        ScenarioRecord {
-            seed,
-            joint_offsets,
-            terrain: draw.terrain,
-            pushes: draw
-                .pushes
-                .iter()
-                .map(|p| PushRecord {
-                    step: p.step,
-                    impulse: p.impulse.to_array(),
-                })
-                .collect(),
-            torso_velocity: draw.torso_velocity,
-            dynamics: draw.dynamics,
-        }
-    }
+    /// What the families drew.
+    #[serde(flatten)]
+    pub draw: ScenarioDraw,
 }
 
 /// Entries the families add to the observation, after Roboschool's.
