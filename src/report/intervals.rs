@@ -151,11 +151,91 @@ pub fn checkpoint_intervals(
     base: &[&CheckpointEvaluation],
     arm_evals: &[&CheckpointEvaluation],
 ) -> Option<CheckpointIntervals> {
+    let seed = comparison_seed(baseline, env_steps);
+    paired_comparison(arm, baseline, env_steps, base, arm_evals, seed)
+}
+
+/// Whether stage 2 moved one arm's agents at all: the arm at its last checkpoint against the
+/// stage-1 agent every arm starts from, on the same seeds and held-out scenarios. Where VMC's
+/// own ratio is not below 1, stage 2 did not teach the baseline to fail less, and the arms
+/// compare how each way of choosing episodes disturbs an agent that has stopped improving
+/// rather than how it steers one that learns.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Stage2Progress {
+    /// The arm.
+    pub arm: Arm,
+    /// Stage-2 environment steps at its last checkpoint.
+    pub env_steps: u64,
+    /// Training seeds with both evaluations.
+    pub seeds: usize,
+    /// Held-out failure rate of the stage-1 agent (stage 2's step 0).
+    pub start_failure_rate: Interval,
+    /// Held-out failure rate at the last checkpoint.
+    pub end_failure_rate: Interval,
+    /// The last checkpoint's failure rate over the start's, seeds paired (below 1: stage 2 made
+    /// the arm fail less).
+    pub failure_ratio: Interval,
+    /// [`Self::failure_ratio`] with the held-out scenarios paired too; `None` unless both
+    /// evaluations ran the same scenario seeds.
+    pub failure_ratio_scenarios_paired: Option<Interval>,
+    /// Mean held-out return at the last checkpoint minus the start's, in return units.
+    pub mean_return_difference: Interval,
+}
+
+impl Stage2Progress {
+    /// What the failure ratio's interval says, in words.
+    pub fn verdict(&self) -> &'static str {
+        let r = &self.failure_ratio;
+        if !(r.low.is_finite() && r.high.is_finite()) {
+            "not resolved (the stage-1 agent did not fail)"
+        } else if r.high < 1.0 {
+            "fails less than at the start, resolved at 95 %"
+        } else if r.low > 1.0 {
+            "fails more than at the start, resolved at 95 %"
+        } else {
+            "not resolved at 95 % (the interval holds 1)"
+        }
+    }
+}
+
+/// [`Stage2Progress`] from each seed's evaluation at stage 2's start (`start`) and at its last
+/// checkpoint (`end`, at `env_steps`), in seed order with the same seeds; `None` when an
+/// evaluation holds no per-episode outcomes.
+pub fn stage2_progress(
+    arm: Arm,
+    env_steps: u64,
+    start: &[&CheckpointEvaluation],
+    end: &[&CheckpointEvaluation],
+) -> Option<Stage2Progress> {
+    // Its own bootstrap stream, apart from every arm-against-baseline comparison's.
+    let seed = comparison_seed(arm, env_steps) ^ 0x57a6_e200;
+    let c = paired_comparison(arm, arm, env_steps, start, end, seed)?;
+    Some(Stage2Progress {
+        arm,
+        env_steps,
+        seeds: c.seeds,
+        start_failure_rate: c.baseline_failure_rate,
+        end_failure_rate: c.arm_failure_rate,
+        failure_ratio: c.failure_ratio,
+        failure_ratio_scenarios_paired: c.failure_ratio_scenarios_paired,
+        mean_return_difference: c.mean_return_difference,
+    })
+}
+
+/// The comparison of `arm_evals` with `base`, seed for seed, its bootstrap drawn from `seed`.
+fn paired_comparison(
+    arm: Arm,
+    baseline: Arm,
+    env_steps: u64,
+    base: &[&CheckpointEvaluation],
+    arm_evals: &[&CheckpointEvaluation],
+    seed: u64,
+) -> Option<CheckpointIntervals> {
     let failed = |f: bool, _: f64| if f { 1.0 } else { 0.0 };
     let returned = |_: bool, r: f64| r;
     let (base_fail, arm_fail) = (groups(base, failed)?, groups(arm_evals, failed)?);
     let (base_ret, arm_ret) = (groups(base, returned)?, groups(arm_evals, returned)?);
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(comparison_seed(baseline, env_steps));
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let rate = |g: &[Vec<f64>], rng: &mut Xoshiro256PlusPlus| {
         nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, pooled_mean)
     };
@@ -346,6 +426,51 @@ mod tests {
         bare.episodes.clear();
         assert!(checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &[&bare], &[&adv[0]]).is_none());
         assert!(arm_intervals(100, &[&bare]).is_none());
+    }
+
+    /// The stage-1 agent fails on 4 of 8 held-out episodes in each of three seeds and the arm's
+    /// last checkpoint on 1 of 8: rates 0.5 and 0.125, ratio 0.25, mean return up from 55 to
+    /// 88.75. An arm that did not move gets ratio 1, unresolved.
+    #[test]
+    fn stage2_progress_by_hand() {
+        let start: Vec<CheckpointEvaluation> = (0..3)
+            .map(|_| evaluation(&[true, true, true, true, false, false, false, false]))
+            .collect();
+        let end: Vec<CheckpointEvaluation> = (0..3)
+            .map(|_| evaluation(&[true, false, false, false, false, false, false, false]))
+            .collect();
+        let p = stage2_progress(Arm::Vmc, 100, &refs(&start), &refs(&end)).unwrap();
+        assert_eq!((p.arm, p.env_steps, p.seeds), (Arm::Vmc, 100, 3));
+        assert_eq!(p.start_failure_rate.estimate, 0.5);
+        assert_eq!(p.end_failure_rate.estimate, 0.125);
+        assert_eq!(p.failure_ratio.estimate, 0.25);
+        assert_eq!(p.mean_return_difference.estimate, 33.75);
+        assert_eq!(
+            p.verdict(),
+            "fails less than at the start, resolved at 95 %"
+        );
+        // The same scenario seeds at both ends: scenarios paired as well.
+        assert_eq!(p.failure_ratio_scenarios_paired.unwrap().estimate, 0.25);
+        let back = stage2_progress(Arm::Adv, 100, &refs(&end), &refs(&start)).unwrap();
+        assert_eq!(back.failure_ratio.estimate, 4.0);
+        assert_eq!(
+            back.verdict(),
+            "fails more than at the start, resolved at 95 %"
+        );
+        let still = stage2_progress(Arm::Vmc, 100, &refs(&start), &refs(&start)).unwrap();
+        assert_eq!(still.failure_ratio.estimate, 1.0);
+        assert_eq!(
+            still.verdict(),
+            "not resolved at 95 % (the interval holds 1)"
+        );
+        // Its own bootstrap stream: not the one VMC's comparisons draw at that checkpoint.
+        let against =
+            checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &refs(&start), &refs(&end)).unwrap();
+        assert_eq!(against.failure_ratio.estimate, p.failure_ratio.estimate);
+        assert_ne!(against.failure_ratio, p.failure_ratio);
+        let never = vec![evaluation(&[false; 8]); 3];
+        let p = stage2_progress(Arm::Vmc, 100, &refs(&never), &refs(&end)).unwrap();
+        assert_eq!(p.verdict(), "not resolved (the stage-1 agent did not fail)");
     }
 
     /// Both arms fail on the same four of eight scenarios in every seed: with the scenarios

@@ -11,8 +11,8 @@ use crate::coach::metrics::{
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
 use crate::report::intervals::{
-    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, arm_intervals, cell as interval_cell,
-    checkpoint_intervals,
+    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, Stage2Progress, arm_intervals,
+    cell as interval_cell, checkpoint_intervals, stage2_progress,
 };
 use crate::report::plot::{Curve, binned, curve, line_plot, read_json};
 use crate::run_dir::{read_jsonl, write_atomic};
@@ -276,6 +276,17 @@ pub fn write_report(
         })
         .unwrap_or_default();
 
+    // Each arm's last checkpoint against the stage-1 agent it started from.
+    let progress: Vec<Stage2Progress> = match (grid.first(), grid.last()) {
+        (Some(&start), Some(&end)) if end > start => arms
+            .iter()
+            .filter_map(|a| {
+                stage2_progress(a.arm, end, &a.at(&a.seeds, start)?, &a.at(&a.seeds, end)?)
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+
     // One curve per arm of one of its own intervals (failure rate or return IQM) at every
     // checkpoint: the estimate as the line, the interval as the band.
     let bands = |pick: fn(&(Interval, Interval)) -> Interval| -> Vec<Curve> {
@@ -444,6 +455,7 @@ pub fn write_report(
         "per_arm": per_arm,
         "comparisons": comparisons,
         "adv_against_controls": adv_against_controls,
+        "stage2_progress": progress,
         "coach_eval": {
             "mean": table1,
             "within_version": versions,
@@ -571,6 +583,7 @@ pub fn write_report(
         ));
         md.push_str(&comparison_markdown(&adv_against_controls, &grid));
     }
+    md.push_str(&progress_markdown(&progress));
     let last = grid.last().copied().unwrap_or(0);
     md.push_str(&format!(
         "\n## Last checkpoint, per seed ({last} steps): held-out failures out of {eval_episodes}\n\n| seed | {} |\n|---|{}\n",
@@ -674,6 +687,42 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
                 c.probability_fails_less
             ));
         }
+    }
+    md.push('\n');
+    md
+}
+
+/// Each arm's stage 2 against its own start: whether the budget let the agents learn at all.
+fn progress_markdown(progress: &[Stage2Progress]) -> String {
+    if progress.is_empty() {
+        return String::new();
+    }
+    let mut md = format!(
+        "## Did stage 2 move the agents? Each arm against the stage-1 agent it started from\n\n\
+         Every arm starts from the same stage-1 agent, evaluated at step 0 on the same held-out \
+         scenarios. Where VMC does not fail less at the end of stage 2 than at its start, the \
+         budget did not let the baseline learn on these scenarios: the arms then compare how \
+         each way of choosing episodes disturbs an agent that has stopped improving, not how it \
+         steers one that learns, and a longer stage 2 (`experiment.stage2_steps`) or a higher \
+         `experiment.stage2_learning_rate` is what leaves sampling room to matter. Ratios: last \
+         checkpoint / start, {:.0} % intervals, seeds paired.\n\n\
+         | arm | seeds | failure rate at the start | at {} steps | last / start | verdict | the same, scenarios paired | mean return, last − start |\n\
+         |---|---|---|---|---|---|---|---|\n",
+        100.0 * CONFIDENCE,
+        progress[0].env_steps
+    );
+    for p in progress {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            arm_label(p.arm),
+            p.seeds,
+            interval_cell(&p.start_failure_rate, 3),
+            interval_cell(&p.end_failure_rate, 3),
+            interval_cell(&p.failure_ratio, 2),
+            p.verdict(),
+            paired_cell(&p.failure_ratio_scenarios_paired, 2),
+            interval_cell(&p.mean_return_difference, 1),
+        ));
     }
     md.push('\n');
     md

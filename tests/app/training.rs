@@ -565,6 +565,29 @@ fn the_report_gives_intervals_at_every_checkpoint() {
             assert!(i["estimate"].as_f64().unwrap() <= i["high"].as_f64().unwrap());
         }
     }
+    // Each arm's last checkpoint against the stage-1 agent it started from: its own failure
+    // rates at the first and last checkpoints, and their ratio.
+    let progress = summary["stage2_progress"].as_array().unwrap();
+    assert_eq!(progress.len(), 5, "one per arm");
+    for (arm, p) in ["vmc", "adv", "random", "plr", "learnability"]
+        .iter()
+        .zip(progress)
+    {
+        let own = summary["per_arm"][arm]["failure_rate"].as_array().unwrap();
+        assert_eq!(p["arm"], *arm);
+        assert_eq!(p["env_steps"], 3000);
+        assert_eq!(p["seeds"], 2);
+        assert_eq!(p["start_failure_rate"]["estimate"], own[0]["estimate"]);
+        assert_eq!(p["end_failure_rate"]["estimate"], own[2]["estimate"]);
+        let (start, end) = (
+            own[0]["estimate"].as_f64().unwrap(),
+            own[2]["estimate"].as_f64().unwrap(),
+        );
+        if start > 0.0 {
+            let ratio = p["failure_ratio"]["estimate"].as_f64().unwrap();
+            assert!((ratio - end / start).abs() < 1e-12, "{p}");
+        }
+    }
     // Table 1 within agent versions: every version of every seed, summarised, and in the text
     // one row each; the pooled calibration holds every held-out episode.
     let mut versions = 0;
@@ -623,6 +646,10 @@ fn the_report_gives_intervals_at_every_checkpoint() {
         "{md}"
     );
     assert!(md.contains("## How sure: 95 % intervals"), "{md}");
+    assert!(
+        md.contains("## Did stage 2 move the agents?") && md.contains("| VMC | 2 | "),
+        "{md}"
+    );
     assert!(md.contains("## ADV against the control arms"), "{md}");
     assert!(md.contains("against **random rejection**"), "{md}");
     for (label, per_checkpoint) in ["ADV (CoachNet)", "random rejection", "PLR", "learnability"]
