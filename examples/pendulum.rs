@@ -7,7 +7,8 @@
 //!
 //! `cargo run --release --example pendulum` trains it for a few PPO updates;
 //! `cargo run --release --example pendulum -- <subcommand> ...` is coachnet's whole command line
-//! with the pendulum registered beside the built-in environments (`train --set env.name=pendulum`).
+//! with the pendulum registered beside the built-in environments (`train --set env.name=pendulum`,
+//! `scenarios --set env.name=pendulum --seeds 1..4`).
 
 use coachnet::prelude::*;
 
@@ -73,11 +74,22 @@ impl Environment for Pendulum {
         physics: &mut PhysicsView<'_>,
         observation: &mut [f32],
     ) -> Result<()> {
-        let (angle, speed) = (scenario.uniform(-0.1, 0.1), scenario.uniform(-0.1, 0.1));
+        let (angle, speed) = initial_state(scenario);
         physics.set_joints(&[(*rod, JointState::single(angle, speed), 0.0)])?;
         observation.copy_from_slice(&[angle.cos(), angle.sin(), speed]);
         Ok(())
     }
+
+    fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
+        let (angle, speed) = initial_state(&mut Scenario::new(seed));
+        Some(serde_json::json!({ "seed": seed, "angle": angle, "speed": speed }))
+    }
+}
+
+/// A scenario's initial angle (rad) and angular speed (rad/s): what `reset` sets and
+/// `describe_scenario` reports, drawn in one place so that the two cannot drift apart.
+fn initial_state(scenario: &mut Scenario) -> (f32, f32) {
+    (scenario.uniform(-0.1, 0.1), scenario.uniform(-0.1, 0.1))
 }
 
 fn main() -> anyhow::Result<()> {

@@ -60,8 +60,9 @@ pub(crate) enum Command {
     /// How much of an agent's failure within H its scenario decides: the bound on what any
     /// predictor of the prefix, CoachNet included, can rank. Prints JSON.
     Predictability(PredictabilityArgs),
-    /// What each scenario seed draws (joint offsets, terrain, pushes, initial velocity, dynamics)
-    /// under a config's `[scenario]`, one JSON object per line, without simulating anything.
+    /// What each scenario seed draws under a config (for the locomotion envs the joint offsets
+    /// and every `[scenario]` family: terrain, pushes, initial velocity, dynamics), one JSON
+    /// object per line, without simulating anything.
     Scenarios(ScenariosArgs),
 }
 

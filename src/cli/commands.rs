@@ -17,8 +17,6 @@ use crate::coach_eval::{coach_eval, coach_for};
 use crate::coach_retrain::retrain_coach;
 use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
-use crate::envs::locomotion::env::Locomotion;
-use crate::envs::locomotion::robot::builtin_robot;
 use crate::error::Error;
 use crate::eval::{EvalReport, evaluate};
 use crate::experiment::slurm::write_slurm_scripts;
@@ -713,21 +711,22 @@ pub(crate) fn run_config(args: ConfigArgs) -> Result<()> {
     Ok(())
 }
 
-pub(crate) fn run_scenarios(args: ScenariosArgs) -> Result<()> {
+pub(crate) fn run_scenarios(registry: &EnvRegistry, args: ScenariosArgs) -> Result<()> {
     let config = Config::resolve(&args.config, &args.overrides)
         .with_context(|| format!("resolving config `{}`", args.config))?;
     let seeds = parse_seeds(&args.seeds)?;
-    let robot = builtin_robot(&config.env.name).map_err(|_| {
-        anyhow::anyhow!(
-            "`{}` has no scenario families: `[scenario]` belongs to the locomotion envs \
-             (hopper, walker2d, halfcheetah)",
-            config.env.name
-        )
-    })?;
-    let env = Locomotion::with_scenario(robot, config.scenario.clone());
+    let env = registry.for_config(&config)?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     for seed in seeds {
-        serde_json::to_writer(&mut out, &env.scenario_record(seed))?;
+        let record = env.describe_scenario(seed).with_context(|| {
+            format!(
+                "environment `{}` does not describe its scenarios: implement \
+                 `Environment::describe_scenario` for it (the built-in envs, cartpole, hopper, \
+                 walker2d and halfcheetah, do)",
+                env.name()
+            )
+        })?;
+        serde_json::to_writer(&mut out, &record)?;
         writeln!(out)?;
     }
     out.flush()?;

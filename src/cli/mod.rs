@@ -80,6 +80,6 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Export(args)) => run_export(registry, args),
         Some(Command::Replay(args)) => run_replay(registry, args),
         Some(Command::Predictability(args)) => run_predictability(registry, args),
-        Some(Command::Scenarios(args)) => run_scenarios(args),
+        Some(Command::Scenarios(args)) => run_scenarios(registry, args),
     }
 }

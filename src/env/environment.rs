@@ -69,6 +69,16 @@ pub trait Environment: Send + Sync + 'static {
         observation: &mut [f32],
     ) -> Result<()>;
 
+    /// What a reset on scenario `seed` draws, as a JSON object, without simulating anything:
+    /// what `coachnet scenarios` prints, so that a scenario's draws can be checked against their
+    /// documented distribution and joined to how its episodes went. Draw it as
+    /// [`reset`](Environment::reset) does, from [`Scenario::new(seed)`](Scenario::new), through
+    /// one function that both call. `None` (the default): the environment does not say.
+    fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
+        let _ = seed;
+        None
+    }
+
     /// Whether a reset first puts a world that holds only this instance back as it was after
     /// its first step, so that no contact manifold or broad-phase state of the last episode
     /// survives into the next and a scenario seed always gives the same episode. On by default;

@@ -133,6 +133,11 @@ impl Environment for CartPole {
         false
     }
 
+    fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
+        let state = initial_state(&mut Scenario::new(seed));
+        Some(serde_json::json!({ "seed": seed, "state": state }))
+    }
+
     fn spawn(&self, builder: &mut InstanceBuilder<'_, '_, '_>) -> CartPoleBodies {
         let origin = Vec3::new(0.0, builder.index() as f32 * INSTANCE_SPACING, 0.0);
         let anchor = builder.body((

@@ -11,6 +11,9 @@ use crate::error::{Error, Result};
 /// Builds an environment's factory for a `[scenario]` section.
 type ScenarioBuilder = Arc<dyn Fn(&ScenarioConfig) -> EnvFactory + Send + Sync>;
 
+/// An environment's [`Environment::describe_scenario`].
+type ScenarioDescriber = Arc<dyn Fn(u64) -> Option<serde_json::Value> + Send + Sync>;
+
 /// How to add an environment's plugin to an App. Training, evaluation and replay each build
 /// their own App, so the environment is passed around as this factory.
 #[derive(Clone)]
@@ -18,6 +21,7 @@ pub struct EnvFactory {
     name: String,
     install: Arc<dyn Fn(&mut App) + Send + Sync>,
     scenarios: Option<ScenarioBuilder>,
+    describe: Option<ScenarioDescriber>,
 }
 
 impl EnvFactory {
@@ -67,7 +71,10 @@ impl EnvFactory {
     /// A factory for an [`Environment`], run by [`EnvironmentPlugin`]; its name is its spec's.
     pub fn environment<E: Environment + Clone>(env: E) -> Self {
         let name = env.spec().name;
-        EnvFactory::new(name, EnvironmentPlugin { env })
+        let describer = env.clone();
+        let mut factory = EnvFactory::new(name, EnvironmentPlugin { env });
+        factory.describe = Some(Arc::new(move |seed| describer.describe_scenario(seed)));
+        factory
     }
 
     /// A factory that adds clones of `plugin`: an environment written against the raw ECS
@@ -79,6 +86,7 @@ impl EnvFactory {
                 app.add_plugins(plugin.clone());
             }),
             scenarios: None,
+            describe: None,
         }
     }
 
@@ -87,8 +95,69 @@ impl EnvFactory {
         &self.name
     }
 
+    /// What a reset on scenario `seed` draws ([`Environment::describe_scenario`]); `None` for
+    /// an environment that does not say, or one written against the raw ECS contract.
+    pub fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
+        self.describe.as_ref().and_then(|describe| describe(seed))
+    }
+
     /// Adds the environment's plugin to `app`.
     pub fn install(&self, app: &mut App) {
         (self.install)(app)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::cartpole::{CartPole, initial_state};
+    use crate::envs::locomotion::env::Locomotion;
+    use crate::envs::locomotion::robot::builtin_robot;
+    use crate::seed::Scenario;
+
+    #[derive(Clone)]
+    struct BarePlugin;
+
+    impl Plugin for BarePlugin {
+        fn build(&self, _app: &mut App) {}
+    }
+
+    /// An environment's factory describes a scenario as the environment draws it, a configured
+    /// factory with the config's families, and a raw ECS plugin not at all.
+    #[test]
+    fn a_factory_describes_the_scenarios_its_environment_draws() {
+        let cartpole = EnvFactory::environment(CartPole::default());
+        let record = cartpole.describe_scenario(7).unwrap();
+        let drawn = initial_state(&mut Scenario::new(7));
+        assert_eq!(record["seed"], 7);
+        assert_eq!(record["state"], serde_json::json!(drawn));
+        assert_ne!(record, cartpole.describe_scenario(8).unwrap());
+
+        let robot = builtin_robot("hopper").unwrap();
+        let hopper = EnvFactory::with_scenarios(move |scenario| {
+            Locomotion::with_scenario(robot.clone(), scenario.clone())
+        });
+        assert!(hopper.describe_scenario(7).unwrap()["terrain"].is_null());
+        let mut scenario = ScenarioConfig::default();
+        scenario.terrain.enabled = true;
+        let on = hopper
+            .configured(&scenario)
+            .unwrap()
+            .describe_scenario(7)
+            .unwrap();
+        assert_eq!(
+            on["terrain"]["blocks"].as_array().unwrap().len(),
+            scenario.terrain.blocks
+        );
+        // The joint offsets are the reset's, whatever the families.
+        assert_eq!(
+            on["joint_offsets"],
+            hopper.describe_scenario(7).unwrap()["joint_offsets"]
+        );
+
+        assert_eq!(
+            EnvFactory::new("bare", BarePlugin).describe_scenario(7),
+            None
+        );
     }
 }

@@ -437,7 +437,8 @@ fn an_exported_policy_imports_back_and_evaluates_the_same() {
 }
 
 /// `scenarios` prints one JSON line per seed, in the seeds' order, the same on every call, with
-/// the families of the config (none on the paper's reset), and refuses an env without them.
+/// the families of the config (none on the paper's reset), CartPole's initial state, and refuses
+/// a family on an env that takes none.
 #[test]
 fn scenarios_prints_each_seeds_draws_as_a_json_line() {
     let lines = |config: &str, seeds: &str| -> Vec<serde_json::Value> {
@@ -471,10 +472,33 @@ fn scenarios_prints_each_seeds_draws_as_a_json_line() {
     assert!(paper[0]["terrain"].is_null() && paper[0]["pushes"] == serde_json::json!([]));
     // The joint offsets do not depend on the families: the same seed, the same reset.
     assert_eq!(paper[0]["joint_offsets"], terrain[0]["joint_offsets"]);
-    let res = coachnet(&["scenarios", "--config", "smoke", "--seeds", "1"]);
+    // CartPole describes its initial state, Gymnasium's ±0.05 on each of its four variables.
+    let cartpole = lines("smoke", "1..4");
+    assert_eq!(cartpole.len(), 3);
+    for record in &cartpole {
+        let state = record["state"].as_array().unwrap();
+        assert_eq!(state.len(), 4, "{record}");
+        assert!(
+            state
+                .iter()
+                .all(|x| x.as_f64().unwrap().abs() <= 0.05 + 1e-7),
+            "{record}"
+        );
+    }
+    assert_ne!(cartpole[0]["state"], cartpole[1]["state"]);
+    // A `[scenario]` family on an env that takes none is refused, with what to fix.
+    let res = coachnet(&[
+        "scenarios",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1",
+        "--set",
+        "scenario.terrain.enabled=true",
+    ]);
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert!(
-        !res.status.success() && stderr.contains("cartpole") && stderr.contains("hopper"),
+        !res.status.success() && stderr.contains("cartpole") && stderr.contains("locomotion"),
         "{stderr}"
     );
 }
