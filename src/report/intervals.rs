@@ -66,17 +66,13 @@ pub struct CheckpointIntervals {
 impl CheckpointIntervals {
     /// What the failure ratio's interval says, in words.
     pub fn verdict(&self) -> String {
-        let r = &self.failure_ratio;
         let arm = self.arm.name().to_uppercase();
         let baseline = self.baseline.name().to_uppercase();
-        if !(r.low.is_finite() && r.high.is_finite()) {
-            format!("not resolved ({baseline} did not fail)")
-        } else if r.high < 1.0 {
-            format!("{arm} fails less than {baseline}, resolved at 95 %")
-        } else if r.low > 1.0 {
-            format!("{arm} fails more than {baseline}, resolved at 95 %")
-        } else {
-            "not resolved at 95 % (the interval holds 1)".into()
+        match RatioSide::of(&self.failure_ratio) {
+            RatioSide::Undefined => format!("not resolved ({baseline} did not fail)"),
+            RatioSide::Below => format!("{arm} fails less than {baseline}, resolved at 95 %"),
+            RatioSide::Above => format!("{arm} fails more than {baseline}, resolved at 95 %"),
+            RatioSide::HoldsOne => HOLDS_ONE.into(),
         }
     }
 
@@ -185,15 +181,40 @@ pub struct Stage2Progress {
 impl Stage2Progress {
     /// What the failure ratio's interval says, in words.
     pub fn verdict(&self) -> &'static str {
-        let r = &self.failure_ratio;
+        match RatioSide::of(&self.failure_ratio) {
+            RatioSide::Undefined => "not resolved (the stage-1 agent did not fail)",
+            RatioSide::Below => "fails less than at the start, resolved at 95 %",
+            RatioSide::Above => "fails more than at the start, resolved at 95 %",
+            RatioSide::HoldsOne => HOLDS_ONE,
+        }
+    }
+}
+
+/// The verdict of a ratio whose interval holds 1.
+const HOLDS_ONE: &str = "not resolved at 95 % (the interval holds 1)";
+
+/// Where a failure ratio's interval lies against 1, which every verdict reads.
+enum RatioSide {
+    /// An end is not finite: the denominator's rate was 0 in a resample.
+    Undefined,
+    /// Wholly below 1: resolved, fewer failures.
+    Below,
+    /// Wholly above 1: resolved, more failures.
+    Above,
+    /// It holds 1: not resolved.
+    HoldsOne,
+}
+
+impl RatioSide {
+    fn of(r: &Interval) -> RatioSide {
         if !(r.low.is_finite() && r.high.is_finite()) {
-            "not resolved (the stage-1 agent did not fail)"
+            RatioSide::Undefined
         } else if r.high < 1.0 {
-            "fails less than at the start, resolved at 95 %"
+            RatioSide::Below
         } else if r.low > 1.0 {
-            "fails more than at the start, resolved at 95 %"
+            RatioSide::Above
         } else {
-            "not resolved at 95 % (the interval holds 1)"
+            RatioSide::HoldsOne
         }
     }
 }

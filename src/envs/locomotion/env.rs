@@ -184,12 +184,6 @@ pub fn place_robot(
 }
 
 impl Environment for Locomotion {
-    fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
-        Some(
-            serde_json::to_value(self.scenario_record(seed)).expect("a scenario record serialises"),
-        )
-    }
-
     type Instance = Robot;
 
     fn spec(&self) -> EnvSpec {
@@ -462,6 +456,12 @@ impl Environment for Locomotion {
         robot.draw = draw;
         self.write_observation(robot, &state, obs);
         Ok(())
+    }
+
+    fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
+        Some(
+            serde_json::to_value(self.scenario_record(seed)).expect("a scenario record serialises"),
+        )
     }
 }
 
