@@ -238,6 +238,25 @@ mod tests {
         assert_eq!(read, config);
     }
 
+    /// An experiment's `config.toml` written before `experiment.final_window` existed still
+    /// loads, with the default window, so its report can be written again.
+    #[test]
+    fn an_experiment_config_without_the_final_window_loads() {
+        let mut config = Config::resolve("smoke", &[]).unwrap();
+        config.experiment.final_window = 5;
+        let text: String = config
+            .to_toml()
+            .lines()
+            .filter(|l| !l.starts_with("final_window"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(text, config.to_toml());
+        let read = Config::from_layers(&text, &[]).unwrap();
+        assert_eq!(read.experiment.final_window, 3);
+        config.experiment.final_window = 3;
+        assert_eq!(read, config);
+    }
+
     #[test]
     fn every_preset_resolves_and_validates() {
         for (name, _) in PRESETS {
@@ -304,6 +323,8 @@ mod tests {
         );
         let err = Config::resolve("smoke", &["n_envs=0".into()]).unwrap_err();
         assert!(err.to_string().contains("n_envs") && err.to_string().contains("1..=4096"));
+        let err = Config::resolve("smoke", &["experiment.final_window=0".into()]).unwrap_err();
+        assert!(err.to_string().contains("experiment.final_window"), "{err}");
         let err = Config::resolve("smoke", &["policy.activation=gelu".into()]).unwrap_err();
         let text = err.to_string();
         assert!(

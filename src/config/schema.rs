@@ -135,6 +135,10 @@ pub struct ExperimentConfig {
     pub eval_episodes: usize,
     /// Held-out seeds for CoachNet's predictor-quality table.
     pub coach_eval_episodes: usize,
+    /// Checkpoints at the end of stage 2 over which the report also compares the arms, each
+    /// held-out scenario's outcome averaged over them (the last checkpoint's comparison stays
+    /// the headline): a steadier read where held-out failures swing between checkpoints.
+    pub final_window: usize,
     /// The stage-2 arms, each run per training seed from the same stage-1 checkpoint. `vmc` is
     /// the baseline every other arm is compared with, so it must be listed; `random` and
     /// `learnability` follow ADV's acceptance rate, so they need `adv`.
@@ -408,6 +412,7 @@ impl Default for Config {
                 checkpoint_every: 50_000,
                 eval_episodes: 50,
                 coach_eval_episodes: 100,
+                final_window: 3,
                 arms: Arm::ALL.to_vec(),
             },
             slurm: SlurmConfig {

@@ -169,6 +169,12 @@ impl Config {
             2,
             1_000_000,
         )?;
+        int_range(
+            "experiment.final_window",
+            e.final_window as u64,
+            1,
+            1_000_000,
+        )?;
         self.validate_arms()?;
         let plr = &self.plr;
         float_range("plr.replay_prob", plr.replay_prob, 0.0, 1.0)?;

@@ -243,6 +243,96 @@ pub fn stage2_progress(
     })
 }
 
+/// One arm against a baseline over the last few checkpoints of stage 2 rather than at the
+/// last alone. A run's held-out failures swing from one checkpoint to the next as its policy
+/// moves, so a comparison at one checkpoint rests on where each run happened to be; averaging
+/// each held-out scenario's outcome over the window's checkpoints reads where the runs have
+/// settled, the way a learning curve's final figure is commonly the mean of its last
+/// evaluations.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowIntervals {
+    /// The checkpoints averaged, in stage-2 environment steps, in order.
+    pub checkpoints: Vec<u64>,
+    /// The comparison on the averaged outcomes: failure rates are means over the window's
+    /// checkpoints, the IQM is that of each scenario's mean return, and `env_steps` is the
+    /// window's last checkpoint.
+    pub comparison: CheckpointIntervals,
+}
+
+/// [`WindowIntervals`] from each seed's evaluations at the window's `checkpoints` (`base[s]`
+/// and `arm_evals[s]`: seed `s`'s, one per checkpoint, in the same seed order for both);
+/// `None` when the window is empty, an evaluation holds no per-episode outcomes, or one seed's
+/// checkpoints ran different held-out scenarios.
+pub fn window_intervals(
+    arm: Arm,
+    baseline: Arm,
+    checkpoints: &[u64],
+    base: &[Vec<&CheckpointEvaluation>],
+    arm_evals: &[Vec<&CheckpointEvaluation>],
+) -> Option<WindowIntervals> {
+    let &last = checkpoints.last()?;
+    let every: Vec<&CheckpointEvaluation> =
+        base.iter().chain(arm_evals).flatten().copied().collect();
+    // A stream of its own, apart from the last checkpoint's comparison of the same arms.
+    let seed = comparison_seed(baseline, last) ^ 0x3a1d_0000;
+    let comparison = compare_outcomes(
+        (arm, baseline, last),
+        &Outcomes::averaged(base)?,
+        &Outcomes::averaged(arm_evals)?,
+        same_scenarios(&every),
+        seed,
+    );
+    Some(WindowIntervals {
+        checkpoints: checkpoints.to_vec(),
+        comparison,
+    })
+}
+
+/// Per training seed, each held-out scenario's failure (0 or 1, or a share of checkpoints) and
+/// return: what every comparison resamples.
+struct Outcomes {
+    failed: Vec<Vec<f64>>,
+    returned: Vec<Vec<f64>>,
+}
+
+impl Outcomes {
+    /// One checkpoint's episodes per seed; `None` when an evaluation holds no per-episode
+    /// outcomes.
+    fn of(evals: &[&CheckpointEvaluation]) -> Option<Outcomes> {
+        Some(Outcomes {
+            failed: groups(evals, |f, _| if f { 1.0 } else { 0.0 })?,
+            returned: groups(evals, |_, r| r)?,
+        })
+    }
+
+    /// Each seed's outcomes averaged per held-out scenario over several checkpoints
+    /// (`per_seed[s]`: seed `s`'s evaluations, one per checkpoint): the share of those
+    /// checkpoints at which the scenario's episode failed, and its mean return. `None` when an
+    /// evaluation holds no per-episode outcomes, or a seed's checkpoints ran different
+    /// scenarios.
+    fn averaged(per_seed: &[Vec<&CheckpointEvaluation>]) -> Option<Outcomes> {
+        let mut out = Outcomes {
+            failed: Vec::new(),
+            returned: Vec::new(),
+        };
+        for evals in per_seed {
+            if evals.is_empty() || !same_scenarios(evals) {
+                return None;
+            }
+            let one = Outcomes::of(evals)?;
+            let k = evals.len() as f64;
+            let average = |columns: &[Vec<f64>]| -> Vec<f64> {
+                (0..columns[0].len())
+                    .map(|j| columns.iter().map(|c| c[j]).sum::<f64>() / k)
+                    .collect()
+            };
+            out.failed.push(average(&one.failed));
+            out.returned.push(average(&one.returned));
+        }
+        Some(out)
+    }
+}
+
 /// The comparison of `arm_evals` with `base`, seed for seed, its bootstrap drawn from `seed`.
 fn paired_comparison(
     arm: Arm,
@@ -252,10 +342,28 @@ fn paired_comparison(
     arm_evals: &[&CheckpointEvaluation],
     seed: u64,
 ) -> Option<CheckpointIntervals> {
-    let failed = |f: bool, _: f64| if f { 1.0 } else { 0.0 };
-    let returned = |_: bool, r: f64| r;
-    let (base_fail, arm_fail) = (groups(base, failed)?, groups(arm_evals, failed)?);
-    let (base_ret, arm_ret) = (groups(base, returned)?, groups(arm_evals, returned)?);
+    let crossed = same_scenarios(&[base, arm_evals].concat());
+    Some(compare_outcomes(
+        (arm, baseline, env_steps),
+        &Outcomes::of(base)?,
+        &Outcomes::of(arm_evals)?,
+        crossed,
+        seed,
+    ))
+}
+
+/// The comparison of `arm`'s outcomes with `base`'s (the same seeds, in order), its bootstrap
+/// drawn from `seed`; `crossed` when every seed of both ran the same scenarios in the same
+/// order, so that the scenarios can be paired too.
+fn compare_outcomes(
+    (arm, baseline, env_steps): (Arm, Arm, u64),
+    base: &Outcomes,
+    arm_outcomes: &Outcomes,
+    crossed: bool,
+    seed: u64,
+) -> CheckpointIntervals {
+    let (base_fail, arm_fail) = (&base.failed, &arm_outcomes.failed);
+    let (base_ret, arm_ret) = (&base.returned, &arm_outcomes.returned);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let rate = |g: &[Vec<f64>], rng: &mut Xoshiro256PlusPlus| {
         nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, pooled_mean)
@@ -264,7 +372,6 @@ fn paired_comparison(
         nested_bootstrap(g, BOOTSTRAP_REPS, CONFIDENCE, rng, |g| iqm(&g.concat()))
     };
     let seed_rates = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| -mean(s)).collect() };
-    let crossed = same_scenarios(&[base, arm_evals].concat());
     let compare = |a: &[Vec<f64>],
                    b: &[Vec<f64>],
                    pairing,
@@ -272,39 +379,39 @@ fn paired_comparison(
                    statistic: Statistic| {
         paired_bootstrap(a, b, pairing, BOOTSTRAP_REPS, CONFIDENCE, rng, statistic)
     };
-    Some(CheckpointIntervals {
+    CheckpointIntervals {
         arm,
         baseline,
         env_steps,
-        seeds: base.len(),
-        baseline_failure_rate: rate(&base_fail, &mut rng),
-        arm_failure_rate: rate(&arm_fail, &mut rng),
+        seeds: base_fail.len(),
+        baseline_failure_rate: rate(base_fail, &mut rng),
+        arm_failure_rate: rate(arm_fail, &mut rng),
         failure_ratio: compare(
-            &arm_fail,
-            &base_fail,
+            arm_fail,
+            base_fail,
             Pairing::Seeds,
             &mut rng,
             ratio_of_means,
         ),
-        baseline_return_iqm: return_iqm(&base_ret, &mut rng),
-        arm_return_iqm: return_iqm(&arm_ret, &mut rng),
+        baseline_return_iqm: return_iqm(base_ret, &mut rng),
+        arm_return_iqm: return_iqm(arm_ret, &mut rng),
         // Drawn last, so that the intervals above stay those of the same seed without it.
         mean_return_difference: compare(
-            &arm_ret,
-            &base_ret,
+            arm_ret,
+            base_ret,
             Pairing::Seeds,
             &mut rng,
             difference_of_means,
         ),
         probability_fails_less: probability_of_improvement(
-            &seed_rates(&arm_fail),
-            &seed_rates(&base_fail),
+            &seed_rates(arm_fail),
+            &seed_rates(base_fail),
         ),
         // Drawn after every interval above, which so stay as they were without these.
         failure_ratio_scenarios_paired: crossed.then(|| {
             compare(
-                &arm_fail,
-                &base_fail,
+                arm_fail,
+                base_fail,
                 Pairing::SeedsAndScenarios,
                 &mut rng,
                 ratio_of_means,
@@ -312,14 +419,14 @@ fn paired_comparison(
         }),
         mean_return_difference_scenarios_paired: crossed.then(|| {
             compare(
-                &arm_ret,
-                &base_ret,
+                arm_ret,
+                base_ret,
                 Pairing::SeedsAndScenarios,
                 &mut rng,
                 difference_of_means,
             )
         }),
-    })
+    }
 }
 
 /// A statistic of an arm's values and a baseline's, each per seed.
@@ -492,6 +599,70 @@ mod tests {
         let never = vec![evaluation(&[false; 8]); 3];
         let p = stage2_progress(Arm::Vmc, 100, &refs(&never), &refs(&end)).unwrap();
         assert_eq!(p.verdict(), "not resolved (the stage-1 agent did not fail)");
+    }
+
+    /// Over a window of two checkpoints VMC fails on 4 and then 2 of 8 episodes in each of
+    /// three seeds, ADV on 1 and 1: window rates 0.375 and 0.125, ratio 1/3; mean returns
+    /// (55 + 77.5) / 2 = 66.25 and 88.75, a difference of 22.5. A window of one checkpoint
+    /// gives that checkpoint's estimates, on a stream of its own.
+    #[test]
+    fn a_window_of_checkpoints_by_hand() {
+        let vmc_first = evaluation(&[true, true, true, true, false, false, false, false]);
+        let vmc_second = evaluation(&[true, true, false, false, false, false, false, false]);
+        let adv_one = evaluation(&[true, false, false, false, false, false, false, false]);
+        let vmc: Vec<Vec<&CheckpointEvaluation>> =
+            (0..3).map(|_| vec![&vmc_first, &vmc_second]).collect();
+        let adv: Vec<Vec<&CheckpointEvaluation>> =
+            (0..3).map(|_| vec![&adv_one, &adv_one]).collect();
+        let w = window_intervals(Arm::Adv, Arm::Vmc, &[50, 100], &vmc, &adv).unwrap();
+        assert_eq!(w.checkpoints, vec![50, 100]);
+        let c = &w.comparison;
+        assert_eq!(
+            (c.arm, c.baseline, c.env_steps, c.seeds),
+            (Arm::Adv, Arm::Vmc, 100, 3)
+        );
+        assert_eq!(c.baseline_failure_rate.estimate, 0.375);
+        assert_eq!(c.arm_failure_rate.estimate, 0.125);
+        assert!((c.failure_ratio.estimate - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(c.mean_return_difference.estimate, 22.5);
+        assert_eq!(c.probability_fails_less, 1.0);
+        // The per-scenario averages: the first two scenarios fail at both checkpoints (return
+        // 10), the next two at one (55), the rest at neither (100); the IQM of 6 tens, 6
+        // fifty-fives and 12 hundreds is the mean of the middle 12: 6 × 55 + 6 × 100.
+        assert_eq!(c.baseline_return_iqm.estimate, 77.5);
+        // Every evaluation ran the same scenarios: the scenarios are paired too.
+        assert!(c.failure_ratio_scenarios_paired.is_some());
+        // One checkpoint: that checkpoint's estimates, drawn on another bootstrap stream.
+        let one = window_intervals(
+            Arm::Adv,
+            Arm::Vmc,
+            &[100],
+            &vec![vec![&vmc_first]; 3],
+            &vec![vec![&adv_one]; 3],
+        )
+        .unwrap();
+        let at = checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &[&vmc_first; 3], &[&adv_one; 3])
+            .unwrap();
+        assert_eq!(
+            one.comparison.failure_ratio.estimate,
+            at.failure_ratio.estimate
+        );
+        assert_eq!(
+            one.comparison.mean_return_difference.estimate,
+            at.mean_return_difference.estimate
+        );
+        assert_ne!(
+            one.comparison, at,
+            "the window's bootstrap stream is its own"
+        );
+        // A seed whose checkpoints ran other scenarios cannot be averaged per scenario.
+        let mut elsewhere = vmc_second.clone();
+        for episode in &mut elsewhere.episodes {
+            episode.seed += 100;
+        }
+        let mixed = vec![vec![&vmc_first, &elsewhere]; 3];
+        assert!(window_intervals(Arm::Adv, Arm::Vmc, &[50, 100], &mixed, &adv).is_none());
+        assert!(window_intervals(Arm::Adv, Arm::Vmc, &[], &vmc, &adv).is_none());
     }
 
     /// Both arms fail on the same four of eight scenarios in every seed: with the scenarios

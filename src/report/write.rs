@@ -11,8 +11,8 @@ use crate::coach::metrics::{
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
 use crate::report::intervals::{
-    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, Stage2Progress, arm_intervals,
-    cell as interval_cell, checkpoint_intervals, stage2_progress,
+    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, Stage2Progress, WindowIntervals,
+    arm_intervals, cell as interval_cell, checkpoint_intervals, stage2_progress, window_intervals,
 };
 use crate::report::plot::{Curve, binned, curve, line_plot, read_json};
 use crate::run_dir::{read_jsonl, write_atomic};
@@ -194,6 +194,23 @@ impl ArmRuns {
             .collect()
     }
 
+    /// For each of `seeds`, its evaluations at each of `checkpoints`; `None` if one is missing.
+    fn window(
+        &self,
+        seeds: &[u64],
+        checkpoints: &[u64],
+    ) -> Option<Vec<Vec<&CheckpointEvaluation>>> {
+        seeds
+            .iter()
+            .map(|&seed| {
+                checkpoints
+                    .iter()
+                    .map(|&s| Some(self.at(&[seed], s)?[0]))
+                    .collect()
+            })
+            .collect()
+    }
+
     fn wall_seconds(&self) -> f64 {
         self.summaries.iter().map(|s| s.wall_seconds).sum()
     }
@@ -243,14 +260,16 @@ pub fn write_report(
                 .collect()
         })
         .collect();
-    // One arm against a baseline at every checkpoint, over the seeds where both have finished.
-    let compare = |a: &ArmRuns, base: &ArmRuns| -> Vec<CheckpointIntervals> {
-        let seeds: Vec<u64> = a
-            .seeds
+    let common_seeds = |a: &ArmRuns, base: &ArmRuns| -> Vec<u64> {
+        a.seeds
             .iter()
             .copied()
             .filter(|s| base.seeds.contains(s))
-            .collect();
+            .collect()
+    };
+    // One arm against a baseline at every checkpoint, over the seeds where both have finished.
+    let compare = |a: &ArmRuns, base: &ArmRuns| -> Vec<CheckpointIntervals> {
+        let seeds = common_seeds(a, base);
         grid.iter()
             .filter_map(|&s| {
                 checkpoint_intervals(a.arm, base.arm, s, &base.at(&seeds, s)?, &a.at(&seeds, s)?)
@@ -272,6 +291,41 @@ pub fn write_report(
             arms.iter()
                 .filter(|a| !matches!(a.arm, Arm::Vmc | Arm::Adv))
                 .map(|base| compare(adv, base))
+                .collect()
+        })
+        .unwrap_or_default();
+
+    // The same comparisons over the last checkpoints of stage 2 (step 0, the stage-1 agent,
+    // left out), each scenario's outcomes averaged over them.
+    let window: Vec<u64> = {
+        let after_start = grid.get(1..).unwrap_or_default();
+        after_start[after_start
+            .len()
+            .saturating_sub(config.experiment.final_window)..]
+            .to_vec()
+    };
+    let compare_window = |a: &ArmRuns, base: &ArmRuns| -> Option<WindowIntervals> {
+        let seeds = common_seeds(a, base);
+        window_intervals(
+            a.arm,
+            base.arm,
+            &window,
+            &base.window(&seeds, &window)?,
+            &a.window(&seeds, &window)?,
+        )
+    };
+    let window_comparisons: Vec<WindowIntervals> = arms
+        .iter()
+        .filter(|a| a.arm != Arm::Vmc)
+        .filter_map(|a| compare_window(a, vmc))
+        .collect();
+    let window_against_controls: Vec<WindowIntervals> = arms
+        .iter()
+        .find(|a| a.arm == Arm::Adv)
+        .map(|adv| {
+            arms.iter()
+                .filter(|a| !matches!(a.arm, Arm::Vmc | Arm::Adv))
+                .filter_map(|base| compare_window(adv, base))
                 .collect()
         })
         .unwrap_or_default();
@@ -456,6 +510,11 @@ pub fn write_report(
         "comparisons": comparisons,
         "adv_against_controls": adv_against_controls,
         "stage2_progress": progress,
+        "final_window": {
+            "checkpoints": window,
+            "comparisons": window_comparisons.iter().map(|w| &w.comparison).collect::<Vec<_>>(),
+            "adv_against_controls": window_against_controls.iter().map(|w| &w.comparison).collect::<Vec<_>>(),
+        },
         "coach_eval": {
             "mean": table1,
             "within_version": versions,
@@ -583,6 +642,10 @@ pub fn write_report(
         ));
         md.push_str(&comparison_markdown(&adv_against_controls, &grid));
     }
+    md.push_str(&window_markdown(
+        &window,
+        &[window_comparisons, window_against_controls].concat(),
+    ));
     md.push_str(&progress_markdown(&progress));
     let last = grid.last().copied().unwrap_or(0);
     md.push_str(&format!(
@@ -634,33 +697,7 @@ pub fn write_report(
 fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -> String {
     let mut md = String::new();
     for c in comparisons.iter().filter_map(|c| c.last()) {
-        md.push_str(&format!(
-            "- **{}** against **{}** at {} steps, over {} seeds: failure ratio {}: **{}**{}; \
-             P(fails less) {:.2}; mean return difference {} ({}{}){}.\n",
-            arm_label(c.arm),
-            arm_label(c.baseline),
-            c.env_steps,
-            c.seeds,
-            interval_cell(&c.failure_ratio, 2),
-            c.verdict(),
-            seeds_note(&c.failure_ratio, Contrast::Ratio, c.seeds),
-            c.probability_fails_less,
-            interval_cell(&c.mean_return_difference, 1),
-            c.return_verdict(),
-            seeds_note(&c.mean_return_difference, Contrast::Difference, c.seeds),
-            match (
-                &c.failure_ratio_scenarios_paired,
-                &c.mean_return_difference_scenarios_paired
-            ) {
-                (Some(ratio), Some(difference)) => format!(
-                    "; with the held-out scenarios paired too, failure ratio {} and mean return \
-                     difference {}",
-                    interval_cell(ratio, 2),
-                    interval_cell(difference, 1)
-                ),
-                _ => String::new(),
-            }
-        ));
+        md.push_str(&comparison_line(c, &format!("at {} steps", c.env_steps)));
     }
     md.push_str(
         "\n| env steps | arm | baseline | failure rate | baseline failure rate | arm / baseline | verdict | arm / baseline, scenarios paired | IQM return | baseline IQM return | mean return, arm − baseline | the same, scenarios paired | P(fails less) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
@@ -687,6 +724,67 @@ fn comparison_markdown(comparisons: &[Vec<CheckpointIntervals>], grid: &[u64]) -
                 c.probability_fails_less
             ));
         }
+    }
+    md.push('\n');
+    md
+}
+
+/// One comparison in a sentence; `at` says where ("at 200000 steps").
+fn comparison_line(c: &CheckpointIntervals, at: &str) -> String {
+    format!(
+        "- **{}** against **{}** {at}, over {} seeds: failure ratio {}: **{}**{}; \
+         P(fails less) {:.2}; mean return difference {} ({}{}){}.\n",
+        arm_label(c.arm),
+        arm_label(c.baseline),
+        c.seeds,
+        interval_cell(&c.failure_ratio, 2),
+        c.verdict(),
+        seeds_note(&c.failure_ratio, Contrast::Ratio, c.seeds),
+        c.probability_fails_less,
+        interval_cell(&c.mean_return_difference, 1),
+        c.return_verdict(),
+        seeds_note(&c.mean_return_difference, Contrast::Difference, c.seeds),
+        match (
+            &c.failure_ratio_scenarios_paired,
+            &c.mean_return_difference_scenarios_paired
+        ) {
+            (Some(ratio), Some(difference)) => format!(
+                "; with the held-out scenarios paired too, failure ratio {} and mean return \
+                 difference {}",
+                interval_cell(ratio, 2),
+                interval_cell(difference, 1)
+            ),
+            _ => String::new(),
+        }
+    )
+}
+
+/// The comparisons over the last checkpoints, each held-out scenario's outcomes averaged over
+/// them.
+fn window_markdown(window: &[u64], comparisons: &[WindowIntervals]) -> String {
+    if comparisons.is_empty() {
+        return String::new();
+    }
+    let steps = window
+        .iter()
+        .map(u64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mut md = format!(
+        "## Over the last {} checkpoints: {:.0} % intervals\n\n\
+         A run's held-out failures swing from checkpoint to checkpoint, so the comparisons above \
+         rest on where each run happened to be at the last one. Here each held-out scenario's \
+         outcome is averaged over the checkpoints at {steps} steps (`experiment.final_window`), \
+         and the same bootstrap compares the averages: failure rates are means over those \
+         checkpoints, and the return is each scenario's mean.\n\n",
+        window.len(),
+        100.0 * CONFIDENCE,
+    );
+    for w in comparisons {
+        md.push_str(&comparison_line(
+            &w.comparison,
+            &format!("over the checkpoints at {steps} steps"),
+        ));
     }
     md.push('\n');
     md

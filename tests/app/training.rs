@@ -11,7 +11,7 @@ use coachnet::registry::builtin;
 use coachnet::replay::replay;
 use coachnet::stats::{Contrast, Interval, seeds_to_resolve};
 use coachnet::train::{TrainOptions, WALL_CLOCK_KEYS, train};
-use serde_json::Value;
+use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -588,6 +588,36 @@ fn the_report_gives_intervals_at_every_checkpoint() {
             assert!((ratio - end / start).abs() < 1e-12, "{p}");
         }
     }
+    // Over the last checkpoints (the smoke run has two after stage 2's start, fewer than the
+    // window): each scenario's outcomes averaged, so each arm's rate is the mean of its rates
+    // at those checkpoints, and the ratio is theirs.
+    let grid = summary["checkpoints"].as_array().unwrap();
+    let window = &summary["final_window"];
+    assert_eq!(window["checkpoints"].as_array().unwrap()[..], grid[1..]);
+    let windowed = window["comparisons"].as_array().unwrap();
+    assert_eq!(windowed.len(), 4, "every arm but VMC against VMC");
+    assert_eq!(window["adv_against_controls"].as_array().unwrap().len(), 3);
+    let mean_rate = |arm: &str| -> f64 {
+        let own = summary["per_arm"][arm]["failure_rate"].as_array().unwrap();
+        (own[1]["estimate"].as_f64().unwrap() + own[2]["estimate"].as_f64().unwrap()) / 2.0
+    };
+    for (arm, c) in ["adv", "random", "plr", "learnability"]
+        .iter()
+        .zip(windowed)
+    {
+        assert_eq!((&c["arm"], &c["baseline"]), (&json!(arm), &json!("vmc")));
+        assert_eq!(c["env_steps"], 3000);
+        let (a, b) = (mean_rate(arm), mean_rate("vmc"));
+        assert!((c["arm_failure_rate"]["estimate"].as_f64().unwrap() - a).abs() < 1e-12);
+        assert!((c["baseline_failure_rate"]["estimate"].as_f64().unwrap() - b).abs() < 1e-12);
+        if b > 0.0 {
+            let ratio = c["failure_ratio"]["estimate"].as_f64().unwrap();
+            assert!((ratio - a / b).abs() < 1e-12, "{c}");
+        }
+        assert!(c["failure_ratio_scenarios_paired"].is_object(), "{c}");
+    }
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(md.contains("## Over the last 2 checkpoints"), "{md}");
     // Table 1 within agent versions: every version of every seed, summarised, and in the text
     // one row each; the pooled calibration holds every held-out episode.
     let mut versions = 0;
