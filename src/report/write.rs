@@ -276,24 +276,32 @@ pub fn write_report(
             })
             .collect()
     };
-    // Every other arm against VMC.
-    let comparisons: Vec<Vec<CheckpointIntervals>> = arms
+    // Every other arm against VMC, and ADV against each control arm: whether its ranking of
+    // prefixes does more than rejecting the same share at random (random), or than the other
+    // ways of choosing scenarios.
+    let against_vmc: Vec<(&ArmRuns, &ArmRuns)> = arms
         .iter()
         .filter(|a| a.arm != Arm::Vmc)
-        .map(|a| compare(a, vmc))
+        .map(|a| (a, vmc))
         .collect();
-    // ADV against each control arm: whether its ranking of prefixes does more than rejecting
-    // the same share at random (random), or than the other ways of choosing scenarios.
-    let adv_against_controls: Vec<Vec<CheckpointIntervals>> = arms
+    let against_controls: Vec<(&ArmRuns, &ArmRuns)> = arms
         .iter()
         .find(|a| a.arm == Arm::Adv)
         .map(|adv| {
             arms.iter()
                 .filter(|a| !matches!(a.arm, Arm::Vmc | Arm::Adv))
-                .map(|base| compare(adv, base))
+                .map(|base| (adv, base))
                 .collect()
         })
         .unwrap_or_default();
+    let comparisons: Vec<Vec<CheckpointIntervals>> = against_vmc
+        .iter()
+        .map(|(a, base)| compare(a, base))
+        .collect();
+    let adv_against_controls: Vec<Vec<CheckpointIntervals>> = against_controls
+        .iter()
+        .map(|(a, base)| compare(a, base))
+        .collect();
 
     // The same comparisons over the last checkpoints of stage 2 (step 0, the stage-1 agent,
     // left out), each scenario's outcomes averaged over them.
@@ -304,31 +312,23 @@ pub fn write_report(
             .saturating_sub(config.experiment.final_window)..]
             .to_vec()
     };
-    let compare_window = |a: &ArmRuns, base: &ArmRuns| -> Option<WindowIntervals> {
-        let seeds = common_seeds(a, base);
-        window_intervals(
-            a.arm,
-            base.arm,
-            &window,
-            &base.window(&seeds, &window)?,
-            &a.window(&seeds, &window)?,
-        )
+    let compare_window = |pairs: &[(&ArmRuns, &ArmRuns)]| -> Vec<WindowIntervals> {
+        pairs
+            .iter()
+            .filter_map(|(a, base)| {
+                let seeds = common_seeds(a, base);
+                window_intervals(
+                    a.arm,
+                    base.arm,
+                    &window,
+                    &base.window(&seeds, &window)?,
+                    &a.window(&seeds, &window)?,
+                )
+            })
+            .collect()
     };
-    let window_comparisons: Vec<WindowIntervals> = arms
-        .iter()
-        .filter(|a| a.arm != Arm::Vmc)
-        .filter_map(|a| compare_window(a, vmc))
-        .collect();
-    let window_against_controls: Vec<WindowIntervals> = arms
-        .iter()
-        .find(|a| a.arm == Arm::Adv)
-        .map(|adv| {
-            arms.iter()
-                .filter(|a| !matches!(a.arm, Arm::Vmc | Arm::Adv))
-                .filter_map(|base| compare_window(adv, base))
-                .collect()
-        })
-        .unwrap_or_default();
+    let window_comparisons = compare_window(&against_vmc);
+    let window_against_controls = compare_window(&against_controls);
 
     // Each arm's last checkpoint against the stage-1 agent it started from.
     let progress: Vec<Stage2Progress> = match (grid.first(), grid.last()) {
