@@ -244,48 +244,36 @@ pub fn stage2_progress(
 }
 
 /// One arm against a baseline over the last few checkpoints of stage 2 rather than at the
-/// last alone. A run's held-out failures swing from one checkpoint to the next as its policy
-/// moves, so a comparison at one checkpoint rests on where each run happened to be; averaging
-/// each held-out scenario's outcome over the window's checkpoints reads where the runs have
-/// settled, the way a learning curve's final figure is commonly the mean of its last
-/// evaluations.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct WindowIntervals {
-    /// The checkpoints averaged, in stage-2 environment steps, in order.
-    pub checkpoints: Vec<u64>,
-    /// The comparison on the averaged outcomes: failure rates are means over the window's
-    /// checkpoints, the IQM is that of each scenario's mean return, and `env_steps` is the
-    /// window's last checkpoint.
-    pub comparison: CheckpointIntervals,
-}
-
-/// [`WindowIntervals`] from each seed's evaluations at the window's `checkpoints` (`base[s]`
-/// and `arm_evals[s]`: seed `s`'s, one per checkpoint, in the same seed order for both);
-/// `None` when the window is empty, an evaluation holds no per-episode outcomes, or one seed's
-/// checkpoints ran different held-out scenarios.
+/// last alone, from each seed's evaluations at the window's `checkpoints` (`base[s]` and
+/// `arm_evals[s]`: seed `s`'s, one per checkpoint, in the same seed order for both).
+///
+/// A run's held-out failures swing from one checkpoint to the next as its policy moves, so a
+/// comparison at one checkpoint rests on where each run happened to be; averaging each held-out
+/// scenario's outcome over the window's checkpoints reads where the runs have settled, the way
+/// a learning curve's final figure is commonly the mean of its last evaluations. In the result,
+/// failure rates are means over the window's checkpoints, the IQM is that of each scenario's
+/// mean return, and `env_steps` is the window's last checkpoint. `None` when the window is
+/// empty, an evaluation holds no per-episode outcomes, or one seed's checkpoints ran different
+/// held-out scenarios.
 pub fn window_intervals(
     arm: Arm,
     baseline: Arm,
     checkpoints: &[u64],
     base: &[Vec<&CheckpointEvaluation>],
     arm_evals: &[Vec<&CheckpointEvaluation>],
-) -> Option<WindowIntervals> {
+) -> Option<CheckpointIntervals> {
     let &last = checkpoints.last()?;
     let every: Vec<&CheckpointEvaluation> =
         base.iter().chain(arm_evals).flatten().copied().collect();
     // A stream of its own, apart from the last checkpoint's comparison of the same arms.
     let seed = comparison_seed(baseline, last) ^ 0x3a1d_0000;
-    let comparison = compare_outcomes(
+    Some(compare_outcomes(
         (arm, baseline, last),
         &Outcomes::averaged(base)?,
         &Outcomes::averaged(arm_evals)?,
         same_scenarios(&every),
         seed,
-    );
-    Some(WindowIntervals {
-        checkpoints: checkpoints.to_vec(),
-        comparison,
-    })
+    ))
 }
 
 /// Per training seed, each held-out scenario's failure (0 or 1, or a share of checkpoints) and
@@ -614,9 +602,7 @@ mod tests {
             (0..3).map(|_| vec![&vmc_first, &vmc_second]).collect();
         let adv: Vec<Vec<&CheckpointEvaluation>> =
             (0..3).map(|_| vec![&adv_one, &adv_one]).collect();
-        let w = window_intervals(Arm::Adv, Arm::Vmc, &[50, 100], &vmc, &adv).unwrap();
-        assert_eq!(w.checkpoints, vec![50, 100]);
-        let c = &w.comparison;
+        let c = &window_intervals(Arm::Adv, Arm::Vmc, &[50, 100], &vmc, &adv).unwrap();
         assert_eq!(
             (c.arm, c.baseline, c.env_steps, c.seeds),
             (Arm::Adv, Arm::Vmc, 100, 3)
@@ -643,18 +629,12 @@ mod tests {
         .unwrap();
         let at = checkpoint_intervals(Arm::Adv, Arm::Vmc, 100, &[&vmc_first; 3], &[&adv_one; 3])
             .unwrap();
+        assert_eq!(one.failure_ratio.estimate, at.failure_ratio.estimate);
         assert_eq!(
-            one.comparison.failure_ratio.estimate,
-            at.failure_ratio.estimate
-        );
-        assert_eq!(
-            one.comparison.mean_return_difference.estimate,
+            one.mean_return_difference.estimate,
             at.mean_return_difference.estimate
         );
-        assert_ne!(
-            one.comparison, at,
-            "the window's bootstrap stream is its own"
-        );
+        assert_ne!(one, at, "the window's bootstrap stream is its own");
         // A seed whose checkpoints ran other scenarios cannot be averaged per scenario.
         let mut elsewhere = vmc_second.clone();
         for episode in &mut elsewhere.episodes {

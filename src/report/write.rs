@@ -11,8 +11,8 @@ use crate::coach::metrics::{
 use crate::config::{Arm, Config};
 use crate::error::{Error, Result};
 use crate::report::intervals::{
-    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, Stage2Progress, WindowIntervals,
-    arm_intervals, cell as interval_cell, checkpoint_intervals, stage2_progress, window_intervals,
+    BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, Stage2Progress, arm_intervals,
+    cell as interval_cell, checkpoint_intervals, stage2_progress, window_intervals,
 };
 use crate::report::plot::{Curve, binned, curve, line_plot, read_json};
 use crate::run_dir::{read_jsonl, write_atomic};
@@ -312,7 +312,7 @@ pub fn write_report(
             .saturating_sub(config.experiment.final_window)..]
             .to_vec()
     };
-    let compare_window = |pairs: &[(&ArmRuns, &ArmRuns)]| -> Vec<WindowIntervals> {
+    let compare_window = |pairs: &[(&ArmRuns, &ArmRuns)]| -> Vec<CheckpointIntervals> {
         pairs
             .iter()
             .filter_map(|(a, base)| {
@@ -512,8 +512,8 @@ pub fn write_report(
         "stage2_progress": progress,
         "final_window": {
             "checkpoints": window,
-            "comparisons": window_comparisons.iter().map(|w| &w.comparison).collect::<Vec<_>>(),
-            "adv_against_controls": window_against_controls.iter().map(|w| &w.comparison).collect::<Vec<_>>(),
+            "comparisons": window_comparisons,
+            "adv_against_controls": window_against_controls,
         },
         "coach_eval": {
             "mean": table1,
@@ -761,7 +761,7 @@ fn comparison_line(c: &CheckpointIntervals, at: &str) -> String {
 
 /// The comparisons over the last checkpoints, each held-out scenario's outcomes averaged over
 /// them.
-fn window_markdown(window: &[u64], comparisons: &[WindowIntervals]) -> String {
+fn window_markdown(window: &[u64], comparisons: &[CheckpointIntervals]) -> String {
     if comparisons.is_empty() {
         return String::new();
     }
@@ -780,9 +780,9 @@ fn window_markdown(window: &[u64], comparisons: &[WindowIntervals]) -> String {
         window.len(),
         100.0 * CONFIDENCE,
     );
-    for w in comparisons {
+    for c in comparisons {
         md.push_str(&comparison_line(
-            &w.comparison,
+            c,
             &format!("over the checkpoints at {steps} steps"),
         ));
     }
