@@ -553,6 +553,18 @@ impl Arm {
         }
     }
 
+    /// The name a report's sentences give the arm: the acronyms in capitals, the controls in
+    /// words ("ADV fails less than random rejection").
+    pub fn title(self) -> &'static str {
+        match self {
+            Arm::Vmc => "VMC",
+            Arm::Adv => "ADV",
+            Arm::Random => "random rejection",
+            Arm::Plr => "PLR",
+            Arm::Learnability => "learnability",
+        }
+    }
+
     /// The acceptance rule the arm's stage 2 runs with.
     pub fn rule(self) -> SamplerRule {
         match self {

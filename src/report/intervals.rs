@@ -66,8 +66,8 @@ pub struct CheckpointIntervals {
 impl CheckpointIntervals {
     /// What the failure ratio's interval says, in words.
     pub fn verdict(&self) -> String {
-        let arm = self.arm.name().to_uppercase();
-        let baseline = self.baseline.name().to_uppercase();
+        let arm = self.arm.title();
+        let baseline = self.baseline.title();
         match RatioSide::of(&self.failure_ratio) {
             RatioSide::Undefined => format!("not resolved ({baseline} did not fail)"),
             RatioSide::Below => format!("{arm} fails less than {baseline}, resolved at 95 %"),
@@ -519,6 +519,13 @@ mod tests {
         assert_eq!(back.mean_return_difference.estimate, -33.75);
         assert_eq!(back.verdict(), "VMC fails more than ADV, resolved at 95 %");
         assert_eq!(back.return_verdict(), "lower, resolved");
+        // A control arm as the baseline is named as the report's sentences name it.
+        let control =
+            checkpoint_intervals(Arm::Adv, Arm::Random, 100, &refs(&vmc), &refs(&adv)).unwrap();
+        assert_eq!(
+            control.verdict(),
+            "ADV fails less than random rejection, resolved at 95 %"
+        );
         // Against itself: ratio 1 and difference 0, neither resolved.
         let same =
             checkpoint_intervals(Arm::Random, Arm::Adv, 100, &refs(&adv), &refs(&adv)).unwrap();

@@ -46,11 +46,8 @@ fn arm_color(arm: Arm) -> RGBColor {
 /// An arm's name in plots and tables.
 fn arm_label(arm: Arm) -> &'static str {
     match arm {
-        Arm::Vmc => "VMC",
         Arm::Adv => "ADV (CoachNet)",
-        Arm::Random => "random rejection",
-        Arm::Plr => "PLR",
-        Arm::Learnability => "learnability",
+        other => other.title(),
     }
 }
 
