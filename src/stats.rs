@@ -163,14 +163,43 @@ pub fn nested_bootstrap(
     rng: &mut impl Rng,
     statistic: impl Fn(&[Vec<f64>]) -> f64,
 ) -> Interval {
+    nested_bootstrap_each(groups, reps, confidence, rng, |g| vec![statistic(g)])[0]
+}
+
+/// [`nested_bootstrap`] for a statistic with several components (a curve, one value per
+/// threshold): every component is computed on the same resamples and gets its own percentile
+/// interval, pointwise. The resamples are those [`nested_bootstrap`] draws from the same `rng`.
+///
+/// # Panics
+/// If `statistic` returns vectors of different lengths.
+pub fn nested_bootstrap_each(
+    groups: &[Vec<f64>],
+    reps: usize,
+    confidence: f64,
+    rng: &mut impl Rng,
+    statistic: impl Fn(&[Vec<f64>]) -> Vec<f64>,
+) -> Vec<Interval> {
     let estimate = statistic(groups);
-    let draws = (0..reps)
-        .map(|_| {
-            let picks = indices(groups.len(), rng);
-            statistic(&resample(groups, &picks, rng))
-        })
-        .collect();
-    percentile_interval(estimate, draws, confidence)
+    let mut draws = vec![Vec::with_capacity(reps); estimate.len()];
+    for _ in 0..reps {
+        let picks = indices(groups.len(), rng);
+        let drawn = statistic(&resample(groups, &picks, rng));
+        assert_eq!(drawn.len(), estimate.len(), "one value per component");
+        for (component, value) in draws.iter_mut().zip(drawn) {
+            component.push(value);
+        }
+    }
+    estimate
+        .into_iter()
+        .zip(draws)
+        .map(|(e, d)| percentile_interval(e, d, confidence))
+        .collect()
+}
+
+/// The share of `values` at most `threshold`: their empirical distribution function there.
+/// NaN when empty.
+pub fn share_at_most(values: &[f64], threshold: f64) -> f64 {
+    values.iter().filter(|&&v| v <= threshold).count() as f64 / values.len() as f64
 }
 
 /// How [`paired_bootstrap`] draws the two arms' resamples.
@@ -454,6 +483,46 @@ mod tests {
         // Means of three draws from {0, 3, 9}: 0 and 9 each with probability 1/27.
         assert_eq!(alone.estimate, 4.0);
         assert!(alone.low == 0.0 && alone.high == 9.0, "{alone:?}");
+    }
+
+    #[test]
+    fn the_share_at_most_a_threshold_by_hand() {
+        let rates = [0.5, 0.0, 0.25];
+        assert_eq!(share_at_most(&rates, -0.1), 0.0);
+        assert_eq!(share_at_most(&rates, 0.0), 1.0 / 3.0);
+        assert_eq!(share_at_most(&rates, 0.2), 1.0 / 3.0);
+        assert_eq!(share_at_most(&rates, 0.25), 2.0 / 3.0);
+        assert_eq!(share_at_most(&rates, 0.5), 1.0);
+        assert!(share_at_most(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn a_curve_is_bootstrapped_on_the_resamples_of_each_of_its_points() {
+        let groups = vec![
+            vec![0.0, 1.0, 1.0],
+            vec![0.0, 0.0],
+            vec![1.0, 1.0, 1.0, 0.0],
+        ];
+        let mean_of = |g: &[Vec<f64>]| -> Vec<f64> { g.iter().map(|s| mean(s)).collect() };
+        // Two components: the lowest and the highest seed mean of each resample.
+        let lowest = |g: &[Vec<f64>]| mean_of(g).into_iter().fold(f64::INFINITY, f64::min);
+        let highest = |g: &[Vec<f64>]| mean_of(g).into_iter().fold(f64::NEG_INFINITY, f64::max);
+        let rng = || Xoshiro256PlusPlus::seed_from_u64(11);
+        let both = nested_bootstrap_each(&groups, 500, 0.9, &mut rng(), |g| {
+            vec![lowest(g), highest(g)]
+        });
+        // Observed: seed means 2/3, 0 and 3/4.
+        assert_eq!((both[0].estimate, both[1].estimate), (0.0, 0.75));
+        // Each component's interval is the one its own bootstrap gives from the same stream.
+        assert_eq!(
+            both[0],
+            nested_bootstrap(&groups, 500, 0.9, &mut rng(), lowest)
+        );
+        assert_eq!(
+            both[1],
+            nested_bootstrap(&groups, 500, 0.9, &mut rng(), highest)
+        );
+        assert!(both[0].low <= both[0].high && both[1].low <= both[1].high);
     }
 
     #[test]

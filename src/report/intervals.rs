@@ -107,7 +107,7 @@ pub fn arm_intervals(
 }
 
 /// Per training seed, the values of one checkpoint's held-out episodes.
-fn groups(
+pub(super) fn groups(
     evals: &[&CheckpointEvaluation],
     value: impl Fn(bool, f64) -> f64,
 ) -> Option<Vec<Vec<f64>>> {
@@ -126,7 +126,7 @@ fn groups(
 
 /// The bootstrap's seed for one comparison: against VMC it is the checkpoint's alone, so adding
 /// other baselines leaves the VMC comparisons' intervals as they were.
-fn comparison_seed(baseline: Arm, env_steps: u64) -> u64 {
+pub(super) fn comparison_seed(baseline: Arm, env_steps: u64) -> u64 {
     let salt = match baseline {
         Arm::Vmc => 0,
         Arm::Adv => 1,
@@ -451,7 +451,7 @@ pub fn cell(i: &Interval, digits: usize) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::eval::EvalReport;
     use crate::train::summary::HeldOutEpisode;
@@ -460,7 +460,8 @@ mod tests {
         v.iter().collect()
     }
 
-    fn evaluation(failures: &[bool]) -> CheckpointEvaluation {
+    /// One checkpoint's evaluation with these outcomes: return 10 on a failure, 100 otherwise.
+    pub(in crate::report) fn evaluation(failures: &[bool]) -> CheckpointEvaluation {
         CheckpointEvaluation {
             env_steps: 100,
             env_steps_accepted: 100,

@@ -73,6 +73,8 @@ pub(crate) fn line_plot(
         .x_label_formatter(&|x| {
             if x1 >= 10_000.0 {
                 format!("{:.0}k", x / 1000.0)
+            } else if x1 <= 1.0 {
+                format!("{x:.1}")
             } else {
                 format!("{x:.0}")
             }

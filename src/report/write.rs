@@ -15,6 +15,7 @@ use crate::report::intervals::{
     cell as interval_cell, checkpoint_intervals, stage2_progress, window_intervals,
 };
 use crate::report::plot::{Curve, binned, curve, line_plot, read_json};
+use crate::report::profile::{FailureProfile, failure_profile};
 use crate::run_dir::{read_jsonl, write_atomic};
 use crate::stats::{Contrast, Interval, seeds_to_resolve};
 use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
@@ -338,6 +339,16 @@ pub fn write_report(
         _ => Vec::new(),
     };
 
+    // Each arm's failure profile over its seeds at the last checkpoint.
+    let profiles: Vec<FailureProfile> = grid
+        .last()
+        .map(|&last| {
+            arms.iter()
+                .filter_map(|a| failure_profile(a.arm, last, &a.at(&a.seeds, last)?))
+                .collect()
+        })
+        .unwrap_or_default();
+
     // One curve per arm of one of its own intervals (failure rate or return IQM) at every
     // checkpoint: the estimate as the line, the interval as the band.
     let bands = |pick: fn(&(Interval, Interval)) -> Interval| -> Vec<Curve> {
@@ -364,6 +375,25 @@ pub fn write_report(
         "IQM return (band: 95 % bootstrap interval)",
         &bands(|o| o.1),
     )?;
+    if let Some(p) = profiles.first() {
+        let curves: Vec<Curve> = profiles
+            .iter()
+            .map(|p| {
+                let share: Vec<Option<Interval>> = p.share.iter().copied().map(Some).collect();
+                interval_curve(arm_label(p.arm), arm_color(p.arm), &p.thresholds, &share)
+            })
+            .collect();
+        line_plot(
+            &dir.join("failure_profile.svg"),
+            &format!(
+                "Failure profile at {} steps: seeds failing on at most τ",
+                p.env_steps
+            ),
+            "held-out failure rate τ",
+            "share of training seeds (band: 95 % interval)",
+            &curves,
+        )?;
+    }
     let train_grid: Vec<f64> = xs.iter().copied().filter(|&x| x > 0.0).collect();
     let per_seed_binned = |a: &ArmRuns, key: &str, weight: Option<&str>| -> Vec<Vec<f64>> {
         a.metrics
@@ -507,6 +537,7 @@ pub fn write_report(
         "comparisons": comparisons,
         "adv_against_controls": adv_against_controls,
         "stage2_progress": progress,
+        "failure_profile": profiles,
         "final_window": {
             "checkpoints": window,
             "comparisons": window_comparisons,
@@ -596,6 +627,11 @@ pub fn write_report(
          so theirs is expected to be lower.\n\
          - **Sampler** (`sampler.svg`): the acceptance rates of the arms that reject, ADV's `mu` \
          and its mean predicted failure probability of scored prefixes.\n\
+         - **Failure profile** (`failure_profile.svg`, rliable's performance profile read for \
+         failures): at the last checkpoint, the share of training seeds whose agent failed on at \
+         most τ of its held-out episodes, for every τ; higher is better. A curve above another \
+         everywhere fails less for every share of seeds; one that rises only at the right end \
+         rescues the worst seeds; curves that cross say the average hides a trade.\n\
          - **Failure ratio** = arm / VMC failure rate at the same checkpoint, seeds paired (below \
          1: the arm fails less); **P(fails less)** = the probability that a seed's agent of the \
          arm fails less often than a seed's VMC agent (ties half). **Scenarios paired**: where \
@@ -613,7 +649,7 @@ pub fn write_report(
         100.0 * CONFIDENCE,
         BOOTSTRAP_REPS
     ));
-    md.push_str("![test-time failures](test_failures.svg)\n\n![test-time return](test_return.svg)\n\n![training return](training_return.svg)\n\n![sampler](sampler.svg)\n\n");
+    md.push_str("![test-time failures](test_failures.svg)\n\n![test-time return](test_return.svg)\n\n![training return](training_return.svg)\n\n![sampler](sampler.svg)\n\n![failure profile](failure_profile.svg)\n\n");
     md.push_str(&table1_markdown(
         runs,
         config,
@@ -644,6 +680,7 @@ pub fn write_report(
         &[window_comparisons, window_against_controls].concat(),
     ));
     md.push_str(&progress_markdown(&progress));
+    md.push_str(&profile_markdown(&profiles));
     let last = grid.last().copied().unwrap_or(0);
     md.push_str(&format!(
         "\n## Last checkpoint, per seed ({last} steps): held-out failures out of {eval_episodes}\n\n| seed | {} |\n|---|{}\n",
@@ -784,6 +821,33 @@ fn window_markdown(window: &[u64], comparisons: &[CheckpointIntervals]) -> Strin
         ));
     }
     md.push('\n');
+    md
+}
+
+/// The failure profiles at a few thresholds, an arm a row.
+fn profile_markdown(profiles: &[FailureProfile]) -> String {
+    const SHOWN: [usize; 6] = [0, 5, 10, 20, 30, 50];
+    let Some(first) = profiles.first() else {
+        return String::new();
+    };
+    let mut md = format!(
+        "\n## Failure profile at {} steps\n\nThe share of training seeds whose agent failed on \
+         at most τ of its held-out episodes (`failure_profile.svg` draws every τ), with its \
+         {:.0} % interval; higher is better.\n\n| arm | seeds |",
+        first.env_steps,
+        100.0 * CONFIDENCE
+    );
+    for &j in &SHOWN {
+        md.push_str(&format!(" τ = {:.2} |", first.thresholds[j]));
+    }
+    md.push_str(&format!("\n|---|---|{}\n", "---|".repeat(SHOWN.len())));
+    for p in profiles {
+        md.push_str(&format!("| {} | {} |", arm_label(p.arm), p.seeds));
+        for &j in &SHOWN {
+            md.push_str(&format!(" {} |", interval_cell(&p.share[j], 2)));
+        }
+        md.push('\n');
+    }
     md
 }
 

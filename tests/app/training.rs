@@ -618,6 +618,47 @@ fn the_report_gives_intervals_at_every_checkpoint() {
     }
     let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
     assert!(md.contains("## Over the last 2 checkpoints"), "{md}");
+    // Each arm's failure profile at the last checkpoint: at every threshold, the share of its
+    // seeds whose own held-out failure rate there is at most the threshold.
+    let profiles = summary["failure_profile"].as_array().unwrap();
+    assert_eq!(profiles.len(), 5, "one per arm");
+    let episodes = config.experiment.eval_episodes as f64;
+    for (arm, p) in ["vmc", "adv", "random", "plr", "learnability"]
+        .iter()
+        .zip(profiles)
+    {
+        assert_eq!(
+            (&p["arm"], &p["env_steps"], &p["seeds"]),
+            (&json!(arm), &json!(3000), &json!(2))
+        );
+        let rates: Vec<f64> = summary["per_arm"][arm]["failures_per_seed"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|f| f[2].as_f64().unwrap() / episodes)
+            .collect();
+        let thresholds = p["thresholds"].as_array().unwrap();
+        let share = p["share"].as_array().unwrap();
+        assert_eq!((thresholds.len(), share.len()), (101, 101));
+        let mut before = 0.0;
+        for (t, s) in thresholds.iter().zip(share) {
+            let t = t.as_f64().unwrap();
+            let at_most = rates.iter().filter(|&&r| r <= t).count() as f64 / 2.0;
+            let estimate = s["estimate"].as_f64().unwrap();
+            assert_eq!(estimate, at_most, "{arm} at {t}: {p}");
+            assert!(estimate >= before, "{arm}: the profile never falls");
+            assert!(
+                s["low"].as_f64().unwrap() <= estimate && estimate <= s["high"].as_f64().unwrap()
+            );
+            before = estimate;
+        }
+        assert_eq!(
+            before, 1.0,
+            "every seed fails on at most all of its episodes"
+        );
+    }
+    assert!(md.contains("## Failure profile at 3000 steps"), "{md}");
+    assert!(out.join("report/failure_profile.svg").is_file());
     // Table 1 within agent versions: every version of every seed, summarised, and in the text
     // one row each; the pooled calibration holds every held-out episode.
     let mut versions = 0;
