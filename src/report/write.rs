@@ -213,6 +213,14 @@ impl ArmRuns {
         self.summaries.iter().map(|s| s.wall_seconds).sum()
     }
 
+    /// Prefixes judged and prefixes rejected over all seeds: how much the arm rejected, in
+    /// episodes rather than in the steps their prefixes cost.
+    fn prefixes(&self) -> (u64, u64) {
+        self.summaries.iter().fold((0, 0), |(judged, rejected), s| {
+            (judged + s.verdicts, rejected + s.episodes_rejected)
+        })
+    }
+
     /// The runs' CPU seconds summed; `None` if one of them did not measure it.
     fn cpu_seconds(&self) -> Option<f64> {
         self.summaries.iter().map(|s| s.cpu_seconds).sum()
@@ -523,6 +531,7 @@ pub fn write_report(
                 "cpu_over_vmc": cpu_over_vmc(a),
                 "coach_seconds": {"score": coach_score, "finetune": coach_finetune},
                 "env_steps_accepted": a.summaries.iter().map(|s| s.env_steps_accepted).collect::<Vec<_>>(),
+                "prefixes": {"judged": a.prefixes().0, "rejected": a.prefixes().1},
             }),
         );
     }
@@ -698,14 +707,15 @@ pub fn write_report(
             .collect();
         md.push_str(&format!("| {} | {} |\n", r.seed, cells.join(" | ")));
     }
-    md.push_str("\n## Cost\n\nWall and CPU time of stage 2 over all seeds (training only, evaluations excluded), and the share of the budget that reached the learner. The same run timed twice on a shared machine can differ by 10 % or more in wall time, which also counts the waits for a core; CPU time (every thread of the job's process) does not, so it is the steadier of the two where jobs shared the machine.\n\n| arm | wall s | over VMC | CPU s | over VMC | CoachNet scoring s | CoachNet fine-tuning s | accepted steps |\n|---|---|---|---|---|---|---|---|\n");
+    md.push_str("\n## Cost\n\nWall and CPU time of stage 2 over all seeds (training only, evaluations excluded), the share of the budget that reached the learner, and the prefixes rejected of those judged (an episode is judged once it has run its prefix). The same run timed twice on a shared machine can differ by 10 % or more in wall time, which also counts the waits for a core; CPU time (every thread of the job's process) does not, so it is the steadier of the two where jobs shared the machine.\n\n| arm | wall s | over VMC | CPU s | over VMC | CoachNet scoring s | CoachNet fine-tuning s | accepted steps | rejected prefixes |\n|---|---|---|---|---|---|---|---|---|\n");
     let or_dash =
         |v: Option<f64>, digits: usize| v.map_or("–".into(), |v| format!("{v:.digits$}"));
     for a in &arms {
         let accepted: u64 = a.summaries.iter().map(|s| s.env_steps_accepted).sum();
         let total: u64 = a.summaries.iter().map(|s| s.env_steps_total).sum();
+        let (judged, rejected) = a.prefixes();
         md.push_str(&format!(
-            "| {} | {:.1} | {:.3} | {} | {} | {:.2} | {:.2} | {:.3} |\n",
+            "| {} | {:.1} | {:.3} | {} | {} | {:.2} | {:.2} | {:.3} | {rejected} of {judged} ({:.3}) |\n",
             a.arm.name(),
             a.wall_seconds(),
             a.wall_seconds() / vmc_time,
@@ -719,7 +729,8 @@ pub fn write_report(
                 .iter()
                 .map(|s| s.coach_finetune_seconds)
                 .sum::<f64>(),
-            accepted as f64 / total.max(1) as f64
+            accepted as f64 / total.max(1) as f64,
+            rejected as f64 / judged.max(1) as f64
         ));
     }
     write_atomic(&dir.join("report.md"), md.as_bytes())?;

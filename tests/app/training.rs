@@ -658,6 +658,23 @@ fn the_report_gives_intervals_at_every_checkpoint() {
         );
     }
     assert!(md.contains("## Failure profile at 3000 steps"), "{md}");
+    // Each arm's prefixes judged and rejected, from its runs' own summaries; VMC rejects none.
+    for arm in ["vmc", "adv", "random", "plr", "learnability"] {
+        let (mut judged, mut rejected) = (0, 0);
+        for seed in [1, 2] {
+            let run: Value = read_json(&out.join(format!("seed-{seed}/{arm}/summary.json")));
+            judged += run["verdicts"].as_u64().unwrap();
+            rejected += run["episodes_rejected"].as_u64().unwrap();
+        }
+        let prefixes = &summary["per_arm"][arm]["prefixes"];
+        assert_eq!(
+            prefixes,
+            &json!({"judged": judged, "rejected": rejected}),
+            "{arm}"
+        );
+        assert!(judged > 0, "{arm} judged its episodes' prefixes");
+    }
+    assert_eq!(summary["per_arm"]["vmc"]["prefixes"]["rejected"], 0);
     assert!(out.join("report/failure_profile.svg").is_file());
     // Table 1 within agent versions: every version of every seed, summarised, and in the text
     // one row each; the pooled calibration holds every held-out episode.
