@@ -15,7 +15,7 @@ use crate::report::intervals::{
     cell as interval_cell, checkpoint_intervals, stage2_progress, window_intervals,
 };
 use crate::report::plot::{Curve, binned, curve, line_plot, read_json};
-use crate::report::profile::{FailureProfile, failure_profile};
+use crate::report::profile::{FailureProfile, PROFILE_STEPS, failure_profile};
 use crate::run_dir::{read_jsonl, write_atomic};
 use crate::stats::{Contrast, Interval, seeds_to_resolve};
 use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
@@ -383,7 +383,7 @@ pub fn write_report(
         "IQM return (band: 95 % bootstrap interval)",
         &bands(|o| o.1),
     )?;
-    if let Some(p) = profiles.first() {
+    if let Some(first) = profiles.first() {
         let curves: Vec<Curve> = profiles
             .iter()
             .map(|p| {
@@ -395,7 +395,7 @@ pub fn write_report(
             &dir.join("failure_profile.svg"),
             &format!(
                 "Failure profile at {} steps: seeds failing on at most τ",
-                p.env_steps
+                first.env_steps
             ),
             "held-out failure rate τ",
             "share of training seeds (band: 95 % interval)",
@@ -518,6 +518,7 @@ pub fn write_report(
             .collect();
         let coach_score: f64 = a.summaries.iter().map(|s| s.coach_score_seconds).sum();
         let coach_finetune: f64 = a.summaries.iter().map(|s| s.coach_finetune_seconds).sum();
+        let (judged, rejected) = a.prefixes();
         per_arm.insert(
             a.arm.name().into(),
             json!({
@@ -531,7 +532,7 @@ pub fn write_report(
                 "cpu_over_vmc": cpu_over_vmc(a),
                 "coach_seconds": {"score": coach_score, "finetune": coach_finetune},
                 "env_steps_accepted": a.summaries.iter().map(|s| s.env_steps_accepted).collect::<Vec<_>>(),
-                "prefixes": {"judged": a.prefixes().0, "rejected": a.prefixes().1},
+                "prefixes": {"judged": judged, "rejected": rejected},
             }),
         );
     }
@@ -837,10 +838,15 @@ fn window_markdown(window: &[u64], comparisons: &[CheckpointIntervals]) -> Strin
 
 /// The failure profiles at a few thresholds, an arm a row.
 fn profile_markdown(profiles: &[FailureProfile]) -> String {
-    const SHOWN: [usize; 6] = [0, 5, 10, 20, 30, 50];
+    const SHOWN: [f64; 6] = [0.0, 0.05, 0.1, 0.2, 0.3, 0.5];
     let Some(first) = profiles.first() else {
         return String::new();
     };
+    // Each shown threshold's place on the profile's grid.
+    let shown: Vec<usize> = SHOWN
+        .iter()
+        .map(|t| (t * PROFILE_STEPS as f64).round() as usize)
+        .collect();
     let mut md = format!(
         "\n## Failure profile at {} steps\n\nThe share of training seeds whose agent failed on \
          at most τ of its held-out episodes (`failure_profile.svg` draws every τ), with its \
@@ -848,13 +854,13 @@ fn profile_markdown(profiles: &[FailureProfile]) -> String {
         first.env_steps,
         100.0 * CONFIDENCE
     );
-    for &j in &SHOWN {
+    for &j in &shown {
         md.push_str(&format!(" τ = {:.2} |", first.thresholds[j]));
     }
-    md.push_str(&format!("\n|---|---|{}\n", "---|".repeat(SHOWN.len())));
+    md.push_str(&format!("\n|---|---|{}\n", "---|".repeat(shown.len())));
     for p in profiles {
         md.push_str(&format!("| {} | {} |", arm_label(p.arm), p.seeds));
-        for &j in &SHOWN {
+        for &j in &shown {
             md.push_str(&format!(" {} |", interval_cell(&p.share[j], 2)));
         }
         md.push('\n');
