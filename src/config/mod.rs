@@ -7,6 +7,7 @@
 //! config is pure data: choices are serde enums, spelled in TOML as lower-case strings.
 
 pub mod layers;
+mod ranges;
 pub mod scenario;
 pub mod schema;
 pub mod validate;

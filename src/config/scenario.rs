@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::validate::{float_range, int_range, out_of_range};
+use crate::config::ranges::{float_range, int_range, out_of_range};
 use crate::error::Result;
 
 /// Which families vary from scenario to scenario, and how.

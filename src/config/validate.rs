@@ -1,7 +1,8 @@
 //! Range checks of every config value, each naming its key and the allowed range.
 
+use crate::config::ranges::{float_range, int_range, out_of_range};
 use crate::config::schema::{Arm, Config, WorldLayout};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::seed::MAX_EVAL_SEED;
 
 impl Config {
@@ -242,36 +243,6 @@ impl Config {
         }
         Ok(())
     }
-}
-
-pub(crate) fn out_of_range(key: &str, value: &str, allowed: &str) -> Error {
-    Error::OutOfRange {
-        key: key.to_string(),
-        value: value.to_string(),
-        allowed: allowed.to_string(),
-    }
-}
-
-pub(crate) fn int_range(key: &str, value: u64, lo: u64, hi: u64) -> Result<()> {
-    if value < lo || value > hi {
-        return Err(out_of_range(
-            key,
-            &value.to_string(),
-            &format!("allowed {lo}..={hi}"),
-        ));
-    }
-    Ok(())
-}
-
-pub(crate) fn float_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
-    if !value.is_finite() || value < lo || value > hi {
-        return Err(out_of_range(
-            key,
-            &value.to_string(),
-            &format!("allowed [{lo}, {hi}]"),
-        ));
-    }
-    Ok(())
 }
 
 fn float_range_open_low(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
