@@ -7,7 +7,7 @@ use crate::agent::state::AgentMode;
 use crate::app::{add_agent, add_coach, build_app};
 use crate::checkpoint::Checkpoint;
 use crate::coach::dataset::{CoachDataset, EpisodeRecord};
-use crate::coach::metrics::{CoachEvalReport, ScoredEpisodes};
+use crate::coach::metrics::{CalibrationBin, CoachEvalReport, ScoredEpisodes};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachResource, CoachSettings};
 use crate::env::PhysicsSettings;
@@ -121,4 +121,55 @@ pub fn coach_eval(
 ) -> Result<CoachEvalReport> {
     let scored = score_episodes(env, agent, coach, seeds, n_envs, physics)?;
     Ok(scored.report(coach.config.coach.horizon))
+}
+
+fn cell(x: Option<f64>) -> String {
+    x.map_or("–".to_string(), |v| format!("{v:.3}"))
+}
+
+/// The report as Markdown: Table 1, then AUC, Brier and calibration.
+pub fn to_markdown(report: &CoachEvalReport) -> String {
+    let mut md = String::new();
+    md.push_str(&format!(
+        "{} episodes, {} failed within H = {} steps.\n\n",
+        report.episodes, report.failed, report.horizon
+    ));
+    md.push_str("| predictor | mean p(fail), failed | mean p(fail), successful | ROC AUC | Brier |\n|---|---|---|---|---|\n");
+    for (name, q) in [("CoachNet-WSP", &report.wsp), ("CoachNet-MLP", &report.mlp)] {
+        md.push_str(&format!(
+            "| {name} | {} | {} | {} | {:.3} |\n",
+            cell(q.mean_p_fail_on_failed),
+            cell(q.mean_p_fail_on_success),
+            cell(q.auc),
+            q.brier
+        ));
+    }
+    md.push_str("\nCalibration (predicted p(fail) bins: episodes, mean prediction, observed failure rate):\n\n");
+    md.push_str(&calibration_markdown(
+        &report.wsp.calibration,
+        &report.mlp.calibration,
+    ));
+    md
+}
+
+/// Both predictors' calibration tables side by side, as a Markdown table.
+pub fn calibration_markdown(wsp: &[CalibrationBin], mlp: &[CalibrationBin]) -> String {
+    let mut md = String::from(
+        "| bin | WSP n | WSP mean p | WSP observed | MLP n | MLP mean p | MLP observed |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for (w, m) in wsp.iter().zip(mlp) {
+        md.push_str(&format!(
+            "| {:.1}–{:.1} | {} | {} | {} | {} | {} | {} |\n",
+            w.lower,
+            w.upper,
+            w.count,
+            cell(w.mean_predicted),
+            cell(w.observed_failure_rate),
+            m.count,
+            cell(m.mean_predicted),
+            cell(m.observed_failure_rate)
+        ));
+    }
+    md
 }

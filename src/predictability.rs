@@ -12,8 +12,9 @@
 use crate::agent::state::AgentMode;
 use crate::checkpoint::Checkpoint;
 use crate::coach::baseline::{PREFIX_BASELINE_FOLDS, PREFIX_BASELINE_L2, grouped_cv_auc};
-use crate::coach::metrics::{
-    ScenarioOutcomes, ScenarioPredictability, ScoredEpisodes, scenario_predictability,
+use crate::coach::metrics::ScoredEpisodes;
+use crate::coach::predictability::{
+    ScenarioOutcomes, ScenarioPredictability, scenario_predictability,
 };
 use crate::coach::predictor::Coach;
 use crate::coach_eval::{coach_for, collect_episodes};

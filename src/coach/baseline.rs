@@ -3,7 +3,7 @@
 //!
 //! CoachNet learns from every agent version of a run, and is judged within one. When its
 //! within-version AUC falls short of the scenario ceiling
-//! ([`crate::coach::metrics::scenario_auc_ceiling`]), either the prefix does not show what the
+//! ([`crate::coach::predictability::scenario_auc_ceiling`]), either the prefix does not show what the
 //! scenario decides, or CoachNet does not read what the prefix shows. This baseline separates
 //! the two: it sees the same raw prefix as CoachNet, but only episodes of the version being
 //! judged, and it is linear, so what it reaches the prefix certainly shows (a lower bound on what

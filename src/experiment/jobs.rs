@@ -7,10 +7,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::checkpoint;
-use crate::coach::metrics::{ScoredEpisodes, StageOneTable, VersionQuality, to_markdown};
+use crate::coach::metrics::{ScoredEpisodes, StageOneTable, VersionQuality};
 use crate::coach::predictor::Coach;
 use crate::coach_ecs::state::{CoachSettings, FinetuneSchedule, ScoreSource};
 use crate::coach_eval::score_episodes;
+use crate::coach_eval::to_markdown;
 use crate::config::{Arm, CoachConfig, Config, SamplerRule};
 use crate::env::PhysicsSettings;
 use crate::envs::factory::EnvFactory;
