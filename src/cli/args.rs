@@ -93,6 +93,9 @@ pub(crate) struct ExperimentArgs {
     /// every job in this process.
     #[arg(long, default_value_t = 1, value_parser = at_least::<usize>(1))]
     pub(crate) jobs: usize,
+    /// Print the report's `summary.json` on standard output instead of its headline.
+    #[arg(long)]
+    pub(crate) json: bool,
 }
 
 #[derive(Args)]
@@ -117,6 +120,9 @@ pub(crate) struct ReportArgs {
     /// directory's report: a cluster run against a local one, say.
     #[arg(long, value_name = "DIR")]
     pub(crate) same_as: Option<PathBuf>,
+    /// Print the report's `summary.json` on standard output instead of its headline.
+    #[arg(long)]
+    pub(crate) json: bool,
 }
 
 #[derive(Args)]

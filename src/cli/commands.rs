@@ -12,7 +12,8 @@ use crate::cli::args::{
     ExportArgs, ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, ScenariosArgs,
     SlurmArgs, TrainArgs, parse_seeds,
 };
-use crate::coach::metrics::{CoachEvalReport, to_markdown};
+use crate::coach::metrics::CoachEvalReport;
+use crate::coach_eval::to_markdown;
 use crate::coach_eval::{coach_eval, coach_for};
 use crate::coach_retrain::retrain_coach;
 use crate::config::{Config, PRESETS, WorldLayout};
@@ -151,9 +152,21 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
             .with_context(|| format!("experiment into {}", out.display()))?;
         flush(&rec);
     }
-    let report = out.join("report");
-    eprintln!("report: {}", report.join("report.md").display());
-    println!("{}", std::fs::read_to_string(report.join("summary.json"))?);
+    print_report(&out.join("report"), args.json)
+}
+
+/// Prints the report's headline on standard output, or with `json` its `summary.json`.
+fn print_report(report: &std::path::Path, json: bool) -> Result<()> {
+    let path = report.join("summary.json");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    if json {
+        println!("{text}");
+    } else {
+        let summary: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        print!("{}", crate::report::headline::headline(&summary, report));
+    }
     Ok(())
 }
 
@@ -221,7 +234,6 @@ pub(crate) fn run_report(args: ReportArgs) -> Result<()> {
             missing.join(", ")
         );
     }
-    eprintln!("report: {}", report.join("report.md").display());
     let summary = std::fs::read_to_string(report.join("summary.json"))?;
     if let Some(other) = &args.same_as {
         let path = other.join("report/summary.json");
@@ -239,8 +251,7 @@ pub(crate) fn run_report(args: ReportArgs) -> Result<()> {
         }
         eprintln!("the figures equal those of {}", other.display());
     }
-    println!("{summary}");
-    Ok(())
+    print_report(&report, args.json)
 }
 
 pub(crate) fn run_slurm(args: SlurmArgs) -> Result<()> {

@@ -63,6 +63,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
                 jobs: std::thread::available_parallelism()
                     .map_or(1, |n| n.get())
                     .min(MAIN_JOB_SEEDS.split(',').count()),
+                json: false,
             },
         ),
         Some(Command::Train(args)) => run_train(registry, args),

@@ -63,17 +63,21 @@ pub struct CheckpointIntervals {
     pub mean_return_difference_scenarios_paired: Option<Interval>,
 }
 
+/// What the interval of `arm`'s failure rate over `baseline`'s says, in words.
+pub fn ratio_verdict(arm: Arm, baseline: Arm, failure_ratio: &Interval) -> String {
+    let (arm, baseline) = (arm.title(), baseline.title());
+    match RatioSide::of(failure_ratio) {
+        RatioSide::Undefined => format!("not resolved ({baseline} did not fail)"),
+        RatioSide::Below => format!("{arm} fails less than {baseline}, resolved at 95 %"),
+        RatioSide::Above => format!("{arm} fails more than {baseline}, resolved at 95 %"),
+        RatioSide::HoldsOne => HOLDS_ONE.into(),
+    }
+}
+
 impl CheckpointIntervals {
     /// What the failure ratio's interval says, in words.
     pub fn verdict(&self) -> String {
-        let arm = self.arm.title();
-        let baseline = self.baseline.title();
-        match RatioSide::of(&self.failure_ratio) {
-            RatioSide::Undefined => format!("not resolved ({baseline} did not fail)"),
-            RatioSide::Below => format!("{arm} fails less than {baseline}, resolved at 95 %"),
-            RatioSide::Above => format!("{arm} fails more than {baseline}, resolved at 95 %"),
-            RatioSide::HoldsOne => HOLDS_ONE.into(),
-        }
+        ratio_verdict(self.arm, self.baseline, &self.failure_ratio)
     }
 
     /// What the mean-return difference's interval says, in words.
@@ -181,12 +185,17 @@ pub struct Stage2Progress {
 impl Stage2Progress {
     /// What the failure ratio's interval says, in words.
     pub fn verdict(&self) -> &'static str {
-        match RatioSide::of(&self.failure_ratio) {
-            RatioSide::Undefined => "not resolved (the stage-1 agent did not fail)",
-            RatioSide::Below => "fails less than at the start, resolved at 95 %",
-            RatioSide::Above => "fails more than at the start, resolved at 95 %",
-            RatioSide::HoldsOne => HOLDS_ONE,
-        }
+        progress_verdict(&self.failure_ratio)
+    }
+}
+
+/// What the interval of an arm's last-checkpoint failure rate over its stage-1 start says.
+pub fn progress_verdict(failure_ratio: &Interval) -> &'static str {
+    match RatioSide::of(failure_ratio) {
+        RatioSide::Undefined => "not resolved (the stage-1 agent did not fail)",
+        RatioSide::Below => "fails less than at the start, resolved at 95 %",
+        RatioSide::Above => "fails more than at the start, resolved at 95 %",
+        RatioSide::HoldsOne => HOLDS_ONE,
     }
 }
 

@@ -1,11 +1,19 @@
-//! The experiment report: plots, `report.md` and `summary.json` ([`write`]), with the
-//! intervals that say how sure the comparison is ([`intervals`]) and each arm's failure profile
-//! over its seeds ([`profile`]).
+//! The experiment report: plots, `report.md` and `summary.json` ([`write`]), the few lines
+//! printed after it ([`headline`]), the intervals that say how sure the comparison is
+//! ([`intervals`]) and each arm's failure profile over its seeds ([`profile`]).
 
+mod analysis;
 pub mod curves;
+mod figures;
+pub mod headline;
 pub mod intervals;
+mod load;
+mod markdown;
 mod plot;
 pub mod profile;
+mod summary;
 pub mod write;
 
-pub use write::{REPORT_TIMING_KEYS, SeedRuns, first_difference, report_figures, write_report};
+pub use load::SeedRuns;
+pub use summary::{REPORT_TIMING_KEYS, first_difference, report_figures};
+pub use write::write_report;

@@ -465,6 +465,77 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
     }
 }
 
+/// `coachnet report` prints the headline a person reads (each arm's failure rate, its ratio to
+/// VMC and the verdict, where the report is) in a few lines; `--json` prints `summary.json`.
+#[test]
+fn the_report_prints_its_headline_and_the_summary_only_when_asked() {
+    let out = experiment();
+    let dir = out.to_str().unwrap();
+    let res = crate::support::coachnet(&["report", dir]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let text = String::from_utf8(res.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() <= 20, "{} lines: {text}", lines.len());
+    assert!(
+        serde_json::from_str::<Value>(&text).is_err(),
+        "the headline is not JSON"
+    );
+    let summary = read_json(&out.join("report/summary.json"));
+    let vmc_rate = summary["per_arm"]["vmc"]["failure_rate"][2]["estimate"]
+        .as_f64()
+        .unwrap();
+    let vmc_row = lines
+        .iter()
+        .find(|l| l.trim_start().starts_with("VMC "))
+        .unwrap();
+    assert!(vmc_row.contains(&format!("{vmc_rate:.3}")), "{vmc_row}");
+    for (arm, title) in [
+        ("adv", "ADV"),
+        ("random", "random rejection"),
+        ("plr", "PLR"),
+    ] {
+        let ratio = summary["comparisons"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|per_checkpoint| per_checkpoint.as_array().unwrap().last().unwrap())
+            .find(|c| c["arm"] == arm)
+            .unwrap()["failure_ratio"]["estimate"]
+            .as_f64();
+        let row = lines
+            .iter()
+            .find(|l| l.trim_start().starts_with(&format!("{title} ")))
+            .unwrap_or_else(|| panic!("no row for {title}: {text}"));
+        if let Some(ratio) = ratio {
+            assert!(row.contains(&format!("{ratio:.2} [")), "{row}");
+        }
+        assert!(row.contains("resolved"), "a verdict: {row}");
+    }
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("ADV against random rejection: ")),
+        "{text}"
+    );
+    assert_eq!(
+        lines.last().unwrap(),
+        &format!(
+            "report: {} (tables and plots; summary.json beside it, or --json to print it)",
+            out.join("report/report.md").display()
+        )
+    );
+    let res = crate::support::coachnet(&["report", dir, "--json"]);
+    assert!(res.status.success());
+    assert_eq!(
+        serde_json::from_slice::<Value>(&res.stdout).unwrap(),
+        summary
+    );
+}
+
 /// At every checkpoint the report says how sure the comparison is, from each held-out episode
 /// that the evaluations keep.
 #[test]

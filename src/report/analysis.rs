@@ -1,0 +1,251 @@
+//! The report's second phase: every interval and comparison the figures, `summary.json` and
+//! `report.md` show, computed once from the loaded runs.
+
+use serde_json::{Value, json};
+
+use crate::coach::metrics::{
+    CalibrationBin, WithinVersion, pooled_calibration, within_version, within_version_by_position,
+};
+use crate::config::{Arm, Config};
+use crate::error::{Error, Result};
+use crate::report::intervals::{
+    CheckpointIntervals, Stage2Progress, arm_intervals, checkpoint_intervals, stage2_progress,
+    window_intervals,
+};
+use crate::report::load::{ArmRuns, SeedRuns};
+use crate::report::profile::{FailureProfile, failure_profile};
+use crate::stats::Interval;
+
+/// What the report says about the finished runs: each arm's own intervals at every checkpoint,
+/// the comparisons with VMC and of ADV with each control arm (at every checkpoint and over the
+/// last ones), how far stage 2 moved each arm, its failure profile, and Table 1 over the seeds.
+pub(super) struct Analysis {
+    /// The arms with at least one finished run, in the config's order.
+    pub(super) arms: Vec<ArmRuns>,
+    /// The checkpoints every run evaluated, in stage-2 environment steps.
+    pub(super) grid: Vec<u64>,
+    /// Per arm and checkpoint, its failure rate and return IQM with their intervals.
+    pub(super) own: Vec<Vec<Option<(Interval, Interval)>>>,
+    /// Per arm other than VMC, its comparison with VMC at every checkpoint.
+    pub(super) comparisons: Vec<Vec<CheckpointIntervals>>,
+    /// Per control arm, ADV's comparison with it at every checkpoint.
+    pub(super) adv_against_controls: Vec<Vec<CheckpointIntervals>>,
+    /// The last checkpoints of stage 2 that the window comparisons average over.
+    pub(super) window: Vec<u64>,
+    /// [`Self::comparisons`] over [`Self::window`].
+    pub(super) window_comparisons: Vec<CheckpointIntervals>,
+    /// [`Self::adv_against_controls`] over [`Self::window`].
+    pub(super) window_against_controls: Vec<CheckpointIntervals>,
+    /// Each arm's last checkpoint against the stage-1 agent it started from.
+    pub(super) progress: Vec<Stage2Progress>,
+    /// Each arm's failure profile at the last checkpoint.
+    pub(super) profiles: Vec<FailureProfile>,
+    /// Table 1's means over the seeds (`wsp` and `mlp`, each with its four figures).
+    pub(super) table1: Value,
+    /// Table 1 within each agent version, over every version of every seed.
+    pub(super) versions: WithinVersion,
+    /// The same by the version's place in collection, first to last.
+    pub(super) by_position: Vec<WithinVersion>,
+    /// Calibration of WSP and MLP with every seed's held-out episodes binned together.
+    pub(super) calibration: [Vec<CalibrationBin>; 2],
+}
+
+impl Analysis {
+    /// Loads each arm of `config.experiment.arms` from `runs` and computes every figure.
+    pub(super) fn new(config: &Config, runs: &[SeedRuns]) -> Result<Analysis> {
+        let mut arms = Vec::new();
+        for &arm in &config.experiment.arms {
+            let loaded = ArmRuns::load(arm, runs)?;
+            if !loaded.seeds.is_empty() {
+                arms.push(loaded);
+            }
+        }
+        let vmc = arms
+            .iter()
+            .find(|a| a.arm == Arm::Vmc)
+            .ok_or_else(|| Error::InvalidConfig("the report needs VMC's runs".into()))?;
+        // The checkpoint grid: the steps every run evaluated.
+        let mut grid: Vec<u64> = vmc.evals[0].iter().map(|e| e.env_steps).collect();
+        for evals in arms.iter().flat_map(|a| &a.evals) {
+            grid.retain(|s| evals.iter().any(|e| e.env_steps == *s));
+        }
+        // Each arm's own failure rate and return IQM with intervals, at every checkpoint.
+        let own: Vec<Vec<Option<(Interval, Interval)>>> = arms
+            .iter()
+            .map(|a| {
+                grid.iter()
+                    .map(|&s| arm_intervals(s, &a.at(&a.seeds, s)?))
+                    .collect()
+            })
+            .collect();
+        let common_seeds = |a: &ArmRuns, base: &ArmRuns| -> Vec<u64> {
+            a.seeds
+                .iter()
+                .copied()
+                .filter(|s| base.seeds.contains(s))
+                .collect()
+        };
+        // One arm against a baseline at every checkpoint, over the seeds where both have finished.
+        let compare = |a: &ArmRuns, base: &ArmRuns| -> Vec<CheckpointIntervals> {
+            let seeds = common_seeds(a, base);
+            grid.iter()
+                .filter_map(|&s| {
+                    checkpoint_intervals(
+                        a.arm,
+                        base.arm,
+                        s,
+                        &base.at(&seeds, s)?,
+                        &a.at(&seeds, s)?,
+                    )
+                })
+                .collect()
+        };
+        // Every other arm against VMC, and ADV against each control arm: whether its ranking of
+        // prefixes does more than rejecting the same share at random (random), or than the other
+        // ways of choosing scenarios.
+        let against_vmc: Vec<(&ArmRuns, &ArmRuns)> = arms
+            .iter()
+            .filter(|a| a.arm != Arm::Vmc)
+            .map(|a| (a, vmc))
+            .collect();
+        let against_controls: Vec<(&ArmRuns, &ArmRuns)> = arms
+            .iter()
+            .find(|a| a.arm == Arm::Adv)
+            .map(|adv| {
+                arms.iter()
+                    .filter(|a| !matches!(a.arm, Arm::Vmc | Arm::Adv))
+                    .map(|base| (adv, base))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let comparisons: Vec<Vec<CheckpointIntervals>> = against_vmc
+            .iter()
+            .map(|(a, base)| compare(a, base))
+            .collect();
+        let adv_against_controls: Vec<Vec<CheckpointIntervals>> = against_controls
+            .iter()
+            .map(|(a, base)| compare(a, base))
+            .collect();
+
+        // The same comparisons over the last checkpoints of stage 2 (step 0, the stage-1 agent,
+        // left out), each scenario's outcomes averaged over them.
+        let window: Vec<u64> = {
+            let after_start = grid.get(1..).unwrap_or_default();
+            after_start[after_start
+                .len()
+                .saturating_sub(config.experiment.final_window)..]
+                .to_vec()
+        };
+        let compare_window = |pairs: &[(&ArmRuns, &ArmRuns)]| -> Vec<CheckpointIntervals> {
+            pairs
+                .iter()
+                .filter_map(|(a, base)| {
+                    let seeds = common_seeds(a, base);
+                    window_intervals(
+                        a.arm,
+                        base.arm,
+                        &window,
+                        &base.window(&seeds, &window)?,
+                        &a.window(&seeds, &window)?,
+                    )
+                })
+                .collect()
+        };
+        let window_comparisons = compare_window(&against_vmc);
+        let window_against_controls = compare_window(&against_controls);
+
+        // Each arm's last checkpoint against the stage-1 agent it started from.
+        let progress: Vec<Stage2Progress> = match (grid.first(), grid.last()) {
+            (Some(&start), Some(&end)) if end > start => arms
+                .iter()
+                .filter_map(|a| {
+                    stage2_progress(a.arm, end, &a.at(&a.seeds, start)?, &a.at(&a.seeds, end)?)
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
+
+        // Each arm's failure profile over its seeds at the last checkpoint.
+        let profiles: Vec<FailureProfile> = grid
+            .last()
+            .map(|&last| {
+                arms.iter()
+                    .filter_map(|a| failure_profile(a.arm, last, &a.at(&a.seeds, last)?))
+                    .collect()
+            })
+            .unwrap_or_default();
+
+        let mean_of = |f: &dyn Fn(&SeedRuns) -> Option<f64>| -> Option<f64> {
+            let v: Vec<f64> = runs.iter().filter_map(f).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        let table1 = json!({
+            "wsp": {
+                "mean_p_fail_on_failed": mean_of(&|r| r.coach_eval.pooled.wsp.mean_p_fail_on_failed),
+                "mean_p_fail_on_success": mean_of(&|r| r.coach_eval.pooled.wsp.mean_p_fail_on_success),
+                "auc": mean_of(&|r| r.coach_eval.pooled.wsp.auc),
+                "brier": mean_of(&|r| Some(r.coach_eval.pooled.wsp.brier)),
+            },
+            "mlp": {
+                "mean_p_fail_on_failed": mean_of(&|r| r.coach_eval.pooled.mlp.mean_p_fail_on_failed),
+                "mean_p_fail_on_success": mean_of(&|r| r.coach_eval.pooled.mlp.mean_p_fail_on_success),
+                "auc": mean_of(&|r| r.coach_eval.pooled.mlp.auc),
+                "brier": mean_of(&|r| Some(r.coach_eval.pooled.mlp.brier)),
+            },
+        });
+        let versions = within_version(
+            runs.iter()
+                .flat_map(|r| r.coach_eval.versions.iter().map(|v| &v.report)),
+        );
+        let by_position = within_version_by_position(runs.iter().map(|r| &r.coach_eval));
+        let calibration = [
+            pooled_calibration(
+                runs.iter()
+                    .map(|r| r.coach_eval.pooled.wsp.calibration.as_slice()),
+            ),
+            pooled_calibration(
+                runs.iter()
+                    .map(|r| r.coach_eval.pooled.mlp.calibration.as_slice()),
+            ),
+        ];
+        Ok(Analysis {
+            grid,
+            own,
+            comparisons,
+            adv_against_controls,
+            window,
+            window_comparisons,
+            window_against_controls,
+            progress,
+            profiles,
+            table1,
+            versions,
+            by_position,
+            calibration,
+            arms,
+        })
+    }
+
+    /// VMC's runs, which every comparison is made against.
+    pub(super) fn vmc(&self) -> &ArmRuns {
+        self.arms
+            .iter()
+            .find(|a| a.arm == Arm::Vmc)
+            .expect("an analysis has VMC's runs")
+    }
+
+    /// The environment the runs trained on.
+    pub(super) fn env_name(&self) -> &str {
+        &self.vmc().summaries[0].env
+    }
+
+    /// `arm`'s stage-2 wall time over VMC's.
+    pub(super) fn wall_over_vmc(&self, arm: &ArmRuns) -> f64 {
+        arm.wall_seconds() / self.vmc().wall_seconds().max(1e-9)
+    }
+
+    /// `arm`'s stage-2 CPU time over VMC's; `None` where a run did not measure it.
+    pub(super) fn cpu_over_vmc(&self, arm: &ArmRuns) -> Option<f64> {
+        Some(arm.cpu_seconds()? / self.vmc().cpu_seconds()?.max(1e-9))
+    }
+}

@@ -1,0 +1,100 @@
+//! The report's first phase: the finished runs of every seed and arm, read from their run
+//! directories (evaluations, metrics and summaries).
+
+use serde_json::Value;
+use std::path::PathBuf;
+
+use crate::coach::metrics::StageOneTable;
+use crate::config::Arm;
+use crate::error::Result;
+use crate::report::plot::read_json;
+use crate::run_dir::read_jsonl;
+use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
+
+/// The finished runs of one training seed.
+pub struct SeedRuns {
+    /// The seed.
+    pub seed: u64,
+    /// The stage-2 run directory of each finished arm (VMC among them).
+    pub arms: Vec<(Arm, PathBuf)>,
+    /// CoachNet's quality after stage 1, pooled and per agent version.
+    pub coach_eval: StageOneTable,
+}
+
+/// One arm's finished runs, seed by seed.
+pub(super) struct ArmRuns {
+    pub(super) arm: Arm,
+    pub(super) seeds: Vec<u64>,
+    pub(super) evals: Vec<Vec<CheckpointEvaluation>>,
+    pub(super) metrics: Vec<Vec<Value>>,
+    pub(super) summaries: Vec<Summary>,
+}
+
+impl ArmRuns {
+    pub(super) fn load(arm: Arm, runs: &[SeedRuns]) -> Result<ArmRuns> {
+        let mut loaded = ArmRuns {
+            arm,
+            seeds: Vec::new(),
+            evals: Vec::new(),
+            metrics: Vec::new(),
+            summaries: Vec::new(),
+        };
+        for r in runs {
+            let Some((_, dir)) = r.arms.iter().find(|(a, _)| *a == arm) else {
+                continue;
+            };
+            loaded.seeds.push(r.seed);
+            loaded
+                .evals
+                .push(read_evaluations(&dir.join("evaluations.jsonl"))?);
+            loaded.metrics.push(read_jsonl(&dir.join("metrics.jsonl"))?);
+            loaded.summaries.push(read_json(&dir.join("summary.json"))?);
+        }
+        Ok(loaded)
+    }
+
+    /// Each of `seeds`' evaluations at `env_steps`; `None` if one is missing.
+    pub(super) fn at(&self, seeds: &[u64], env_steps: u64) -> Option<Vec<&CheckpointEvaluation>> {
+        seeds
+            .iter()
+            .map(|s| {
+                let k = self.seeds.iter().position(|x| x == s)?;
+                self.evals[k].iter().find(|e| e.env_steps == env_steps)
+            })
+            .collect()
+    }
+
+    /// For each of `seeds`, its evaluations at each of `checkpoints`; `None` if one is missing.
+    pub(super) fn window(
+        &self,
+        seeds: &[u64],
+        checkpoints: &[u64],
+    ) -> Option<Vec<Vec<&CheckpointEvaluation>>> {
+        seeds
+            .iter()
+            .map(|&seed| {
+                checkpoints
+                    .iter()
+                    .map(|&s| Some(self.at(&[seed], s)?[0]))
+                    .collect()
+            })
+            .collect()
+    }
+
+    pub(super) fn wall_seconds(&self) -> f64 {
+        self.summaries.iter().map(|s| s.wall_seconds).sum()
+    }
+
+    /// Prefixes judged and prefixes rejected over all seeds: how much the arm rejected, in
+    /// episodes rather than in the steps their prefixes cost.
+    pub(super) fn prefixes(&self) -> (u64, u64) {
+        self.summaries.iter().fold((0, 0), |(judged, rejected), s| {
+            (judged + s.verdicts, rejected + s.episodes_rejected)
+        })
+    }
+
+    /// The runs' CPU seconds summed; `None` if one of them did not measure it.
+    pub(super) fn cpu_seconds(&self) -> Option<f64> {
+        self.summaries.iter().map(|s| s.cpu_seconds).sum()
+    }
+}
