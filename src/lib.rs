@@ -18,6 +18,23 @@
 //! The usual entry points are [`train::train`] and [`eval::evaluate_checkpoint`], driven by a
 //! [`config::Config`]. `src/` is in layers that import only downward: foundation, maths,
 //! the ECS contract, feature plugins, drivers, and the command line (see the module list).
+//!
+//! Two PPO updates of CartPole from its preset (8 instances × 256 steps per update), into a
+//! run directory of its own:
+//!
+//! ```
+//! use coachnet::prelude::*;
+//!
+//! let overrides = ["total_steps=4096".to_string(), "eval.episodes=2".to_string()];
+//! let config = Config::resolve("cartpole", &overrides)?;
+//! let env = EnvRegistry::builtin().for_config(&config)?;
+//! let scratch = tempfile::tempdir()?;
+//! let run = scratch.path().join("cartpole");
+//! let summary = train(&config, &env, &run, &TrainOptions { progress: false })?;
+//! assert_eq!((summary.updates, summary.env_steps_total), (2, 4096));
+//! assert!(run.join("metrics.jsonl").is_file() && run.join("summary.json").is_file());
+//! # Ok::<(), anyhow::Error>(())
+//! ```
 #![warn(missing_docs)]
 
 // Foundation: errors, seeds, and the config as pure data.
@@ -67,6 +84,12 @@ pub mod train;
 // The command line, for the `coachnet` binary and for binaries of your own.
 pub mod cli;
 
+/// The README's code, compiled as doctests so that the front door never shows code that does
+/// not build.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
+
 /// Everything an environment and a training script need, in one import: Bevy's and
 /// bevy_rapier's preludes, and coachnet's own types (which take precedence where names meet,
 /// so `Result` is coachnet's).
@@ -81,8 +104,9 @@ pub mod prelude {
     pub use crate::config::Config;
     pub use crate::env::articulation::JointState;
     pub use crate::env::{
-        Action, BodyShape, BodyState, EnvInstance, EnvSpec, Environment, ForwardDistance,
-        InstanceBuilder, Observation, Outcome, PhysicsView, ResetRequest, StepOutcome, Visual,
+        Action, BodyContacts, BodyShape, BodyState, EnvInstance, EnvSpec, Environment,
+        ForwardDistance, InstanceBuilder, Observation, Outcome, PhysicsView, ResetRequest,
+        StepOutcome, Visual,
     };
     pub use crate::envs::factory::EnvFactory;
     pub use crate::error::{Error, Result};

@@ -33,4 +33,4 @@ pub mod view;
 
 pub use environment::{Environment, Outcome};
 pub use spec::*;
-pub use view::{BodyState, InstanceBuilder, PhysicsView};
+pub use view::{BodyContacts, BodyState, InstanceBuilder, PhysicsView};

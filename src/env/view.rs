@@ -8,7 +8,7 @@ use bevy_rapier3d::plugin::context::{
     RapierContextColliders, RapierContextEntityLink, RapierContextJoints, RapierContextSimulation,
     RapierRigidBodySet,
 };
-use bevy_rapier3d::prelude::{CollisionGroups, Group};
+use bevy_rapier3d::prelude::{ActiveHooks, CollisionGroups, Group};
 use bevy_rapier3d::rapier::prelude::MultibodyJointHandle;
 
 use crate::env::articulation::{ContextSetsMut, JointState, read_joint, write_articulation};
@@ -20,11 +20,55 @@ pub const INSTANCE_GROUP: Group = Group::GROUP_1;
 /// Collision group of a world's scenery (the ground): it collides with every instance's bodies.
 pub const SCENERY_GROUP: Group = Group::GROUP_2;
 
+/// Which of one instance's bodies touch each other, beside the scenery that every body touches.
+///
+/// Bodies belong to up to 16 contact sets of the environment's own numbering (`0..16`). Two
+/// bodies of one instance touch when each is a member of a set the other `touches`, as rapier's
+/// interaction groups test them. A body never touches another instance's bodies, in separate
+/// worlds and in a shared one alike. A body spawned with [`InstanceBuilder::body`] is in no set
+/// and touches the scenery alone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BodyContacts {
+    /// The sets the body is a member of, one bit per set.
+    pub memberships: u16,
+    /// The sets whose members it touches, one bit per set.
+    pub touches: u16,
+}
+
+impl BodyContacts {
+    /// A member of set `set` (`0..16`) that touches that set's other members: a ball and a
+    /// plate both spawned with `BodyContacts::set(0)` touch each other.
+    pub const fn set(set: u8) -> Self {
+        let bit = 1u16 << (set & 15);
+        BodyContacts {
+            memberships: bit,
+            touches: bit,
+        }
+    }
+
+    /// The rapier collision groups of a body of the instance: its sets sit above the instance
+    /// and scenery groups, so that a body in no set is grouped exactly as [`InstanceBuilder::body`]
+    /// groups it.
+    pub fn collision_groups(self) -> CollisionGroups {
+        let sets = |bits: u16| Group::from_bits_truncate(u32::from(bits) << 2);
+        CollisionGroups::new(
+            INSTANCE_GROUP | sets(self.memberships),
+            SCENERY_GROUP | sets(self.touches),
+        )
+    }
+}
+
+/// The instance a body spawned with [`BodyContacts`] belongs to. In a shared world the physics
+/// stage filters every contact between two such bodies of different instances.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ContactInstance(pub usize);
+
 /// Spawns the bodies of one instance into its own physics world.
 ///
 /// Every entity spawned through it gets the instance's world link and its collision groups, so
 /// no body can land in another instance's world and no contact crosses instances. Do not add
-/// `RapierContextEntityLink` or `CollisionGroups` yourself.
+/// `RapierContextEntityLink` or `CollisionGroups` yourself: say which bodies touch each other
+/// with [`InstanceBuilder::touching_body`] and [`BodyContacts`].
 pub struct InstanceBuilder<'a, 'w, 's> {
     commands: &'a mut Commands<'w, 's>,
     index: usize,
@@ -65,6 +109,24 @@ impl<'a, 'w, 's> InstanceBuilder<'a, 'w, 's> {
                 bundle,
                 RapierContextEntityLink(self.world),
                 CollisionGroups::new(INSTANCE_GROUP, SCENERY_GROUP),
+            ))
+            .id();
+        self.bodies.push(entity);
+        entity
+    }
+
+    /// Spawns one body of the instance that touches the instance's other bodies as `contacts`
+    /// says (and the scenery), never another instance's. Its colliders are on its own entity, as
+    /// for [`Self::body`]. Returns its entity.
+    pub fn touching_body(&mut self, contacts: BodyContacts, bundle: impl Bundle) -> Entity {
+        let entity = self
+            .commands
+            .spawn((
+                bundle,
+                RapierContextEntityLink(self.world),
+                contacts.collision_groups(),
+                ContactInstance(self.index),
+                ActiveHooks::FILTER_CONTACT_PAIRS | ActiveHooks::FILTER_INTERSECTION_PAIR,
             ))
             .id();
         self.bodies.push(entity);

@@ -7,7 +7,7 @@ use bevy_rapier3d::plugin::RapierContextInitialization;
 use bevy_rapier3d::prelude::{NoUserData, PhysicsSet, RapierPhysicsPlugin, TimestepMode};
 
 use crate::env::{EnvSpec, PhysicsSettings};
-use crate::physics::worlds::{PhysicsPool, RapierTimers, step_worlds};
+use crate::physics::worlds::{PhysicsPool, RapierTimers, refuse_unlinked_bodies, step_worlds};
 
 /// bevy_rapier's sync and writeback sets with coachnet's own stepping in between
 /// ([`step_worlds`]): a fixed timestep of `EnvSpec::control_dt` in `EnvSpec::substeps` rapier
@@ -33,6 +33,7 @@ impl Plugin for PhysicsPlugin {
                         PhysicsSet::Writeback,
                     ])),
             )
+            .add_systems(PostStartup, refuse_unlinked_bodies)
             .add_systems(Update, step_worlds.in_set(PhysicsSet::StepSimulation));
     }
 

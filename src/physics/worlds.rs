@@ -2,13 +2,16 @@
 
 use bevy::prelude::*;
 use bevy_rapier3d::plugin::context::{
-    DefaultRapierContext, RapierContextColliders, RapierContextJoints, RapierContextSimulation,
-    RapierRigidBodySet, SimulationToRenderTime,
+    DefaultRapierContext, RapierContextColliders, RapierContextEntityLink, RapierContextJoints,
+    RapierContextSimulation, RapierRigidBodySet, SimulationToRenderTime,
 };
-use bevy_rapier3d::prelude::{RapierConfiguration, TimestepMode};
+use bevy_rapier3d::prelude::{Collider, RapierConfiguration, RigidBody, TimestepMode};
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
+use bevy_rapier3d::rapier::geometry::SolverFlags;
+use bevy_rapier3d::rapier::pipeline::{PairFilterContext, PhysicsHooks};
 
 use crate::config::WorldLayout;
+use crate::env::view::ContactInstance;
 use crate::env::{EnvSpec, PhysicsSettings};
 
 /// Rapier's own timers summed over every substep since the last reset, in seconds.
@@ -105,12 +108,43 @@ impl PhysicsPool {
     }
 }
 
+/// The contact filter of bodies that touch each other ([`ContactInstance`]): a pair of colliders
+/// of two different instances never touches. Rapier asks it only for colliders with active
+/// hooks, which only such bodies have; it keys them by the entity bevy_rapier stores as each
+/// collider's user data.
+struct SeparateInstances(bevy::platform::collections::HashMap<u64, usize>);
+
+impl SeparateInstances {
+    fn same_instance(&self, context: &PairFilterContext) -> bool {
+        let instance = |handle| {
+            let collider = context.colliders.get(handle)?;
+            self.0.get(&(collider.user_data as u64))
+        };
+        match (instance(context.collider1), instance(context.collider2)) {
+            (Some(a), Some(b)) => a == b,
+            _ => true,
+        }
+    }
+}
+
+impl PhysicsHooks for SeparateInstances {
+    fn filter_contact_pair(&self, context: &PairFilterContext) -> Option<SolverFlags> {
+        self.same_instance(context)
+            .then_some(SolverFlags::COMPUTE_IMPULSES)
+    }
+
+    fn filter_intersection_pair(&self, context: &PairFilterContext) -> bool {
+        self.same_instance(context)
+    }
+}
+
 /// Advances one context by a control step; returns rapier's timers when counting.
 fn step_context(
     item: ContextMut<'_>,
     timestep: TimestepMode,
     time: &Time,
     counters: bool,
+    hooks: &dyn PhysicsHooks,
 ) -> RapierTimers {
     let (mut sim, mut colliders, mut joints, mut bodies, config, mut render_time) = item;
     let TimestepMode::Fixed { dt, substeps } = timestep else {
@@ -138,7 +172,7 @@ fn step_context(
             config.gravity,
             mode,
             None,
-            &(),
+            hooks,
             time,
             &mut render_time,
             None,
@@ -167,7 +201,15 @@ pub fn step_worlds(
     settings: Res<PhysicsSettings>,
     pool: Res<PhysicsPool>,
     mut timers: ResMut<RapierTimers>,
+    touching: Query<(Entity, &ContactInstance)>,
 ) {
+    // Environments whose bodies do not touch each other step with no hooks at all.
+    let separate = (!touching.is_empty())
+        .then(|| SeparateInstances(touching.iter().map(|(e, i)| (e.to_bits(), i.0)).collect()));
+    let hooks: &dyn PhysicsHooks = match &separate {
+        Some(separate) => separate,
+        None => &(),
+    };
     let timestep = *timestep;
     let time: &Time = &time;
     let counters = settings.counters;
@@ -183,7 +225,10 @@ pub fn step_worlds(
                 loop {
                     let next = queue.lock().expect("world queue").next();
                     let Some(item) = next else { break };
-                    accumulate(&mut part, step_context(item, timestep, time, counters));
+                    accumulate(
+                        &mut part,
+                        step_context(item, timestep, time, counters, hooks),
+                    );
                 }
                 accumulate(&mut results.lock().expect("timer lock"), part);
             };
@@ -198,7 +243,10 @@ pub fn step_worlds(
         _ => {
             let mut part = RapierTimers::default();
             for item in items {
-                accumulate(&mut part, step_context(item, timestep, time, counters));
+                accumulate(
+                    &mut part,
+                    step_context(item, timestep, time, counters, hooks),
+                );
             }
             part
         }
@@ -215,4 +263,34 @@ fn accumulate(total: &mut RapierTimers, part: RapierTimers) {
     total.islands += part.islands;
     total.update += part.update;
     total.substeps += part.substeps;
+}
+
+/// `PostStartup`: refuses a rigid body, or a collider that is not a body's child, spawned
+/// without a world link. bevy_rapier would put it in the default context, which is instance 0's
+/// world, where it would touch instance 0's bodies and no other's. An environment that spawns
+/// its bodies through [`crate::env::InstanceBuilder`] never meets this.
+pub fn refuse_unlinked_bodies(
+    unlinked: Query<
+        (Entity, Option<&Name>),
+        (
+            Or<(With<RigidBody>, (With<Collider>, Without<ChildOf>))>,
+            Without<RapierContextEntityLink>,
+        ),
+    >,
+) -> Result {
+    let names: Vec<String> = unlinked
+        .iter()
+        .map(|(entity, name)| name.map_or_else(|| format!("{entity}"), |n| format!("`{n}`")))
+        .collect();
+    if names.is_empty() {
+        return Ok(());
+    }
+    Err(format!(
+        "{} bod(ies) spawned without a physics world: {}. Spawn every body of an instance with \
+         `RapierContextEntityLink(instance_world.0)` (its `InstanceWorld`), or through \
+         `InstanceBuilder`, which links it",
+        names.len(),
+        names.join(", ")
+    )
+    .into())
 }

@@ -4,6 +4,7 @@
 mod adversarial;
 mod cartpole_physics;
 mod cli;
+mod contacts;
 mod hostile;
 mod jobs;
 mod locomotion;
