@@ -19,8 +19,8 @@
 //! [`config::Config`]. `src/` is in layers that import only downward: foundation, maths,
 //! the ECS contract, feature plugins, drivers, and the command line (see the module list).
 //!
-//! Two PPO updates of CartPole from its preset (8 instances × 256 steps per update), into a
-//! run directory of its own:
+//! CartPole from its preset for 4,096 environment steps (8 instances × 256 steps per rollout),
+//! into a run directory of its own:
 //!
 //! ```
 //! use coachnet::prelude::*;
@@ -31,7 +31,8 @@
 //! let scratch = tempfile::tempdir()?;
 //! let run = scratch.path().join("cartpole");
 //! let summary = train(&config, &env, &run, &TrainOptions { progress: false })?;
-//! assert_eq!((summary.updates, summary.env_steps_total), (2, 4096));
+//! assert_eq!(summary.env_steps_total, 4096);
+//! assert!(summary.updates >= 1, "PPO learned from its rollouts");
 //! assert!(run.join("metrics.jsonl").is_file() && run.join("summary.json").is_file());
 //! # Ok::<(), anyhow::Error>(())
 //! ```

@@ -66,6 +66,26 @@ pub(crate) enum Command {
     Scenarios(ScenariosArgs),
 }
 
+/// The config a subcommand runs: a preset or a TOML file, with overrides.
+#[derive(Args)]
+pub(crate) struct ConfigSource {
+    /// A preset name (see `coachnet config --list`) or a TOML file (a run's or checkpoint's
+    /// `config.toml` too).
+    #[arg(long, default_value = DEFAULT_PRESET)]
+    pub(crate) config: String,
+    /// Override a config key, e.g. --set ppo.learning_rate=1e-4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) overrides: Vec<String>,
+}
+
+/// The checkpoint a subcommand reads.
+#[derive(Args)]
+pub(crate) struct CheckpointSource {
+    /// A checkpoint directory, or a run directory (its newest checkpoint).
+    #[arg(long)]
+    pub(crate) checkpoint: PathBuf,
+}
+
 #[derive(Args)]
 pub(crate) struct ExperimentArgs {
     /// A preset name or a TOML file.
@@ -162,9 +182,8 @@ pub(crate) struct SlurmArgs {
 
 #[derive(Args)]
 pub(crate) struct CoachEvalArgs {
-    /// A checkpoint directory, or a run directory (its newest checkpoint).
-    #[arg(long)]
-    pub(crate) checkpoint: PathBuf,
+    #[command(flatten)]
+    pub(crate) source: CheckpointSource,
     /// Scenario seeds, e.g. `2000000..2000100` or `5,6,7`.
     #[arg(long, default_value = "2000000..2000100")]
     pub(crate) seeds: String,
@@ -204,9 +223,8 @@ pub(crate) struct CoachTrainArgs {
 
 #[derive(Args)]
 pub(crate) struct PredictabilityArgs {
-    /// A checkpoint directory, or a run directory (its newest checkpoint).
-    #[arg(long)]
-    pub(crate) checkpoint: PathBuf,
+    #[command(flatten)]
+    pub(crate) source: CheckpointSource,
     /// Scenario seeds, e.g. `5000000..5000030`.
     #[arg(long, default_value = "5000000..5000030")]
     pub(crate) seeds: String,
@@ -272,15 +290,11 @@ pub(crate) struct BenchArgs {
 
 #[derive(Args)]
 pub(crate) struct TrainArgs {
-    /// A preset name (see `coachnet config --list`) or a TOML file.
-    #[arg(long, default_value = DEFAULT_PRESET)]
-    pub(crate) config: String,
+    #[command(flatten)]
+    pub(crate) source: ConfigSource,
     /// Run directory; must not exist or be empty. Default: runs/<preset>-seed<seed>[-k].
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
-    /// Override a config key, e.g. --set ppo.learning_rate=1e-4 (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub(crate) overrides: Vec<String>,
     /// Do not draw the progress bar.
     #[arg(long)]
     pub(crate) quiet: bool,
@@ -296,9 +310,8 @@ pub(crate) struct TrainArgs {
 
 #[derive(Args)]
 pub(crate) struct EvalArgs {
-    /// A checkpoint directory, or a run directory (its newest checkpoint).
-    #[arg(long)]
-    pub(crate) checkpoint: PathBuf,
+    #[command(flatten)]
+    pub(crate) source: CheckpointSource,
     /// Number of episodes.
     #[arg(long, default_value_t = 50, value_parser = at_least::<usize>(1))]
     pub(crate) episodes: usize,
@@ -334,9 +347,8 @@ pub(crate) struct ImportArgs {
 
 #[derive(Args)]
 pub(crate) struct ExportArgs {
-    /// A checkpoint directory, or a run directory (its newest checkpoint).
-    #[arg(long)]
-    pub(crate) checkpoint: PathBuf,
+    #[command(flatten)]
+    pub(crate) source: CheckpointSource,
     /// The policy file to write (JSON).
     #[arg(long)]
     pub(crate) out: PathBuf,
@@ -344,9 +356,8 @@ pub(crate) struct ExportArgs {
 
 #[derive(Args)]
 pub(crate) struct ReplayArgs {
-    /// A checkpoint directory, or a run directory (its newest checkpoint).
-    #[arg(long)]
-    pub(crate) checkpoint: PathBuf,
+    #[command(flatten)]
+    pub(crate) source: CheckpointSource,
     /// Scenario seeds, e.g. `1000000..1000050` or `5,6,7`.
     #[arg(long, default_value = "1000000..1000010")]
     pub(crate) seeds: String,
@@ -363,12 +374,8 @@ pub(crate) struct ReplayArgs {
 
 #[derive(Args)]
 pub(crate) struct ConfigArgs {
-    /// A preset name or a TOML file.
-    #[arg(long, default_value = DEFAULT_PRESET)]
-    pub(crate) config: String,
-    /// Override a config key (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub(crate) overrides: Vec<String>,
+    #[command(flatten)]
+    pub(crate) source: ConfigSource,
     /// List the presets instead.
     #[arg(long)]
     pub(crate) list: bool,
@@ -376,12 +383,8 @@ pub(crate) struct ConfigArgs {
 
 #[derive(Args)]
 pub(crate) struct ScenariosArgs {
-    /// A preset name or a TOML file (a run's or checkpoint's `config.toml` too).
-    #[arg(long, default_value = DEFAULT_PRESET)]
-    pub(crate) config: String,
-    /// Override a config key (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub(crate) overrides: Vec<String>,
+    #[command(flatten)]
+    pub(crate) source: ConfigSource,
     /// Scenario seeds, e.g. `7000000..7000400`.
     #[arg(long)]
     pub(crate) seeds: String,

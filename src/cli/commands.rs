@@ -8,16 +8,16 @@ use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::checkpoint;
 use crate::cli::args::{
-    BenchArgs, CoachEvalArgs, CoachTrainArgs, ConfigArgs, CurvesArgs, EvalArgs, ExperimentArgs,
-    ExportArgs, ImportArgs, JobArgs, PredictabilityArgs, ReplayArgs, ReportArgs, ScenariosArgs,
-    SlurmArgs, TrainArgs, parse_seeds,
+    BenchArgs, CheckpointSource, CoachEvalArgs, CoachTrainArgs, ConfigArgs, ConfigSource,
+    CurvesArgs, EvalArgs, ExperimentArgs, ExportArgs, ImportArgs, JobArgs, PredictabilityArgs,
+    ReplayArgs, ReportArgs, ScenariosArgs, SlurmArgs, TrainArgs, parse_seeds,
 };
 use crate::coach::metrics::CoachEvalReport;
-use crate::coach_eval::to_markdown;
-use crate::coach_eval::{coach_eval, coach_for};
+use crate::coach_eval::{coach_eval, coach_for, to_markdown};
 use crate::coach_retrain::retrain_coach;
 use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
+use crate::envs::factory::EnvFactory;
 use crate::error::Error;
 use crate::eval::{EvalReport, evaluate};
 use crate::experiment::slurm::write_slurm_scripts;
@@ -35,6 +35,36 @@ use crate::telemetry::layout::send_layout;
 use crate::telemetry::log::Telemetry;
 use crate::telemetry::stream::{self, RerunMode, TelemetrySink};
 use crate::train::{self, RunSetup, TrainOptions};
+
+/// Resolves a preset or TOML file with its overrides, and the environment it names among
+/// `registry`'s: what every subcommand that starts from a config does first.
+fn resolve_config(
+    registry: &EnvRegistry,
+    source: &str,
+    overrides: &[String],
+) -> Result<(Config, EnvFactory)> {
+    let config = Config::resolve(source, overrides)
+        .with_context(|| format!("resolving config `{source}`"))?;
+    let env = registry.for_config(&config)?;
+    Ok((config, env))
+}
+
+impl ConfigSource {
+    /// The config and its environment ([`resolve_config`]).
+    fn resolve(&self, registry: &EnvRegistry) -> Result<(Config, EnvFactory)> {
+        resolve_config(registry, &self.config, &self.overrides)
+    }
+}
+
+impl CheckpointSource {
+    /// The checkpoint and the environment its config names among `registry`'s: what every
+    /// subcommand that starts from a checkpoint does first.
+    fn load(&self, registry: &EnvRegistry) -> Result<(checkpoint::Checkpoint, EnvFactory)> {
+        let checkpoint = checkpoint::load(&self.checkpoint)?;
+        let env = registry.for_config(&checkpoint.config)?;
+        Ok((checkpoint, env))
+    }
+}
 
 /// Opens the Rerun stream of `--rerun` (errors only for an unwritable `save` path) and sends
 /// the viewer layout for the runs under `roots`.
@@ -57,8 +87,7 @@ fn flush(rec: &Option<rerun::RecordingStream>) {
 
 pub(crate) fn run_replay(registry: &EnvRegistry, args: ReplayArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
-    let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let env = registry.for_config(&checkpoint.config)?;
+    let (checkpoint, env) = args.source.load(registry)?;
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let sink = rec.as_ref().map(|rec| TelemetrySink {
         rec: rec.clone(),
@@ -71,10 +100,8 @@ pub(crate) fn run_replay(registry: &EnvRegistry, args: ReplayArgs) -> Result<()>
 }
 
 pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Result<()> {
-    let config = Config::resolve(&args.config, &args.overrides)
-        .with_context(|| format!("resolving config `{}`", args.config))?;
+    let (config, env) = resolve_config(registry, &args.config, &args.overrides)?;
     let seeds = parse_seeds(&args.seeds)?;
-    let env = registry.for_config(&config)?;
     let out = match args.out {
         Some(out) => out,
         None => {
@@ -320,9 +347,8 @@ fn held_out_quality(
     args: &CoachEvalArgs,
     seeds: &[u64],
 ) -> Result<CoachEvalReport> {
-    let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let coach = load_with_coach(args.coach.as_ref().unwrap_or(&args.checkpoint))?;
-    let env = registry.for_config(&checkpoint.config)?;
+    let (checkpoint, env) = args.source.load(registry)?;
+    let coach = load_with_coach(args.coach.as_ref().unwrap_or(&args.source.checkpoint))?;
     Ok(coach_eval(
         &env,
         &checkpoint,
@@ -336,8 +362,8 @@ fn held_out_quality(
 /// `coach-eval --episodes`: Table 1 of the CoachNet of `--coach` (or the checkpoint's) on the
 /// stored episodes of the checkpoint's agent.
 fn stored_episode_quality(args: &CoachEvalArgs, path: &std::path::Path) -> Result<CoachEvalReport> {
-    let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let coach_checkpoint = load_with_coach(args.coach.as_ref().unwrap_or(&args.checkpoint))?;
+    let checkpoint = checkpoint::load(&args.source.checkpoint)?;
+    let coach_checkpoint = load_with_coach(args.coach.as_ref().unwrap_or(&args.source.checkpoint))?;
     let coach = coach_for(&checkpoint, &coach_checkpoint)?;
     let episodes = read_prefix_episodes(path)?;
     anyhow::ensure!(
@@ -395,9 +421,8 @@ pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
 
 pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
-    let checkpoint = checkpoint::load(&args.checkpoint)?;
+    let (checkpoint, env) = args.source.load(registry)?;
     let coach = args.coach.as_deref().map(load_with_coach).transpose()?;
-    let env = registry.for_config(&checkpoint.config)?;
     let episodes_file = create_before_work(args.episodes.as_deref())?;
     let measured = measure_predictability(
         &env,
@@ -523,9 +548,7 @@ fn run_train_bench(registry: &EnvRegistry, args: &BenchArgs) -> Result<()> {
         .expect("clap requires --env or --config");
     let mut overrides = vec![format!("seed={}", args.seed)];
     overrides.extend(args.overrides.iter().cloned());
-    let config = Config::resolve(preset, &overrides)
-        .with_context(|| format!("resolving config `{preset}`"))?;
-    let env = registry.for_config(&config)?;
+    let (config, env) = resolve_config(registry, preset, &overrides)?;
     let report = bench::train(&config, &env, args.steps)?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -562,13 +585,11 @@ fn run_train_bench(registry: &EnvRegistry, args: &BenchArgs) -> Result<()> {
 }
 
 pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
-    let config = Config::resolve(&args.config, &args.overrides)
-        .with_context(|| format!("resolving config `{}`", args.config))?;
-    let env = registry.for_config(&config)?;
+    let (config, env) = args.source.resolve(registry)?;
     let out = match args.out {
         Some(out) => out,
         None => {
-            let stem = std::path::Path::new(&args.config)
+            let stem = std::path::Path::new(&args.source.config)
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "run".into());
@@ -620,8 +641,7 @@ pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
 }
 
 pub(crate) fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
-    let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let env = registry.for_config(&checkpoint.config)?;
+    let (checkpoint, env) = args.source.load(registry)?;
     let physics = PhysicsSettings::from_config(&checkpoint.config.physics);
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let seeds = eval_seeds(args.seed_start, args.episodes)?;
@@ -668,8 +688,7 @@ fn eval_seeds(start: u64, episodes: usize) -> Result<Vec<u64>> {
 pub(crate) fn run_import(registry: &EnvRegistry, args: ImportArgs) -> Result<()> {
     let policy = ExternalPolicy::read(&args.policy)?;
     let source = args.config.as_deref().unwrap_or(&policy.env);
-    let config = Config::resolve(source, &args.overrides)?;
-    let env = registry.for_config(&config)?;
+    let (config, env) = resolve_config(registry, source, &args.overrides)?;
     import_policy(&policy, &args.policy, &config, &env, &args.out)?;
     eprintln!(
         "wrote {} ({}: {} -> {:?} -> action{}); evaluate it with `coachnet eval --checkpoint {}`",
@@ -692,8 +711,7 @@ pub(crate) fn run_import(registry: &EnvRegistry, args: ImportArgs) -> Result<()>
 }
 
 pub(crate) fn run_export(registry: &EnvRegistry, args: ExportArgs) -> Result<()> {
-    let checkpoint = checkpoint::load(&args.checkpoint)?;
-    let env = registry.for_config(&checkpoint.config)?;
+    let (checkpoint, env) = args.source.load(registry)?;
     let spec = experiment::env_spec(&env)?;
     let policy = export_policy(&checkpoint, &spec)?;
     let json = serde_json::to_string(&policy)?;
@@ -717,16 +735,14 @@ pub(crate) fn run_config(args: ConfigArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let config = Config::resolve(&args.config, &args.overrides)?;
+    let config = Config::resolve(&args.source.config, &args.source.overrides)?;
     print!("{}", config.to_toml());
     Ok(())
 }
 
 pub(crate) fn run_scenarios(registry: &EnvRegistry, args: ScenariosArgs) -> Result<()> {
-    let config = Config::resolve(&args.config, &args.overrides)
-        .with_context(|| format!("resolving config `{}`", args.config))?;
+    let (_, env) = args.source.resolve(registry)?;
     let seeds = parse_seeds(&args.seeds)?;
-    let env = registry.for_config(&config)?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     for seed in seeds {
         let record = env.describe_scenario(seed).with_context(|| {

@@ -130,7 +130,7 @@ const CEILING_GRID: usize = 4096;
 /// `a = failure_rate (a + b)`). A failed episode's scenario then has `q ~ Beta(a + 1, b)` and a
 /// successful one's `q ~ Beta(a, b + 1)`; the AUC is the probability that the first `q`
 /// exceeds the second, `∫ F_succ(u) dF_fail(u)`, integrated over a grid of
-/// [`CEILING_GRID`] cells. 0.5 when the scenario decides nothing (share 0), 1 when it decides
+/// `CEILING_GRID` cells. 0.5 when the scenario decides nothing (share 0), 1 when it decides
 /// everything (share 1); `None` when the failure rate is 0 or 1 (a single outcome has no
 /// ranking) or either input is NaN.
 pub fn scenario_auc_ceiling(failure_rate: f64, scenario_share: f64) -> Option<f64> {

@@ -1,4 +1,8 @@
 //! The config's schema: every section and key, with its meaning and units, and the defaults.
+//!
+//! It is one file of about 650 lines on purpose: like CleanRL's single `Args`, every key a run
+//! can set is read in one place, each with its doc line, and a section split off into a file of
+//! its own would be read without the others it interacts with.
 
 use serde::{Deserialize, Serialize};
 
@@ -487,7 +491,17 @@ impl CoachKind {
     }
 }
 
-/// The acceptance rule of stage 2.
+/// The acceptance rule of one run's stage 2 (`sampler.rule`).
+///
+/// Three enums name the rule that decides which episodes reach the learner, each for a reason.
+/// `SamplerRule` is the rule of one run, spelt as every config and checkpoint written so far
+/// spells it (`coachnet`); [`Arm`] is an experiment's arm, spelt as every experiment directory
+/// spells it (`adv`), and [`Arm::rule`] is the one place where the two meet. Folding them into
+/// one would rename one of the two spellings in files that resumed runs compare bit for bit.
+/// `sampler::AcceptanceRule` is the Judge's running state built from the rule (`mu` now, the
+/// acceptance curve a control follows, the recent scores learnability scales by), which is
+/// maths, not config, and has no PLR case because PLR keeps every episode and draws scenarios
+/// instead.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SamplerRule {

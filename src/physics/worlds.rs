@@ -265,19 +265,17 @@ fn accumulate(total: &mut RapierTimers, part: RapierTimers) {
     total.substeps += part.substeps;
 }
 
+/// A rigid body, or a collider that is not a body's child, with no world link.
+type UnlinkedBody = (
+    Or<(With<RigidBody>, (With<Collider>, Without<ChildOf>))>,
+    Without<RapierContextEntityLink>,
+);
+
 /// `PostStartup`: refuses a rigid body, or a collider that is not a body's child, spawned
 /// without a world link. bevy_rapier would put it in the default context, which is instance 0's
 /// world, where it would touch instance 0's bodies and no other's. An environment that spawns
 /// its bodies through [`crate::env::InstanceBuilder`] never meets this.
-pub fn refuse_unlinked_bodies(
-    unlinked: Query<
-        (Entity, Option<&Name>),
-        (
-            Or<(With<RigidBody>, (With<Collider>, Without<ChildOf>))>,
-            Without<RapierContextEntityLink>,
-        ),
-    >,
-) -> Result {
+pub fn refuse_unlinked_bodies(unlinked: Query<(Entity, Option<&Name>), UnlinkedBody>) -> Result {
     let names: Vec<String> = unlinked
         .iter()
         .map(|(entity, name)| name.map_or_else(|| format!("{entity}"), |n| format!("`{n}`")))

@@ -125,17 +125,17 @@ pub(super) fn report_markdown(
     md.push_str(&table1_markdown(
         runs,
         config,
-        &table1,
-        &versions,
-        &by_position,
-        &calibration,
+        table1,
+        versions,
+        by_position,
+        calibration,
     ));
 
     md.push_str(&format!(
         "## How sure: {:.0} % intervals, each arm against VMC\n\n",
         100.0 * CONFIDENCE
     ));
-    md.push_str(&comparison_markdown(&comparisons, &grid));
+    md.push_str(&comparison_markdown(comparisons, grid));
     if !adv_against_controls.is_empty() {
         md.push_str(&format!(
             "## ADV against the control arms: {:.0} % intervals\n\n\
@@ -145,14 +145,14 @@ pub(super) fn report_markdown(
              (below 1: ADV fails less).\n\n",
             100.0 * CONFIDENCE
         ));
-        md.push_str(&comparison_markdown(&adv_against_controls, &grid));
+        md.push_str(&comparison_markdown(adv_against_controls, grid));
     }
     md.push_str(&window_markdown(
-        &window,
+        window,
         &[window_comparisons.as_slice(), window_against_controls].concat(),
     ));
-    md.push_str(&progress_markdown(&progress));
-    md.push_str(&profile_markdown(&profiles));
+    md.push_str(&progress_markdown(progress));
+    md.push_str(&profile_markdown(profiles));
     let last = grid.last().copied().unwrap_or(0);
     md.push_str(&format!(
         "\n## Last checkpoint, per seed ({last} steps): held-out failures out of {eval_episodes}\n\n| seed | {} |\n|---|{}\n",

@@ -1,4 +1,4 @@
-//! The experiment report: plots, `report.md` and `summary.json` ([`write`]), the few lines
+//! The experiment report: plots, `report.md` and `summary.json` ([`mod@write`]), the few lines
 //! printed after it ([`headline`]), the intervals that say how sure the comparison is
 //! ([`intervals`]) and each arm's failure profile over its seeds ([`profile`]).
 

@@ -1,7 +1,7 @@
-//! The experiment report, written in phases: the finished runs are loaded ([`super::load`]),
-//! every interval is computed once ([`super::analysis`]), then the plots
-//! ([`super::figures`]), `summary.json` ([`super::summary`]) and `report.md`
-//! ([`super::markdown`]) are written from the same figures.
+//! The experiment report, written in phases, each in a file of its own: the finished runs are
+//! loaded (`load.rs`), every interval is computed once (`analysis.rs`), then the plots
+//! (`figures.rs`), `summary.json` (`summary.rs`) and `report.md` (`markdown.rs`) are written
+//! from the same figures.
 
 use std::path::Path;
 

@@ -6,8 +6,8 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::experiment::experiment;
 use crate::support::{coachnet, copy_tree, read_json, temp_dir};
-use crate::training::experiment;
 
 /// The report's figures, timing aside.
 fn figures(out: &Path) -> Value {

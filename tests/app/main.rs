@@ -4,7 +4,9 @@
 mod adversarial;
 mod cartpole_physics;
 mod cli;
+mod coach_tools;
 mod contacts;
+mod experiment;
 mod hostile;
 mod jobs;
 mod locomotion;
