@@ -5,7 +5,8 @@ Reads every path a file names through `crate::` or `super::` (in `use` lines, gr
 and inline paths alike), resolves it to the file that defines it, and fails on a cycle in the
 graph of files. A path to a folder's `mod.rs` that the folder only re-exports (`pub use x::Item`
 or `pub use x::*`) is followed to the child file that defines the item, so that a re-export is
-not counted as an import of the folder. `mod x;` declarations are not imports. Test modules
+not counted as an import of the folder. `mod x;` declarations are not imports, but a `use x::Item`
+of a declared child (a re-export, say) is. Test modules
 inside a file are read with it: a cycle through a test is still a cycle.
 
 Exit status 1 prints each cycle as the chain of files.
@@ -86,11 +87,23 @@ def paths_in(code: str, module: list):
         nested = [name for start, end, name in inline if start < offset < end]
         return module + nested
 
+    uses = []
     for match in re.finditer(r"\buse\s+((?:crate|super|self)\b[^;]*);", code):
+        uses.append((match.start(), match.end()))
         for path in expand(match.group(1)):
             found.append((match.start(), path))
+    # Uniform paths: `use child::Item` names a module this one declares (`mod child;`).
+    children = set(re.findall(r"\bmod\s+(\w+)\s*;", code))
+    for match in re.finditer(r"\buse\s+(\w+)(::[^;]*);", code):
+        if match.group(1) in children:
+            for path in expand(match.group(1) + match.group(2)):
+                found.append((match.start(), "self::" + path))
     for match in re.finditer(r"(?<![\w:])((?:crate|super)(?:::\w+)+)", code):
-        found.append((match.start(), match.group(1)))
+        # `use` lines are read whole above; `pub(in crate::x)` is a visibility, not an import.
+        if any(start <= match.start() < end for start, end in uses):
+            continue
+        if not re.search(r"\(\s*in\s+$", code[max(0, match.start() - 8) : match.start()]):
+            found.append((match.start(), match.group(1)))
     for offset, path in found:
         path = re.sub(r"\s+as\s+\w+$", "", path.strip())
         names = [n for n in path.split("::") if n]

@@ -106,8 +106,8 @@ pub mod prelude {
     pub use crate::env::articulation::JointState;
     pub use crate::env::{
         Action, BodyContacts, BodyShape, BodyState, EnvInstance, EnvSpec, Environment,
-        ForwardDistance, InstanceBuilder, Observation, Outcome, PhysicsView, ResetRequest,
-        StepOutcome, Visual,
+        ForwardDistance, InstanceBuilder, Observation, Outcome, PhysicsView, Readouts,
+        ResetRequest, StepOutcome, Visual,
     };
     pub use crate::envs::factory::EnvFactory;
     pub use crate::error::{Error, Result};

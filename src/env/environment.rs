@@ -1,5 +1,6 @@
 //! The [`Environment`] trait: an environment in five methods, run by
-//! [`EnvironmentPlugin`](crate::envs::plugin::EnvironmentPlugin).
+//! [`EnvironmentPlugin`](crate::envs::plugin::EnvironmentPlugin), and [`Readouts`], the
+//! optional part that reports more of an instance for Rerun and evaluation.
 
 use bevy::math::Vec3;
 
@@ -23,7 +24,8 @@ pub struct Outcome {
 ///
 /// The framework does everything else. It spawns the instances and their physics worlds, links
 /// every body to its instance's world, puts colliders in collision groups so that no contact
-/// crosses instances in a shared world, clears forces and torques before each Actuate (so what
+/// crosses instances in a shared world (bodies touch each other only where
+/// [`InstanceBuilder::touching_body`] says so), clears forces and torques before each Actuate (so what
 /// `actuate` adds holds for exactly one control step, all its substeps), calls `actuate` and
 /// `observe` only for running instances, marks a step non-finite when `observe` says so or
 /// writes a NaN or infinity, and resets an instance only when its [`ResetRequest`] is pending,
@@ -87,33 +89,43 @@ pub trait Environment: Send + Sync + 'static {
         true
     }
 
+    /// What the environment reports of an instance beyond its observation, for Rerun and for
+    /// evaluation ([`Readouts`]); `None` (the default) reports nothing more. A plain
+    /// environment never implements it; the locomotion robots return themselves.
+    fn readouts(&self) -> Option<&dyn Readouts<Self::Instance>> {
+        None
+    }
+}
+
+/// The optional part of an [`Environment`]: what it reports of one instance beyond its
+/// observation. Rerun draws the bodies ([`visual`](Readouts::visual)), a scenario's scenery and
+/// the pushes `actuate` applied; evaluation averages the forward distance and the reward's
+/// terms. Every method has a default that reports nothing, so an implementation writes only
+/// what its task has.
+pub trait Readouts<I>: Send + Sync {
     /// What telemetry draws of an instance; `None` draws only its verdicts and outcomes.
-    fn visual(&self, instance: &Self::Instance) -> Option<Visual> {
+    fn visual(&self, instance: &I) -> Option<Visual> {
         let _ = instance;
         None
     }
 
     /// The boxes the current scenario put in the instance's world (terrain), as `(centre, half
     /// extents)` in metres, world frame, for telemetry. Asked after every reset.
-    fn scenery_boxes(&self, instance: &Self::Instance) -> Vec<(Vec3, Vec3)> {
+    fn scenery_boxes(&self, instance: &I) -> Vec<(Vec3, Vec3)> {
         let _ = instance;
         Vec::new()
     }
 
     /// The pushes `actuate` applied in this step, as `(point, impulse)` (m, N·s, world frame), for
     /// telemetry. Asked after every `actuate`.
-    fn push_marks(
-        &self,
-        instance: &Self::Instance,
-        physics: &PhysicsView<'_>,
-    ) -> Vec<(Vec3, Vec3)> {
+    fn push_marks(&self, instance: &I, physics: &PhysicsView<'_>) -> Vec<(Vec3, Vec3)> {
         let _ = (instance, physics);
         Vec::new()
     }
 
     /// Forward progress along the task direction, in metres, for locomotion-like tasks; `None`
     /// for tasks without a notion of distance.
-    fn forward_distance(&self, instance: &Self::Instance) -> Option<f32> {
+    fn forward_distance(&self, instance: &I) -> Option<f32> {
         let _ = instance;
         None
     }
@@ -126,8 +138,8 @@ pub trait Environment: Send + Sync + 'static {
     }
 
     /// The current episode's sum of each reward term so far, in
-    /// [`reward_term_names`](Environment::reward_term_names) order (zeros after a reset).
-    fn reward_terms<'a>(&self, instance: &'a Self::Instance) -> &'a [f64] {
+    /// [`reward_term_names`](Readouts::reward_term_names) order (zeros after a reset).
+    fn reward_terms<'a>(&self, instance: &'a I) -> &'a [f64] {
         let _ = instance;
         &[]
     }

@@ -19,7 +19,9 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 
 use crate::env::articulation::JointState;
-use crate::env::{BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Visual};
+use crate::env::{
+    BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Visual,
+};
 use crate::envs::systems::with_instance;
 use crate::error::Result;
 use crate::seed::Scenario;
@@ -138,6 +140,10 @@ impl Environment for CartPole {
         Some(serde_json::json!({ "seed": seed, "state": state }))
     }
 
+    fn readouts(&self) -> Option<&dyn Readouts<CartPoleBodies>> {
+        Some(self)
+    }
+
     fn spawn(&self, builder: &mut InstanceBuilder<'_, '_, '_>) -> CartPoleBodies {
         let origin = Vec3::new(0.0, builder.index() as f32 * INSTANCE_SPACING, 0.0);
         let anchor = builder.body((
@@ -183,30 +189,6 @@ impl Environment for CartPole {
         CartPoleBodies { cart, pole }
     }
 
-    fn visual(&self, parts: &CartPoleBodies) -> Option<Visual> {
-        Some(Visual {
-            bodies: vec![
-                (
-                    parts.cart,
-                    "cart".into(),
-                    vec![BodyShape::Cuboid {
-                        half_size: Vec3::new(0.25, 0.12, 0.08),
-                    }],
-                ),
-                (
-                    parts.pole,
-                    "pole".into(),
-                    vec![BodyShape::Capsule {
-                        from: Vec3::new(0.0, 0.0, -POLE_HALF_LENGTH),
-                        to: Vec3::new(0.0, 0.0, POLE_HALF_LENGTH),
-                        radius: 0.025,
-                    }],
-                ),
-            ],
-            tracked: parts.pole,
-        })
-    }
-
     /// The cart's push along x, `10 * a` newtons, for the whole control step.
     fn actuate(&self, parts: &CartPoleBodies, action: &[f32], physics: &mut PhysicsView<'_>) {
         let force = FORCE_MAG * action[0].clamp(-1.0, 1.0);
@@ -240,6 +222,33 @@ impl Environment for CartPole {
         set_state(parts, state, physics)?;
         observation.copy_from_slice(&state);
         Ok(())
+    }
+}
+
+/// The cart and the pole for Rerun.
+impl Readouts<CartPoleBodies> for CartPole {
+    fn visual(&self, parts: &CartPoleBodies) -> Option<Visual> {
+        Some(Visual {
+            bodies: vec![
+                (
+                    parts.cart,
+                    "cart".into(),
+                    vec![BodyShape::Cuboid {
+                        half_size: Vec3::new(0.25, 0.12, 0.08),
+                    }],
+                ),
+                (
+                    parts.pole,
+                    "pole".into(),
+                    vec![BodyShape::Capsule {
+                        from: Vec3::new(0.0, 0.0, -POLE_HALF_LENGTH),
+                        to: Vec3::new(0.0, 0.0, POLE_HALF_LENGTH),
+                        radius: 0.025,
+                    }],
+                ),
+            ],
+            tracked: parts.pole,
+        })
     }
 }
 

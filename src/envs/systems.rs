@@ -53,11 +53,14 @@ pub fn spawn_instances<E: Environment>(
             InstanceBuilder::new(&mut commands, instance.index, world.0, &mut scenery);
         let state = env.0.spawn(&mut builder);
         let bodies = builder.into_bodies();
-        let visual = env.0.visual(&state);
-        let distance = env.0.forward_distance(&state);
+        let readouts = env.0.readouts();
+        let visual = readouts.and_then(|r| r.visual(&state));
+        let distance = readouts.and_then(|r| r.forward_distance(&state));
         let terms = RewardTerms {
-            names: env.0.reward_term_names(),
-            sums: env.0.reward_terms(&state).to_vec(),
+            names: readouts.map_or(&[], |r| r.reward_term_names()),
+            sums: readouts
+                .map_or(&[][..], |r| r.reward_terms(&state))
+                .to_vec(),
         };
         let mut entity = commands.entity(entity);
         entity.insert((
@@ -150,7 +153,10 @@ pub fn actuate<E: Environment>(
         }
         if is_running(episode, reset) {
             env.0.actuate(&state.0, &action.0, &mut view);
-            let pushes = env.0.push_marks(&state.0, &view);
+            let pushes = env
+                .0
+                .readouts()
+                .map_or_else(Vec::new, |r| r.push_marks(&state.0, &view));
             if !(pushes.is_empty() && marks.pushes.is_empty()) {
                 marks.pushes = pushes;
             }
@@ -220,11 +226,14 @@ fn record_progress<E: Environment>(
     state: &E::Instance,
     (distance, terms): (Option<Mut<ForwardDistance>>, Option<Mut<RewardTerms>>),
 ) {
-    if let (Some(mut distance), Some(d)) = (distance, env.forward_distance(state)) {
+    let Some(readouts) = env.readouts() else {
+        return;
+    };
+    if let (Some(mut distance), Some(d)) = (distance, readouts.forward_distance(state)) {
         distance.0 = d;
     }
     if let Some(mut terms) = terms {
-        let sums = env.reward_terms(state);
+        let sums = readouts.reward_terms(state);
         terms.sums.clear();
         terms.sums.extend_from_slice(sums);
     }
@@ -268,7 +277,10 @@ pub fn reset<E: Environment>(
         {
             request.0 = None;
             record_progress(&env.0, &state.0, progress);
-            let boxes = env.0.scenery_boxes(&state.0);
+            let boxes = env
+                .0
+                .readouts()
+                .map_or_else(Vec::new, |r| r.scenery_boxes(&state.0));
             if !(boxes.is_empty() && marks.boxes.is_empty()) {
                 marks.boxes = boxes;
             }

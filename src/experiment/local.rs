@@ -6,10 +6,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
+use crate::config::Config;
+use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
 use crate::experiment::jobs::{JobContext, JobOutcome, run_job};
-use crate::experiment::plan::{Plan, is_done, log_path};
+use crate::experiment::plan::{Plan, is_done, log_path, open_experiment};
 use crate::interrupt;
+use crate::train::TrainOptions;
 
 /// How to say an interrupted experiment goes on.
 fn resume_hint(out: &Path) -> String {
@@ -159,4 +162,26 @@ fn spawn(out: &Path, id: &str, procs: &Processes) -> Result<Child> {
         .stderr(err)
         .spawn()
         .map_err(|e| Error::io(&procs.program, e))
+}
+
+/// Runs (or continues) the whole experiment into `out` in this process, and writes the report.
+/// `out` must be new, empty, or hold the same experiment.
+pub fn run_experiment(
+    config: &Config,
+    env: &EnvFactory,
+    seeds: &[u64],
+    out: &Path,
+    options: &TrainOptions,
+    telemetry: Option<&rerun::RecordingStream>,
+) -> Result<Plan> {
+    let (plan, _) = open_experiment(out, config, seeds)?;
+    let ctx = JobContext {
+        out,
+        config,
+        env,
+        options: options.clone(),
+        telemetry,
+    };
+    run_in_process(&ctx, &plan)?;
+    Ok(plan)
 }

@@ -6,7 +6,9 @@ use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
 use crate::config::ScenarioConfig;
 use crate::env::articulation::JointState;
-use crate::env::{BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Visual};
+use crate::env::{
+    BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Visual,
+};
 use crate::envs::locomotion::measure::{
     REWARD_TERM_NAMES, RobotState, is_failure, observation, potential, reset_pose, reward_terms,
 };
@@ -310,68 +312,6 @@ impl Environment for Locomotion {
         }
     }
 
-    fn scenery_boxes(&self, robot: &Robot) -> Vec<(Vec3, Vec3)> {
-        let origin = Vec3::new(self.model.description.root_origin[0], 0.0, 0.0);
-        robot.draw.terrain.as_ref().map_or_else(Vec::new, |layout| {
-            layout
-                .blocks
-                .iter()
-                .map(|b| {
-                    let (center, half) = b.center_and_half_size();
-                    (origin + center, half)
-                })
-                .collect()
-        })
-    }
-
-    fn push_marks(&self, robot: &Robot, physics: &PhysicsView<'_>) -> Vec<(Vec3, Vec3)> {
-        let torso = robot.bodies[self.model.root];
-        robot
-            .draw
-            .pushes
-            .iter()
-            .filter(|p| p.step == robot.step)
-            .filter_map(|p| Some((physics.translation(torso)?, p.impulse)))
-            .collect()
-    }
-
-    fn visual(&self, robot: &Robot) -> Option<Visual> {
-        let model = &self.model;
-        let d = &model.description;
-        Some(Visual {
-            bodies: model
-                .order
-                .iter()
-                .map(|&b| {
-                    let origin = model.body_origin[b];
-                    let shapes = d.bodies[b]
-                        .capsules
-                        .iter()
-                        .map(|c| BodyShape::Capsule {
-                            from: Vec3::from_array(c.from) - origin,
-                            to: Vec3::from_array(c.to) - origin,
-                            radius: c.radius,
-                        })
-                        .collect();
-                    (robot.bodies[b], d.bodies[b].name.clone(), shapes)
-                })
-                .collect(),
-            tracked: robot.bodies[model.root],
-        })
-    }
-
-    fn forward_distance(&self, robot: &Robot) -> Option<f32> {
-        Some(robot.distance)
-    }
-
-    fn reward_term_names(&self) -> &'static [&'static str] {
-        &REWARD_TERM_NAMES
-    }
-
-    fn reward_terms<'a>(&self, robot: &'a Robot) -> &'a [f64] {
-        &robot.reward_sums
-    }
-
     /// Adds `+tau * axis` on each actuated joint's child and `-tau * axis` on its parent, with
     /// the hinge axis turned by the parent's rotation: `tau = power * gear * strength *
     /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
@@ -462,6 +402,76 @@ impl Environment for Locomotion {
         Some(
             serde_json::to_value(self.scenario_record(seed)).expect("a scenario record serialises"),
         )
+    }
+
+    fn readouts(&self) -> Option<&dyn Readouts<Robot>> {
+        Some(self)
+    }
+}
+
+/// The terrain and pushes for Rerun, and the distance and Roboschool's reward terms for
+/// evaluation.
+impl Readouts<Robot> for Locomotion {
+    fn scenery_boxes(&self, robot: &Robot) -> Vec<(Vec3, Vec3)> {
+        let origin = Vec3::new(self.model.description.root_origin[0], 0.0, 0.0);
+        robot.draw.terrain.as_ref().map_or_else(Vec::new, |layout| {
+            layout
+                .blocks
+                .iter()
+                .map(|b| {
+                    let (center, half) = b.center_and_half_size();
+                    (origin + center, half)
+                })
+                .collect()
+        })
+    }
+
+    fn push_marks(&self, robot: &Robot, physics: &PhysicsView<'_>) -> Vec<(Vec3, Vec3)> {
+        let torso = robot.bodies[self.model.root];
+        robot
+            .draw
+            .pushes
+            .iter()
+            .filter(|p| p.step == robot.step)
+            .filter_map(|p| Some((physics.translation(torso)?, p.impulse)))
+            .collect()
+    }
+
+    fn visual(&self, robot: &Robot) -> Option<Visual> {
+        let model = &self.model;
+        let d = &model.description;
+        Some(Visual {
+            bodies: model
+                .order
+                .iter()
+                .map(|&b| {
+                    let origin = model.body_origin[b];
+                    let shapes = d.bodies[b]
+                        .capsules
+                        .iter()
+                        .map(|c| BodyShape::Capsule {
+                            from: Vec3::from_array(c.from) - origin,
+                            to: Vec3::from_array(c.to) - origin,
+                            radius: c.radius,
+                        })
+                        .collect();
+                    (robot.bodies[b], d.bodies[b].name.clone(), shapes)
+                })
+                .collect(),
+            tracked: robot.bodies[model.root],
+        })
+    }
+
+    fn forward_distance(&self, robot: &Robot) -> Option<f32> {
+        Some(robot.distance)
+    }
+
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        &REWARD_TERM_NAMES
+    }
+
+    fn reward_terms<'a>(&self, robot: &'a Robot) -> &'a [f64] {
+        &robot.reward_sums
     }
 }
 

@@ -1,0 +1,73 @@
+//! What the subcommands share: resolving a config or a checkpoint with its environment, the
+//! Rerun stream, and output files made before the work.
+
+use anyhow::{Context, Result};
+
+use crate::checkpoint;
+use crate::cli::args::{CheckpointSource, ConfigSource};
+use crate::config::Config;
+use crate::envs::factory::EnvFactory;
+use crate::registry::EnvRegistry;
+use crate::telemetry::layout::send_layout;
+use crate::telemetry::stream::{self, RerunMode};
+
+/// Resolves a preset or TOML file with its overrides, and the environment it names among
+/// `registry`'s: what every subcommand that starts from a config does first.
+pub(super) fn resolve_config(
+    registry: &EnvRegistry,
+    source: &str,
+    overrides: &[String],
+) -> Result<(Config, EnvFactory)> {
+    let config = Config::resolve(source, overrides)
+        .with_context(|| format!("resolving config `{source}`"))?;
+    let env = registry.for_config(&config)?;
+    Ok((config, env))
+}
+
+impl ConfigSource {
+    /// The config and its environment ([`resolve_config`]).
+    pub(super) fn resolve(&self, registry: &EnvRegistry) -> Result<(Config, EnvFactory)> {
+        resolve_config(registry, &self.config, &self.overrides)
+    }
+}
+
+impl CheckpointSource {
+    /// The checkpoint and the environment its config names among `registry`'s: what every
+    /// subcommand that starts from a checkpoint does first.
+    pub(super) fn load(
+        &self,
+        registry: &EnvRegistry,
+    ) -> Result<(checkpoint::Checkpoint, EnvFactory)> {
+        let checkpoint = checkpoint::load(&self.checkpoint)?;
+        let env = registry.for_config(&checkpoint.config)?;
+        Ok((checkpoint, env))
+    }
+}
+
+/// Opens the Rerun stream of `--rerun` (errors only for an unwritable `save` path) and sends
+/// the viewer layout for the runs under `roots`.
+pub(super) fn open_rerun(mode: &str, roots: &[String]) -> Result<Option<rerun::RecordingStream>> {
+    let mode: RerunMode = mode.parse()?;
+    let rec = stream::open(&mode, "coachnet")?;
+    if let Some(rec) = &rec {
+        send_layout(rec, roots);
+    }
+    Ok(rec)
+}
+
+pub(super) fn flush(rec: &Option<rerun::RecordingStream>) {
+    if let Some(rec) = rec
+        && let Err(e) = rec.flush_blocking()
+    {
+        eprintln!("warning: Rerun stream did not flush: {e}");
+    }
+}
+
+/// Creates an output file before the work that fills it, so that a path that cannot be written
+/// fails at once rather than after the work; the caller removes it again if the work fails.
+pub(super) fn create_before_work(path: Option<&std::path::Path>) -> Result<Option<std::fs::File>> {
+    path.map(|path| {
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
+    })
+    .transpose()
+}
