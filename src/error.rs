@@ -54,6 +54,29 @@ pub enum Error {
         .0.display()
     )]
     RunDirExists(PathBuf),
+    /// A run directory that holds a run stopped before its first resume point (or whose resume
+    /// point was removed): it cannot continue, only start over.
+    #[error(
+        "{} holds an unfinished run with no resume point (it stopped before its first \
+         checkpoint, or its resume/ was removed), so it cannot continue: remove it to start the \
+         run over (`rm -r {}`), or pass another --out",
+        .0.display(),
+        .0.display()
+    )]
+    UnfinishedRun(PathBuf),
+    /// A run or experiment directory that another process is writing into.
+    #[error(
+        "{what} is in use by {}: one process writes into a run or experiment directory at a \
+         time. Wait for it to end, or stop it{}, then run the command again",
+        holder.map_or("another process".to_string(), |pid| format!("process {pid}")),
+        holder.map_or(String::new(), |pid| format!(" (`kill {pid}`)"))
+    )]
+    Busy {
+        /// What is held: a directory, or a job of an experiment.
+        what: String,
+        /// The holder's process id, as its lock file says.
+        holder: Option<u32>,
+    },
     /// A checkpoint that is missing a file, cannot be parsed, or does not fit the environment.
     #[error("checkpoint {}: {reason}", path.display())]
     Checkpoint {
@@ -97,6 +120,42 @@ pub enum Error {
         path: PathBuf,
         /// The underlying error.
         source: std::io::Error,
+    },
+    /// Jobs of an experiment that ran in processes of their own and did not finish.
+    #[error(
+        "{}{}{}; their logs are in {}",
+        if failed.is_empty() { String::new() } else { format!("{} job(s) failed: {}", failed.len(), failed.join(", ")) },
+        if failed.is_empty() || killed.is_empty() { "" } else { "; " },
+        if killed.is_empty() { String::new() } else { format!("{} job(s) were killed by a signal: {} (run the same command again to continue them)", killed.len(), killed.join(", ")) },
+        logs.display()
+    )]
+    Jobs {
+        /// Jobs whose process exited with an error.
+        failed: Vec<String>,
+        /// Jobs whose process was ended by a signal.
+        killed: Vec<String>,
+        /// The folder of the jobs' logs.
+        logs: PathBuf,
+    },
+    /// A job marked done whose files do not parse.
+    #[error(
+        "job `{id}` is marked done, but {} does not parse ({reason}): two processes may have \
+         written it at once. Remove {} and {} to run the job again",
+        file.display(),
+        marker.display(),
+        outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    )]
+    BrokenJob {
+        /// The job.
+        id: String,
+        /// The file that does not parse.
+        file: PathBuf,
+        /// Why it does not parse.
+        reason: String,
+        /// The job's done marker.
+        marker: PathBuf,
+        /// What the job writes, removed before it runs again.
+        outputs: Vec<PathBuf>,
     },
     /// The run was stopped by Ctrl-C between two control steps.
     #[error("interrupted {0}")]

@@ -111,7 +111,7 @@ pub(crate) struct ExperimentArgs {
     pub(crate) plan: bool,
     /// Jobs at a time, each in a process of its own with the cores split between them; 1 runs
     /// every job in this process.
-    #[arg(long, default_value_t = 1, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 1, value_parser = count::<usize>(1, MAX_JOBS))]
     pub(crate) jobs: usize,
     /// Print the report's `summary.json` on standard output instead of its headline.
     #[arg(long)]
@@ -125,7 +125,7 @@ pub(crate) struct JobArgs {
     /// The job's id, as in plan.json (e.g. `stage1-seed-1`, `adv-seed-1`, `report`).
     pub(crate) id: String,
     /// Threads stepping the physics (`physics.threads`); results do not depend on it.
-    #[arg(long, value_parser = at_least::<usize>(1))]
+    #[arg(long, value_parser = count::<usize>(1, MAX_THREADS))]
     pub(crate) physics_threads: Option<usize>,
     /// Do not draw progress bars.
     #[arg(long)]
@@ -164,7 +164,7 @@ pub(crate) struct SlurmArgs {
     /// The experiment directory (holding plan.json; write one with `experiment --plan`).
     pub(crate) dir: PathBuf,
     /// `--cpus-per-task` of every job (default: the config's `slurm.cpus_per_task`).
-    #[arg(long, value_parser = at_least::<usize>(1))]
+    #[arg(long, value_parser = count::<usize>(1, 1024))]
     pub(crate) cpus_per_task: Option<usize>,
     /// `--mem` of every job, e.g. `8G` (default: `slurm.mem`).
     #[arg(long)]
@@ -188,7 +188,7 @@ pub(crate) struct CoachEvalArgs {
     #[arg(long, default_value = "2000000..2000100")]
     pub(crate) seeds: String,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 10, value_parser = count::<usize>(1, MAX_INSTANCES))]
     pub(crate) n_envs: usize,
     /// Also write the Markdown tables to this file (they always go to stderr).
     #[arg(long)]
@@ -229,10 +229,10 @@ pub(crate) struct PredictabilityArgs {
     #[arg(long, default_value = "5000000..5000030")]
     pub(crate) seeds: String,
     /// Episodes per scenario seed (each with its own action noise).
-    #[arg(long, default_value_t = 8, value_parser = at_least::<usize>(2))]
+    #[arg(long, default_value_t = 8, value_parser = count::<usize>(2, MAX_REPEATS))]
     pub(crate) repeats: usize,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 10, value_parser = count::<usize>(1, MAX_INSTANCES))]
     pub(crate) n_envs: usize,
     /// Act with the mean action (as at test time) instead of sampling: every repeat is then the
     /// same episode.
@@ -265,16 +265,16 @@ pub(crate) struct BenchArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub(crate) overrides: Vec<String>,
     /// Instances stepped in lock-step.
-    #[arg(long, default_value_t = 8, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 8, value_parser = count::<usize>(1, MAX_INSTANCES))]
     pub(crate) n_envs: usize,
     /// Environment steps to time (random actions: after a warm-up of 200 control steps).
-    #[arg(long, default_value_t = 100_000, value_parser = at_least::<u64>(1))]
+    #[arg(long, default_value_t = 100_000, value_parser = count::<u64>(1, MAX_BENCH_STEPS))]
     pub(crate) steps: u64,
     /// `separate` (one world per instance) or `shared`.
     #[arg(long, default_value = "separate")]
     pub(crate) worlds: String,
     /// Threads stepping separate worlds.
-    #[arg(long, default_value_t = 2, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 2, value_parser = count::<usize>(1, MAX_THREADS))]
     pub(crate) threads: usize,
     /// Also record rapier's timers (slower; for profiling, not for headline figures). Needs a
     /// build with `--features physics-profiler`.
@@ -313,13 +313,13 @@ pub(crate) struct EvalArgs {
     #[command(flatten)]
     pub(crate) source: CheckpointSource,
     /// Number of episodes.
-    #[arg(long, default_value_t = 50, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 50, value_parser = count::<usize>(1, MAX_EPISODES))]
     pub(crate) episodes: usize,
     /// First scenario seed; episodes use seed-start .. seed-start + episodes.
     #[arg(long, default_value_t = 1_000_000)]
     pub(crate) seed_start: u64,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 10, value_parser = count::<usize>(1, MAX_INSTANCES))]
     pub(crate) n_envs: usize,
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "off")]
@@ -362,10 +362,10 @@ pub(crate) struct ReplayArgs {
     #[arg(long, default_value = "1000000..1000010")]
     pub(crate) seeds: String,
     /// Replay only the K scenarios among the seeds that CoachNet ranks most likely to fail.
-    #[arg(long)]
+    #[arg(long, value_parser = count::<usize>(1, MAX_SCENARIOS))]
     pub(crate) hardest: Option<usize>,
     /// Instances run in parallel.
-    #[arg(long, default_value_t = 10, value_parser = at_least::<usize>(1))]
+    #[arg(long, default_value_t = 10, value_parser = count::<usize>(1, MAX_INSTANCES))]
     pub(crate) n_envs: usize,
     /// Rerun telemetry: off, save=<path.rrd>, connect[=<addr>] or spawn.
     #[arg(long, default_value = "spawn")]
@@ -390,16 +390,49 @@ pub(crate) struct ScenariosArgs {
     pub(crate) seeds: String,
 }
 
-/// A count of at least `min`: instances, episodes, threads, steps, repeats (a scenario's failure
-/// rate needs two episodes).
-fn at_least<T: TryFrom<u64> + Clone + Send + Sync + 'static>(
+/// The most seeds a list may name (`--seeds`): the list itself is held in memory.
+pub(crate) const MAX_SEEDS: u64 = 1_000_000;
+/// The most episodes a command that keeps each one's prefix or outcome runs or scores
+/// (`coach-eval --seeds`, `predictability --seeds` times `--repeats`, `replay --seeds`).
+pub(crate) const MAX_SCENARIOS: usize = 100_000;
+/// The most held-out episodes of `eval --episodes`.
+pub(crate) const MAX_EPISODES: usize = 1_000_000;
+/// The most repeats of one scenario (`predictability --repeats`).
+pub(crate) const MAX_REPEATS: usize = 1_000;
+/// The most instances stepped side by side (`--n-envs`), as the config's `eval.n_envs`.
+pub(crate) const MAX_INSTANCES: usize = 4_096;
+/// The most threads (`--threads`, `--physics-threads`), as the config's `physics.threads`.
+pub(crate) const MAX_THREADS: usize = 64;
+/// The most jobs at a time (`experiment --jobs`).
+pub(crate) const MAX_JOBS: usize = 256;
+/// The most environment steps `bench` times.
+pub(crate) const MAX_BENCH_STEPS: u64 = 10_000_000_000;
+
+/// A count in `min..=max`: instances, episodes, threads, steps, repeats (a scenario's failure
+/// rate needs two episodes). The limits are documented and checked before anything is
+/// allocated, and an error names the one that was passed.
+fn count<T: TryFrom<u64> + Clone + Send + Sync + 'static>(
     min: u64,
+    max: impl TryInto<u64> + Copy + Send + Sync + 'static,
 ) -> impl Fn(&str) -> std::result::Result<T, String> + Clone + Send + Sync + 'static {
+    let max: u64 = max.try_into().unwrap_or(u64::MAX);
     move |text| match text.parse::<u64>() {
         Ok(n) if n < min => Err(format!("must be at least {min}")),
+        Ok(n) if n > max => Err(format!("must be at most {max}")),
         Ok(n) => T::try_from(n).map_err(|_| format!("{n} is too large")),
         Err(e) => Err(e.to_string()),
     }
+}
+
+/// Refuses a command that would run or score more than [`MAX_SCENARIOS`] episodes: `what` says
+/// which flags make up `episodes`.
+pub(crate) fn check_episode_count(episodes: u64, what: &str) -> Result<()> {
+    anyhow::ensure!(
+        episodes <= MAX_SCENARIOS as u64,
+        "{what} make {episodes} episodes; a command that keeps every episode runs at most \
+         {MAX_SCENARIOS}: split the seeds over several runs"
+    );
+    Ok(())
 }
 
 /// Parses `1,2,3`, `1..4` (end exclusive) or a mix: `1..3,7`. Each seed may appear once: a seed
@@ -417,8 +450,16 @@ pub(crate) fn parse_seeds(text: &str) -> Result<Vec<u64>> {
                     .with_context(|| format!("bad seed range `{part}`"))?,
             );
             anyhow::ensure!(a < b, "empty seed range `{part}` (the end is exclusive)");
+            anyhow::ensure!(
+                b - a <= MAX_SEEDS - seeds.len() as u64,
+                "`{text}` names more than {MAX_SEEDS} seeds; a list holds at most that many"
+            );
             seeds.extend(a..b);
         } else {
+            anyhow::ensure!(
+                (seeds.len() as u64) < MAX_SEEDS,
+                "`{text}` names more than {MAX_SEEDS} seeds; a list holds at most that many"
+            );
             seeds.push(part.parse().with_context(|| format!("bad seed `{part}`"))?);
         }
     }

@@ -68,7 +68,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         ),
         Some(Command::Train(args)) => run_train(registry, args),
         Some(Command::Eval(args)) => run_eval(registry, args),
-        Some(Command::Config(args)) => run_config(args),
+        Some(Command::Config(args)) => run_config(registry, args),
         Some(Command::Bench(args)) => run_bench(registry, args),
         Some(Command::Experiment(args)) => run_experiment(registry, args),
         Some(Command::Job(args)) => run_job(registry, args),

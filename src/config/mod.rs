@@ -10,6 +10,7 @@ pub mod layers;
 mod ranges;
 pub mod scenario;
 pub mod schema;
+mod slurm;
 pub mod validate;
 
 pub use layers::{DEFAULT_EXPERIMENT, DEFAULT_PRESET, PRESETS, preset_or_file};

@@ -51,7 +51,18 @@ impl Config {
         float_range_open_low("ppo.reward_clip", p.reward_clip as f64, 0.0, 1e6)?;
         float_range_open_low("ppo.adam_epsilon", p.adam_epsilon as f64, 0.0, 1.0)?;
         int_range("ppo.learner_threads", p.learner_threads as u64, 1, 2)?;
+        int_range(
+            "sampler.prefix_len",
+            self.sampler.prefix_len as u64,
+            1,
+            10_000,
+        )?;
+        // A transition reaches the rollout only once its episode's prefix is judged, so at any
+        // moment up to `prefix_len` steps of every instance wait for their verdict: a budget of
+        // one rollout alone can end before the first update.
         let rollout = self.batch_size() as u64;
+        let awaiting = self.n_envs as u64 * self.sampler.prefix_len as u64;
+        let least = rollout + awaiting;
         for (key, steps) in [
             ("total_steps", self.total_steps),
             (
@@ -60,23 +71,18 @@ impl Config {
             ),
             ("experiment.stage2_steps", self.experiment.stage2_steps),
         ] {
-            if steps < rollout {
+            if steps < least {
                 return Err(out_of_range(
                     key,
                     &steps.to_string(),
                     &format!(
-                        "at least one rollout, ppo.n_steps * n_envs = {rollout} steps, or no PPO \
-                         update would run"
+                        "at least one rollout and the prefixes awaiting their verdict, \
+                         ppo.n_steps * n_envs + n_envs * sampler.prefix_len = {rollout} + \
+                         {awaiting} = {least} steps, or no PPO update would run"
                     ),
                 ));
             }
         }
-        int_range(
-            "sampler.prefix_len",
-            self.sampler.prefix_len as u64,
-            1,
-            10_000,
-        )?;
         float_range("sampler.alpha", self.sampler.alpha as f64, 0.0, 100.0)?;
         float_range_open_low("sampler.mu0", self.sampler.mu0 as f64, 0.0, 1.0)?;
         let c = &self.coach;
@@ -183,12 +189,7 @@ impl Config {
         int_range("plr.buffer_size", plr.buffer_size as u64, 1, 10_000_000)?;
         float_range_open_low("plr.temperature", plr.temperature, 0.0, 1e6)?;
         float_range("plr.staleness_coef", plr.staleness_coef, 0.0, 1.0)?;
-        int_range(
-            "slurm.cpus_per_task",
-            self.slurm.cpus_per_task as u64,
-            1,
-            1024,
-        )?;
+        self.slurm.validate()?;
         int_range("eval.episodes", self.eval.episodes as u64, 1, 1_000_000)?;
         int_range("eval.seed_start", self.eval.seed_start, 0, MAX_EVAL_SEED)?;
         int_range("eval.n_envs", self.eval.n_envs as u64, 1, 4096)?;

@@ -21,7 +21,7 @@ use crate::experiment::plan::{
 };
 use crate::experiment::{coach_eval_seeds, env_spec, telemetry_root};
 use crate::report::{SeedRuns, write_report};
-use crate::run_dir::{read_jsonl, write_atomic};
+use crate::run_dir::{lock_file_waiting, read_jsonl, write_atomic};
 use crate::sampler::AcceptanceCurve;
 use crate::telemetry::log::log_coach_quality;
 use crate::telemetry::stream::TelemetrySink;
@@ -59,9 +59,22 @@ pub enum JobOutcome {
     AlreadyDone,
 }
 
+/// How long a job waits for another process of the same job to release it: long enough for a
+/// job killed with its parent to be gone, short enough that a job running in earnest is named
+/// at once.
+const JOB_LOCK_PATIENCE: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Runs job `id` of `plan`, unless it has finished; its dependencies must have.
 pub fn run_job(ctx: &JobContext<'_>, plan: &Plan, id: &str) -> Result<JobOutcome> {
     let job = plan.job(id)?;
+    if is_done(ctx.out, id) {
+        return Ok(JobOutcome::AlreadyDone);
+    }
+    // One process per job: a second one (a job started again while the first still runs) is
+    // refused with the first one's process id. A job that is ending is waited for briefly.
+    let lock = ctx.out.join("jobs").join(format!("{id}.lock"));
+    let what = format!("job `{id}` of {}", ctx.out.display());
+    let _writer = lock_file_waiting(&lock, &what, JOB_LOCK_PATIENCE)?;
     if is_done(ctx.out, id) {
         return Ok(JobOutcome::AlreadyDone);
     }

@@ -18,6 +18,7 @@ pub fn write_slurm_scripts(
     resources: &SlurmConfig,
     program: &Path,
 ) -> Result<PathBuf> {
+    resources.validate()?;
     let dir = std::path::absolute(dir).map_err(|e| Error::io(dir, e))?;
     let program = std::path::absolute(program).map_err(|e| Error::io(program, e))?;
     let slurm = dir.join("slurm");

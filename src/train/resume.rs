@@ -137,6 +137,23 @@ impl ResumePoint {
     pub(crate) fn env_steps(&self) -> u64 {
         self.state.counters.env_steps_total
     }
+
+    /// How far the run directory's files had got at this point, to cut them back to once the
+    /// point has been restored (so that a point that cannot be restored leaves them whole).
+    pub(crate) fn rewind(&self) -> Rewind {
+        Rewind {
+            env_steps: self.env_steps(),
+            metrics_bytes: self.state.driver.metrics_bytes,
+            evaluations_bytes: self.state.driver.evaluations_bytes,
+        }
+    }
+}
+
+/// Where a run directory is put back to when its run resumes ([`rewind_run_dir`]).
+pub(crate) struct Rewind {
+    env_steps: u64,
+    metrics_bytes: u64,
+    evaluations_bytes: u64,
 }
 
 /// Whether a run on `config` can write resume points: only when every instance has a world of
@@ -331,11 +348,10 @@ pub(crate) fn load(dir: &Path, config: &Config) -> Result<ResumePoint> {
 
 /// Puts `run_dir` back as it was at the resume point: `metrics.jsonl` and `evaluations.jsonl`
 /// cut to what they held then, and checkpoints written after it removed.
-pub(crate) fn rewind_run_dir(run_dir: &Path, point: &ResumePoint) -> Result<()> {
-    let driver = &point.state.driver;
+pub(crate) fn rewind_run_dir(run_dir: &Path, point: &Rewind) -> Result<()> {
     for (name, bytes) in [
-        ("metrics.jsonl", driver.metrics_bytes),
-        ("evaluations.jsonl", driver.evaluations_bytes),
+        ("metrics.jsonl", point.metrics_bytes),
+        ("evaluations.jsonl", point.evaluations_bytes),
     ] {
         let path = run_dir.join(name);
         if path.exists() {
@@ -353,7 +369,7 @@ pub(crate) fn rewind_run_dir(run_dir: &Path, point: &ResumePoint) -> Result<()> 
             let name = entry.file_name().to_string_lossy().into_owned();
             let later = name
                 .parse::<u64>()
-                .map_or(name.starts_with(".tmp-"), |step| step > point.env_steps());
+                .map_or(name.starts_with(".tmp-"), |step| step > point.env_steps);
             if later {
                 let path = entry.path();
                 std::fs::remove_dir_all(&path).map_err(|e| Error::io(&path, e))?;

@@ -26,7 +26,7 @@ use crate::interrupt;
 use crate::level_replay::LevelSampler;
 use crate::pipeline::clock::StageClock;
 use crate::pipeline::plugin::CoachNetPlugin;
-use crate::run_dir::{create_run_dir, write_atomic};
+use crate::run_dir::{create_run_dir, lock_dir, write_atomic};
 use crate::sampler::{AcceptanceCurve, AcceptanceRule};
 use crate::seed::splitmix64;
 use crate::telemetry::log::{Telemetry, log_metrics};
@@ -124,10 +124,11 @@ pub fn train(
 /// run had never stopped; the setup must be the run's own.
 pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let rule = check(&setup)?;
+    // Held until the run returns: a second process on this directory is refused, not let in.
+    let _writer = lock_dir(setup.run_dir)?;
     let point = match resume::find(setup.run_dir) {
         Some(dir) => {
             let point = resume::load(&dir, setup.config)?;
-            resume::rewind_run_dir(setup.run_dir, &point)?;
             eprintln!(
                 "{}: resuming at {} of {} environment steps",
                 setup.run_dir.display(),
@@ -148,7 +149,23 @@ pub fn run(setup: RunSetup<'_>) -> Result<RunOutcome> {
     let progress = setup.options.progress;
     let mut session = Session::build(setup, rule)?;
     let resumed = match point {
-        Some(point) => Some(session.restore(point)?),
+        Some(point) => {
+            // The files are cut back only once the point is restored: a point whose checkpoint
+            // cannot be read leaves them as they were.
+            let rewind = point.rewind();
+            let restored = session.restore(point).map_err(|e| {
+                Error::checkpoint(
+                    session.run_dir.join("resume"),
+                    format!(
+                        "cannot be restored ({e}); the run's files are left as they were: remove \
+                         {} to start the run over, or pass another --out",
+                        session.run_dir.display()
+                    ),
+                )
+            })?;
+            resume::rewind_run_dir(session.run_dir, &rewind)?;
+            Some(restored)
+        }
         None => None,
     };
     let stepped = session.train(progress, resumed)?;

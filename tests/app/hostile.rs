@@ -244,7 +244,7 @@ fn a_budget_below_one_rollout_is_refused() {
 #[test]
 fn a_stage_1_that_cannot_start_collecting_says_why() {
     let out = temp_dir("hostile-stage1");
-    let res = smoke_experiment("1", &out, &["experiment.stage1_max_steps=512"]);
+    let res = smoke_experiment("1", &out, &["experiment.stage1_max_steps=532"]);
     fails_saying(
         &res,
         &[

@@ -15,3 +15,4 @@ mod scenario;
 mod support;
 mod telemetry;
 mod training;
+mod writers;

@@ -7,7 +7,9 @@ use std::io::Write;
 use super::shared::create_before_work;
 use crate::agent::state::AgentMode;
 use crate::checkpoint;
-use crate::cli::args::{CoachEvalArgs, CoachTrainArgs, PredictabilityArgs, parse_seeds};
+use crate::cli::args::{
+    CoachEvalArgs, CoachTrainArgs, PredictabilityArgs, check_episode_count, parse_seeds,
+};
 use crate::coach::metrics::CoachEvalReport;
 use crate::coach_eval::{coach_eval, coach_for, to_markdown};
 use crate::coach_retrain::retrain_coach;
@@ -18,6 +20,7 @@ use crate::registry::EnvRegistry;
 
 pub(crate) fn run_coach_eval(registry: &EnvRegistry, args: CoachEvalArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
+    check_episode_count(seeds.len() as u64, "--seeds")?;
     let markdown_file = create_before_work(args.markdown.as_deref())?;
     let report = match &args.episodes {
         Some(path) => stored_episode_quality(&args, path),
@@ -118,6 +121,10 @@ pub(crate) fn run_coach_train(args: CoachTrainArgs) -> Result<()> {
 
 pub(crate) fn run_predictability(registry: &EnvRegistry, args: PredictabilityArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
+    check_episode_count(
+        seeds.len() as u64 * args.repeats as u64,
+        "--seeds times --repeats",
+    )?;
     let (checkpoint, env) = args.source.load(registry)?;
     let coach = args.coach.as_deref().map(load_with_coach).transpose()?;
     let episodes_file = create_before_work(args.episodes.as_deref())?;

@@ -13,6 +13,7 @@ use crate::registry::EnvRegistry;
 use crate::report::curves::{CurveRun, write_curves};
 use crate::report::{first_difference, report_figures};
 use crate::run_dir::fresh_run_dir;
+use crate::run_dir::lock_dir;
 use crate::train::TrainOptions;
 
 pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Result<()> {
@@ -35,6 +36,13 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
             args.jobs
         );
     }
+    // Held until the experiment returns: a second `experiment` on this directory is refused.
+    // Its jobs lock themselves, so a `coachnet job` of another job may run beside it.
+    let _writer = if args.plan {
+        None
+    } else {
+        Some(lock_dir(&out).with_context(|| format!("experiment into {}", out.display()))?)
+    };
     let (plan, opening) = experiment::open_experiment(&out, &config, &seeds)
         .with_context(|| format!("experiment into {}", out.display()))?;
     if let experiment::Opening::Widened { new_jobs } = opening {

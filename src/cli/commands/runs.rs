@@ -4,17 +4,19 @@
 use anyhow::{Context, Result, bail};
 use std::io::Write;
 
-use super::shared::{flush, open_rerun, resolve_config};
+use super::shared::{flush, open_rerun, refuse_a_run_file, resolve_config};
 use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::cli::args::{
     BenchArgs, ConfigArgs, EvalArgs, ExportArgs, ImportArgs, ReplayArgs, ScenariosArgs, TrainArgs,
-    parse_seeds,
+    check_episode_count, parse_seeds,
 };
-use crate::config::{Config, PRESETS, WorldLayout};
+use crate::config::{PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
+use crate::error::Error;
 use crate::eval::{EvalReport, evaluate};
 use crate::experiment::{self};
+use crate::interrupt;
 use crate::policy_import::{ExternalPolicy, export_policy, import_policy};
 use crate::registry::EnvRegistry;
 use crate::replay;
@@ -26,6 +28,7 @@ use crate::train::{self, RunSetup, TrainOptions};
 
 pub(crate) fn run_replay(registry: &EnvRegistry, args: ReplayArgs) -> Result<()> {
     let seeds = parse_seeds(&args.seeds)?;
+    check_episode_count(seeds.len() as u64, "--seeds")?;
     let (checkpoint, env) = args.source.load(registry)?;
     let rec = open_rerun(&args.rerun, &[String::new()])?;
     let sink = rec.as_ref().map(|rec| TelemetrySink {
@@ -165,7 +168,8 @@ pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
         out.display()
     );
     let rec = open_rerun(&args.rerun, &[String::new()])?;
-    let summary = train::run(RunSetup {
+    interrupt::install_handler();
+    let outcome = train::run(RunSetup {
         acceptance: None,
         config: &config,
         env: &env,
@@ -180,10 +184,16 @@ pub(crate) fn run_train(registry: &EnvRegistry, args: TrainArgs) -> Result<()> {
             rec: rec.clone(),
             root: String::new(),
         }),
-    })
-    .with_context(|| format!("training into {}", out.display()))?
-    .summary;
+    });
     flush(&rec);
+    let summary = match outcome {
+        Ok(outcome) => outcome.summary,
+        Err(Error::Interrupted(at)) => bail!(
+            "interrupted {at}; run the same command again (with `--out {}`) to go on from there",
+            out.display()
+        ),
+        Err(e) => return Err(e).with_context(|| format!("training into {}", out.display())),
+    };
     eprintln!(
         "done: {} env steps in {:.1} s ({:.0} steps/s); eval over {} episodes: mean return {:.1}, {} failures",
         summary.env_steps_total,
@@ -211,6 +221,9 @@ pub(crate) fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
             0,
         )
     });
+    if let Some(trace) = &args.trace {
+        refuse_a_run_file(trace)?;
+    }
     let finished = evaluate(
         &env,
         |spec, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate),
@@ -268,6 +281,7 @@ pub(crate) fn run_import(registry: &EnvRegistry, args: ImportArgs) -> Result<()>
 }
 
 pub(crate) fn run_export(registry: &EnvRegistry, args: ExportArgs) -> Result<()> {
+    refuse_a_run_file(&args.out)?;
     let (checkpoint, env) = args.source.load(registry)?;
     let spec = experiment::env_spec(&env)?;
     let policy = export_policy(&checkpoint, &spec)?;
@@ -285,14 +299,15 @@ pub(crate) fn run_export(registry: &EnvRegistry, args: ExportArgs) -> Result<()>
     Ok(())
 }
 
-pub(crate) fn run_config(args: ConfigArgs) -> Result<()> {
+pub(crate) fn run_config(registry: &EnvRegistry, args: ConfigArgs) -> Result<()> {
     if args.list {
         for (name, _) in PRESETS {
             println!("{name}");
         }
         return Ok(());
     }
-    let config = Config::resolve(&args.source.config, &args.source.overrides)?;
+    // Checked as `train` checks it, the environment's own refusals included.
+    let (config, _) = args.source.resolve(registry)?;
     print!("{}", config.to_toml());
     Ok(())
 }

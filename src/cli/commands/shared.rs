@@ -67,7 +67,26 @@ pub(super) fn flush(rec: &Option<rerun::RecordingStream>) {
 /// fails at once rather than after the work; the caller removes it again if the work fails.
 pub(super) fn create_before_work(path: Option<&std::path::Path>) -> Result<Option<std::fs::File>> {
     path.map(|path| {
+        refuse_a_run_file(path)?;
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))
     })
     .transpose()
+}
+
+/// Refuses an output path that is an existing file of a run, checkpoint or experiment directory
+/// (one that holds a `config.toml`): a command never replaces a file it did not make there.
+pub(super) fn refuse_a_run_file(path: &std::path::Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => std::path::Path::new("."),
+    };
+    if path.exists() && dir.join("config.toml").is_file() {
+        anyhow::bail!(
+            "{} is a file of the run in {}, which this command did not write: write its output \
+             somewhere else",
+            path.display(),
+            dir.display()
+        );
+    }
+    Ok(())
 }
