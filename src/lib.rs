@@ -53,9 +53,11 @@ pub mod rl;
 pub mod sampler;
 pub mod stats;
 
-// The ECS contract, types and sets only: stages, environment components, episodes.
+// The ECS contract, types and sets only: stages, environment components, episodes, and the
+// parts of a resume point that each plugin registers.
 pub mod env;
 pub mod episode;
+pub mod resume_part;
 pub mod schedule;
 
 // Feature plugins: each a folder with its types, its systems and a plugin that only wires.

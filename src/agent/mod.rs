@@ -5,4 +5,5 @@ pub mod act;
 pub mod learn;
 pub mod plugin;
 pub mod record;
+pub mod resume;
 pub mod state;

@@ -3,7 +3,8 @@
 use bevy::prelude::*;
 
 use crate::agent::state::{AgentMode, LearnerFault, UpdateLog};
-use crate::agent::{act, learn, record};
+use crate::agent::{act, learn, record, resume};
+use crate::resume_part::RegisterResumePart;
 use crate::schedule::{RecordSet, Stage};
 
 /// Adds the agent's systems: acting in Act, transition recording in Record and PPO in Learn
@@ -27,7 +28,8 @@ impl Plugin for AgentPlugin {
                 Update,
                 record::record_transitions.in_set(RecordSet::Transitions),
             )
-            .add_systems(Update, learn::learn.in_set(Stage::Learn));
+            .add_systems(Update, learn::learn.in_set(Stage::Learn))
+            .register_resume_part(resume::part());
         }
     }
 }

@@ -2,5 +2,6 @@
 //! plugin that wires them into the stages ([`plugin`]).
 
 pub mod plugin;
+pub mod resume;
 pub mod state;
 pub mod systems;

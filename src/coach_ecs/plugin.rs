@@ -2,11 +2,13 @@
 
 use bevy::prelude::*;
 
+use crate::coach_ecs::resume;
 use crate::coach_ecs::state::{CoachLog, CoachSettings, FinetuneClock, ScoreSource};
 use crate::coach_ecs::systems::{
     attach_traces, finetune, score_prefixes, store_episodes, trace_states,
 };
 use crate::pipeline::episodes::advance_episodes;
+use crate::resume_part::RegisterResumePart;
 use crate::schedule::{RecordSet, Stage};
 
 /// CoachNet in the pipeline: traces states in Score, scores prefixes (when `scores` is set),
@@ -34,7 +36,8 @@ impl Plugin for CoachPlugin {
                 trace_states.in_set(Stage::Score).after(advance_episodes),
             )
             .add_systems(Update, store_episodes.in_set(RecordSet::Transitions))
-            .add_systems(Update, finetune.in_set(Stage::Learn));
+            .add_systems(Update, finetune.in_set(Stage::Learn))
+            .register_resume_part(resume::part());
         if let Some(source) = self.scores {
             app.insert_resource(source).add_systems(
                 Update,

@@ -6,3 +6,4 @@ pub mod clock;
 pub mod episodes;
 pub mod judge;
 pub mod plugin;
+pub mod resume;

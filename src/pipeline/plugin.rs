@@ -15,6 +15,8 @@ use crate::pipeline::episodes::{
     advance_episodes, finish_episodes, record_actions, spawn_instances,
 };
 use crate::pipeline::judge::{JudgeRng, advance_rule, judge_episodes};
+use crate::pipeline::resume;
+use crate::resume_part::RegisterResumePart;
 use crate::sampler::AcceptanceRule;
 use crate::schedule::{RecordSet, Stage, Telemetry};
 
@@ -44,7 +46,8 @@ impl Plugin for CoachNetPlugin {
             .add_message::<EpisodeVerdict>()
             .add_plugins(PhysicsPlugin {
                 settings: self.settings.physics,
-            });
+            })
+            .register_resume_part(resume::part());
         Stage::configure_order(app);
         app.configure_sets(
             Update,

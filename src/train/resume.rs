@@ -23,25 +23,21 @@
 //! finds the old one under `resume.old/`.
 
 use bevy::app::App;
-use rand::rngs::Xoshiro256PlusPlus;
+use bevy::prelude::{Entity, World};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
-use crate::agent::state::{Agent, AgentMode, PendingTransition};
+use crate::agent::state::{Agent, AgentMode};
 use crate::checkpoint::{self, Checkpoint, CoachContent};
-use crate::coach::dataset::EpisodeRecorder;
-use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, CoachTrace, FinetuneClock};
+use crate::coach_ecs::state::CoachResource;
 use crate::config::{Config, WorldLayout};
 use crate::env::{Action, EnvInstance, EnvSpec, Observation, ResetRequest};
-use crate::episode::{ActionTape, Episode, Resimulating, Sampler, ScenarioSource, StepCounters};
+use crate::episode::{Episode, Resimulating};
 use crate::error::{Error, Result};
 use crate::eval::EvalReport;
 use crate::pipeline::clock::StageSeconds;
-use crate::pipeline::judge::JudgeRng;
-use crate::rl::gsde::ExplorationMatrices;
-use crate::rl::normalize::RewardScaler;
-use crate::rl::rollout::Rollout;
+use crate::resume_part::{Entries, PointMap, ResumeParts, entry, map_value};
 use crate::train::checkpoints::save_checkpoint_to;
 use crate::train::metrics::EpisodeWindow;
 
@@ -53,25 +49,17 @@ const NEW_POINT_DIR: &str = "resume.new";
 const STATE_FILE: &str = "state.cbor";
 const CHECKPOINT_DIR: &str = "checkpoint";
 
-/// One instance at the resume point.
+/// One instance at the resume point, as the driver keeps it; each plugin's part adds its own
+/// entries beside these (the pipeline's actions since the reset, CoachNet's trace).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct InstancePoint {
     episode: Episode,
     reset: Option<u64>,
-    /// The actions since the episode's reset, `[episode.step, action_dim]`.
+    /// The actions since the episode's reset, `[episode.step, action_dim]`, as the pipeline's
+    /// part keeps them: what re-simulation applies.
     actions: Vec<f32>,
     /// The observation the next action will be chosen on: what re-simulation must reproduce.
     observation: Vec<f32>,
-    trace: Option<EpisodeRecorder>,
-}
-
-/// CoachNet's state outside its checkpoint.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct CoachPoint {
-    collect: bool,
-    finetune_due: Option<u64>,
-    score_seconds: f64,
-    finetune_seconds: f64,
 }
 
 /// The driver's loop state at a resume point.
@@ -102,27 +90,19 @@ pub(crate) struct DriverPoint {
     pub(crate) stage_seconds: StageSeconds,
 }
 
-/// `state.cbor`.
-#[derive(Debug, Serialize, Deserialize)]
+/// What `state.cbor` holds beside the plugins' parts: one CBOR map with these keys, the
+/// instances' maps, and each registered part's own entries.
 struct ResumeState {
-    format_version: u32,
     /// The run's config as TOML, `physics.threads` aside (threads do not change the figures,
     /// and a job may resume with another share of the cores).
     config: String,
-    counters: StepCounters,
-    rollout: Rollout,
-    pending: Vec<Vec<PendingTransition>>,
-    reward_scaler: RewardScaler,
-    committed: u64,
-    /// gSDE's exploration matrices (absent, so empty, in points of runs without gSDE).
-    #[serde(default)]
-    exploration: ExplorationMatrices,
-    instances: Vec<InstancePoint>,
-    sampler: Sampler,
-    judge_rng: Xoshiro256PlusPlus,
-    scenarios: ScenarioSource,
-    coach: Option<CoachPoint>,
+    /// Every instance, in index order: the driver's entries and the parts'.
+    instances: Vec<(InstancePoint, PointMap)>,
     driver: DriverPoint,
+    /// The whole map, for the parts to read their entries from.
+    parts: PointMap,
+    /// The step counters' total, the step the run resumes at.
+    env_steps: u64,
 }
 
 /// A resume point read from disk, ready to be restored into an App.
@@ -135,7 +115,7 @@ pub(crate) struct ResumePoint {
 impl ResumePoint {
     /// The step the run resumes at.
     pub(crate) fn env_steps(&self) -> u64 {
-        self.state.counters.env_steps_total
+        self.state.env_steps
     }
 
     /// How far the run directory's files had got at this point, to cut them back to once the
@@ -198,7 +178,7 @@ pub(crate) fn save(
         age_offset,
         CoachContent::Everything,
     )?;
-    let state = capture(app, config, spec, driver)?;
+    let state = capture(app, config, driver)?;
     let path = new.join(STATE_FILE);
     let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
     ciborium::into_writer(&state, std::io::BufWriter::new(file))
@@ -231,79 +211,72 @@ fn remove(run_dir: &Path, names: &[&str]) -> Result<()> {
     Ok(())
 }
 
-/// The run's state outside its checkpoint.
-fn capture(
-    app: &mut App,
-    config: &Config,
-    spec: &EnvSpec,
-    driver: DriverPoint,
-) -> Result<ResumeState> {
+/// The run's state outside its checkpoint: the driver's entries, then every registered part's.
+fn capture(app: &mut App, config: &Config, driver: DriverPoint) -> Result<ciborium::Value> {
     let world = app.world_mut();
+    let parts = world
+        .get_resource::<ResumeParts>()
+        .cloned()
+        .unwrap_or_default();
     let mut rows: Vec<_> = world
-        .query::<(
-            &EnvInstance,
-            &Episode,
-            &ResetRequest,
-            &ActionTape,
-            &Observation,
-            Option<&CoachTrace>,
-        )>()
+        .query::<(Entity, &EnvInstance, &Episode, &ResetRequest, &Observation)>()
         .iter(world)
-        .map(|(instance, episode, reset, tape, obs, trace)| {
-            let taken = episode.step as usize * spec.action_dim;
-            (
-                instance.index,
-                InstancePoint {
-                    episode: episode.clone(),
-                    reset: reset.0,
-                    actions: tape.0.get(..taken).map(<[f32]>::to_vec).unwrap_or_default(),
-                    observation: obs.0.clone(),
-                    trace: trace.map(|t| t.0.clone()),
-                },
-                tape.0.len() >= taken,
-            )
+        .map(|(entity, instance, episode, reset, obs)| {
+            let entries = vec![
+                entry("episode", episode),
+                entry("reset", &reset.0),
+                entry("observation", &obs.0),
+            ];
+            (instance.index, entity, entries)
         })
         .collect();
     rows.sort_by_key(|row| row.0);
-    if let Some((index, point, _)) = rows.iter().find(|row| !row.2) {
-        return Err(Error::checkpoint(
-            Path::new(POINT_DIR),
-            format!(
-                "instance {index} has taken {} steps but recorded fewer actions",
-                point.episode.step
-            ),
-        ));
-    }
-    let coach = world.get_resource::<CoachSettings>().map(|settings| {
-        let log = world.resource::<CoachLog>();
-        CoachPoint {
-            collect: settings.collect,
-            finetune_due: world.resource::<FinetuneClock>().0,
-            score_seconds: log.score_seconds,
-            finetune_seconds: log.finetune_seconds,
+    let mut instances = Vec::with_capacity(rows.len());
+    for (index, entity, entries) in rows {
+        let mut entries = entries.into_iter().collect::<Result<Entries>>()?;
+        for part in &parts.0 {
+            let more = (part.save_instance)(world, entity).map_err(|e| {
+                Error::checkpoint(Path::new(POINT_DIR), format!("instance {index}: {e}"))
+            })?;
+            entries.extend(more);
         }
-    });
-    let counters = *world.resource::<StepCounters>();
-    let sampler = world.resource::<Sampler>().clone();
-    let judge_rng = world.resource::<JudgeRng>().0.clone();
-    let scenarios = world.resource::<ScenarioSource>().clone();
-    let mut agent = world.resource_mut::<Agent>();
-    let agent = agent.state();
+        instances.push(map_value(entries));
+    }
+    let mut entries: Entries = vec![
+        entry("format_version", &FORMAT_VERSION)?,
+        entry("config", &config_text(config))?,
+        ("instances".to_string(), ciborium::Value::Array(instances)),
+        entry("driver", &driver)?,
+    ];
+    for part in &parts.0 {
+        entries.extend((part.save)(world)?);
+    }
+    Ok(map_value(entries))
+}
+
+/// The driver's entries of a point's map.
+fn read_state(parts: PointMap) -> Result<ResumeState> {
+    let instances: Vec<ciborium::Value> = parts.require("instances")?;
+    let instances = instances
+        .into_iter()
+        .map(|value| {
+            let map = PointMap::from_value(value)?;
+            let point = InstancePoint {
+                episode: map.require("episode")?,
+                reset: map.require("reset")?,
+                actions: map.require(crate::pipeline::resume::ACTIONS)?,
+                observation: map.require("observation")?,
+            };
+            Ok((point, map))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let counters: crate::resume_part::PointMap = PointMap::from_value(parts.require("counters")?)?;
     Ok(ResumeState {
-        format_version: FORMAT_VERSION,
-        config: config_text(config),
-        counters,
-        rollout: agent.rollout.clone(),
-        pending: agent.pending.clone(),
-        reward_scaler: agent.reward_scaler.clone(),
-        committed: agent.committed,
-        exploration: agent.exploration.clone(),
-        instances: rows.into_iter().map(|row| row.1).collect(),
-        sampler,
-        judge_rng,
-        scenarios,
-        coach,
-        driver,
+        config: parts.require("config")?,
+        instances,
+        driver: parts.require("driver")?,
+        env_steps: counters.require("env_steps_total")?,
+        parts,
     })
 }
 
@@ -311,7 +284,7 @@ fn capture(
 pub(crate) fn load(dir: &Path, config: &Config) -> Result<ResumePoint> {
     let path = dir.join(STATE_FILE);
     let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
-    let state: ResumeState = ciborium::from_reader(std::io::BufReader::new(file)).map_err(|e| {
+    let corrupt = |e: String| {
         Error::checkpoint(
             &path,
             format!(
@@ -319,18 +292,24 @@ pub(crate) fn load(dir: &Path, config: &Config) -> Result<ResumePoint> {
                 dir.display()
             ),
         )
-    })?;
-    if state.format_version != FORMAT_VERSION {
+    };
+    let value: ciborium::Value =
+        ciborium::from_reader(std::io::BufReader::new(file)).map_err(|e| corrupt(e.to_string()))?;
+    let parts = PointMap::from_value(value).map_err(|e| corrupt(e.to_string()))?;
+    let version: u32 = parts
+        .require("format_version")
+        .map_err(|e| corrupt(e.to_string()))?;
+    if version != FORMAT_VERSION {
         return Err(Error::checkpoint(
             &path,
             format!(
-                "format version {} is not supported (expected {FORMAT_VERSION}); remove {} to \
-                 start the run again",
-                state.format_version,
+                "format version {version} is not supported (expected {FORMAT_VERSION}); remove \
+                 {} to start the run again",
                 dir.display()
             ),
         ));
     }
+    let state = read_state(parts).map_err(|e| corrupt(e.to_string()))?;
     if state.config != config_text(config) {
         return Err(Error::InvalidConfig(format!(
             "{} is a resume point of a run with another config; continue it with the config it \
@@ -398,53 +377,51 @@ pub(crate) fn restore(
         state,
         checkpoint,
     } = point;
-    resimulate(app, &state.instances, spec.action_dim, &dir)?;
+    let points: Vec<&InstancePoint> = state.instances.iter().map(|(p, _)| p).collect();
+    resimulate(app, &points, spec.action_dim, &dir)?;
 
+    // The networks, optimisers and normalisers come from the checkpoint, as for any run that
+    // continues one; each plugin's part then puts back the rest of its state.
     let mut agent = checkpoint.to_agent(spec, config.n_envs, AgentMode::Train)?;
     agent.continue_under(config);
-    agent.reward_scaler = state.reward_scaler;
-    agent.exploration = state.exploration;
-    agent.rollout = state.rollout;
-    agent.pending = state.pending;
-    agent.committed = state.committed;
     let world = app.world_mut();
     world.insert_resource(Agent::new(agent));
     if world.contains_resource::<CoachResource>() {
         let coach = checkpoint.to_coach(config.seed)?;
         world.insert_resource(CoachResource::new(coach));
     }
-    if let Some(coach) = state.coach {
-        if let Some(mut settings) = world.get_resource_mut::<CoachSettings>() {
-            settings.collect = coach.collect;
-        }
-        world.insert_resource(FinetuneClock(coach.finetune_due));
-        if let Some(mut log) = world.get_resource_mut::<CoachLog>() {
-            log.score_seconds = coach.score_seconds;
-            log.finetune_seconds = coach.finetune_seconds;
-        }
+    let parts = world
+        .get_resource::<ResumeParts>()
+        .cloned()
+        .unwrap_or_default();
+    for part in &parts.0 {
+        (part.restore)(world, &state.parts)?;
     }
-    world.insert_resource(state.counters);
-    world.insert_resource(state.sampler);
-    world.insert_resource(JudgeRng(state.judge_rng));
-    world.insert_resource(state.scenarios);
-
-    let mut instances = world.query::<(
-        &EnvInstance,
-        &mut Episode,
-        &mut ResetRequest,
-        &mut ActionTape,
-        Option<&mut CoachTrace>,
-    )>();
-    for (instance, mut episode, mut reset, mut tape, trace) in instances.iter_mut(world) {
-        let point = &state.instances[instance.index];
-        *episode = point.episode.clone();
-        reset.0 = point.reset;
-        tape.0.clone_from(&point.actions);
-        if let (Some(mut trace), Some(stored)) = (trace, &point.trace) {
-            trace.0 = stored.clone();
+    let mut instances = world.query::<(Entity, &EnvInstance)>();
+    let entities: Vec<(usize, Entity)> = instances
+        .iter(world)
+        .map(|(entity, instance)| (instance.index, entity))
+        .collect();
+    for (index, entity) in entities {
+        let (point, map) = &state.instances[index];
+        restore_instance(world, entity, point)?;
+        for part in &parts.0 {
+            (part.restore_instance)(world, entity, map)?;
         }
     }
     Ok(state.driver)
+}
+
+/// Puts an instance's episode and pending reset back as they were.
+fn restore_instance(world: &mut World, entity: Entity, point: &InstancePoint) -> Result<()> {
+    let mut instance = world.entity_mut(entity);
+    if let Some(mut episode) = instance.get_mut::<Episode>() {
+        *episode = point.episode.clone();
+    }
+    if let Some(mut reset) = instance.get_mut::<ResetRequest>() {
+        reset.0 = point.reset;
+    }
+    Ok(())
 }
 
 /// What an instance does in one update of a re-simulation.
@@ -475,7 +452,7 @@ fn replay_step(longest: usize, steps: usize, update: usize) -> ReplayStep {
 /// and then replays its `k_i` actions, so that all end together.
 fn resimulate(
     app: &mut App,
-    instances: &[InstancePoint],
+    instances: &[&InstancePoint],
     action_dim: usize,
     dir: &Path,
 ) -> Result<()> {
