@@ -6,6 +6,7 @@ use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
 use crate::envs::locomotion::robot::builtin_robot;
+use crate::envs::locomotion::scenario_config::ScenarioConfig;
 use crate::error::{Error, Result};
 
 /// Names of the environments built into the crate.
@@ -17,9 +18,11 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
         "cartpole" => Ok(EnvFactory::environment(CartPole::default())),
         "hopper" | "walker2d" | "halfcheetah" => {
             let robot = builtin_robot(name)?;
-            Ok(EnvFactory::with_scenarios(move |scenario| {
-                Locomotion::with_scenario(robot.clone(), scenario.clone())
-            }))
+            Ok(EnvFactory::with_scenarios(
+                move |scenario: &ScenarioConfig| {
+                    Locomotion::with_scenario(robot.clone(), scenario.clone())
+                },
+            ))
         }
         _ => Err(Error::UnknownEnv {
             name: name.to_string(),
@@ -75,7 +78,16 @@ impl EnvRegistry {
 
     /// The environment of a run's config: `env.name`, with the config's scenario families.
     pub fn for_config(&self, config: &Config) -> Result<EnvFactory> {
-        self.get(&config.env.name)?.configured(&config.scenario)
+        self.get(&config.env.name)?.configured(config)
+    }
+
+    /// `config` with its `[scenario]` section as its environment reads it, every default
+    /// written out (as a run directory's `config.toml` keeps it), and its environment: what a
+    /// command that starts a run resolves first.
+    pub fn resolve(&self, mut config: Config) -> Result<(Config, EnvFactory)> {
+        let (env, section, _) = self.get(&config.env.name)?.configure(&config)?;
+        config.scenario = section;
+        Ok((config, env))
     }
 
     /// Registered names, in registration order.

@@ -72,7 +72,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Bench(args)) => run_bench(registry, args),
         Some(Command::Experiment(args)) => run_experiment(registry, args),
         Some(Command::Job(args)) => run_job(registry, args),
-        Some(Command::Report(args)) => run_report(args),
+        Some(Command::Report(args)) => run_report(registry, args),
         Some(Command::Curves(args)) => run_curves(args),
         Some(Command::Slurm(args)) => run_slurm(args),
         Some(Command::CoachEval(args)) => run_coach_eval(registry, args),

@@ -139,11 +139,18 @@ pub fn preset_or_file(source: &str) -> Result<String> {
 }
 
 /// Overlays `layer` onto `base`, rejecting any key that `base` (the defaults) does not have.
+/// The section whose keys the environment checks, not the config: any key may stand under it.
+const FREE_SECTION: &str = "scenario";
+
 fn merge_checked(base: &mut toml::Value, layer: toml::Value, prefix: &str) -> Result<()> {
     match (base, layer) {
         (toml::Value::Table(base), toml::Value::Table(layer)) => {
             for (key, value) in layer {
                 let path = join(prefix, &key);
+                if path == FREE_SECTION || path.starts_with(&format!("{FREE_SECTION}.")) {
+                    merge_free(base, key, value);
+                    continue;
+                }
                 match base.get_mut(&key) {
                     Some(slot) if slot.is_table() => merge_checked(slot, value, &path)?,
                     Some(slot) => *slot = value,
@@ -159,6 +166,50 @@ fn merge_checked(base: &mut toml::Value, layer: toml::Value, prefix: &str) -> Re
     }
 }
 
+/// Merges `value` into `base[key]`, tables key by key, with no key checked: the environment
+/// checks what its section holds.
+fn merge_free(base: &mut toml::Table, key: String, value: toml::Value) {
+    match (base.get_mut(&key), value) {
+        (Some(toml::Value::Table(slot)), toml::Value::Table(layer)) => {
+            for (k, v) in layer {
+                merge_free(slot, k, v);
+            }
+        }
+        (_, value) => {
+            base.insert(key, value);
+        }
+    }
+}
+
+/// Sets `scenario.<path>` to `value`, making the tables on the way: the environment checks the
+/// keys when it parses its section.
+fn set_free(tree: &mut toml::Value, path: &str, value: toml::Value, key: &str) -> Result<()> {
+    let not_a_table = |walked: &str| Error::UnknownKey {
+        key: key.to_string(),
+        hint: format!(" (`{walked}` is a value, not a table)"),
+    };
+    let mut table = tree
+        .as_table_mut()
+        .and_then(|t| {
+            t.entry(FREE_SECTION)
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+        })
+        .ok_or_else(|| not_a_table(FREE_SECTION))?;
+    let parts: Vec<&str> = path.split('.').collect();
+    let mut walked = FREE_SECTION.to_string();
+    for part in &parts[..parts.len() - 1] {
+        walked = join(&walked, part);
+        table = table
+            .entry(*part)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| not_a_table(&walked))?;
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
 /// Applies one `key=value` override. The value is parsed as a TOML value, and taken as a plain
 /// string if it does not parse (so `env.name=cartpole` needs no quotes).
 fn apply_override(tree: &mut toml::Value, item: &str) -> Result<()> {
@@ -171,6 +222,9 @@ fn apply_override(tree: &mut toml::Value, item: &str) -> Result<()> {
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    if let Some(path) = key.strip_prefix(&format!("{FREE_SECTION}.")) {
+        return set_free(tree, path, value, key);
+    }
     let mut slot = &mut *tree;
     let mut walked = String::new();
     for part in key.split('.') {

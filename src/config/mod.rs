@@ -7,12 +7,12 @@
 //! config is pure data: choices are serde enums, spelled in TOML as lower-case strings.
 
 pub mod layers;
-mod ranges;
+pub(crate) mod ranges;
 pub mod scenario;
 pub mod schema;
 mod slurm;
 pub mod validate;
 
 pub use layers::{DEFAULT_EXPERIMENT, DEFAULT_PRESET, PRESETS, preset_or_file};
-pub use scenario::{DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig};
+pub use scenario::ScenarioSection;
 pub use schema::*;

@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::scenario::ScenarioConfig;
+use crate::config::scenario::ScenarioSection;
 
 /// A whole run: environment, learner, sampler, evaluation and checkpoints.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -43,8 +43,10 @@ pub struct Config {
     pub experiment: ExperimentConfig,
     /// Rerun logging (when a `--rerun` sink is given).
     pub telemetry: TelemetryConfig,
-    /// Scenario families of the locomotion tasks (all off: Roboschool's reset).
-    pub scenario: ScenarioConfig,
+    /// The environment's scenario families, which the environment parses and validates (empty:
+    /// its own reset; the locomotion robots': Roboschool's).
+    #[serde(default)]
+    pub scenario: ScenarioSection,
 }
 
 /// CoachNet: data, architectures and training.
@@ -433,7 +435,7 @@ impl Default for Config {
                 staleness_coef: 0.1,
             },
             telemetry: TelemetryConfig::default(),
-            scenario: ScenarioConfig::default(),
+            scenario: ScenarioSection::default(),
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Range checks of every config value, each naming its key and the allowed range.
 
 use crate::config::ranges::{float_range, int_range, out_of_range};
-use crate::config::schema::{Arm, Config, WorldLayout};
+use crate::config::schema::{Arm, Config};
 use crate::error::Result;
 use crate::seed::MAX_EVAL_SEED;
 
@@ -194,15 +194,6 @@ impl Config {
         int_range("eval.seed_start", self.eval.seed_start, 0, MAX_EVAL_SEED)?;
         int_range("eval.n_envs", self.eval.n_envs as u64, 1, 4096)?;
         int_range("physics.threads", self.physics.threads as u64, 1, 64)?;
-        self.scenario.validate()?;
-        if self.scenario.changes_the_world() && self.physics.worlds == WorldLayout::Shared {
-            return Err(out_of_range(
-                "physics.worlds",
-                "\"shared\"",
-                "\"separate\" while scenario.terrain or scenario.dynamics is on: their colliders \
-                 and frictions belong to one instance's world",
-            ));
-        }
         Ok(())
     }
 }

@@ -74,7 +74,7 @@ impl ResetRequest {
 pub struct ForwardDistance(pub f32);
 
 /// The current episode's sum of each reward term, for environments that name their terms
-/// ([`Environment::reward_term_names`](crate::env::Environment::reward_term_names)).
+/// ([`Readouts::reward_term_names`](crate::env::Readouts::reward_term_names)).
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct RewardTerms {
     /// The terms' names.

@@ -1,18 +1,41 @@
 //! [`EnvFactory`]: how every driver adds an environment to the Apps it builds.
 
 use bevy::prelude::*;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 use std::sync::Arc;
 
-use crate::config::ScenarioConfig;
+use crate::config::{Config, ScenarioSection};
 use crate::env::environment::Environment;
 use crate::envs::plugin::EnvironmentPlugin;
 use crate::error::{Error, Result};
 
-/// Builds an environment's factory for a `[scenario]` section.
-type ScenarioBuilder = Arc<dyn Fn(&ScenarioConfig) -> EnvFactory + Send + Sync>;
+/// The scenario families an environment takes from the config's `[scenario]` section: a serde
+/// struct (one field per family, every key with a default, unknown keys refused) that the
+/// factory parses, checks and writes back out with its defaults.
+pub trait ScenarioFamilies:
+    Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
+{
+    /// Checks every value, naming its key (`scenario.<family>.<key>`); `config` is the whole
+    /// run's, for a family that needs a setting of another section (a world per instance, say).
+    fn validate(&self, config: &Config) -> Result<()>;
+
+    /// The scenario distribution in words, for reports.
+    fn describe(&self) -> String;
+}
+
+/// An environment configured for a run: its factory, its section with every default written
+/// out, and its scenario distribution in words.
+type Configured = (EnvFactory, ScenarioSection, String);
+
+/// Builds an environment's factory for a run's config.
+type ScenarioBuilder = Arc<dyn Fn(&Config) -> Result<Configured> + Send + Sync>;
 
 /// An environment's [`Environment::describe_scenario`].
 type ScenarioDescriber = Arc<dyn Fn(u64) -> Option<serde_json::Value> + Send + Sync>;
+
+/// What a report says of the scenarios of an environment without families.
+const OWN_RESET: &str = "the environment's own reset";
 
 /// How to add an environment's plugin to an App. Training, evaluation and replay each build
 /// their own App, so the environment is passed around as this factory.
@@ -22,50 +45,77 @@ pub struct EnvFactory {
     install: Arc<dyn Fn(&mut App) + Send + Sync>,
     scenarios: Option<ScenarioBuilder>,
     describe: Option<ScenarioDescriber>,
+    distribution: Arc<str>,
 }
 
 impl EnvFactory {
-    /// A factory for an environment that takes the config's scenario families: `build` makes
-    /// the environment for a `[scenario]` section ([`configured`](Self::configured)); as it
-    /// stands, the factory holds the environment with every family off.
-    pub fn with_scenarios<E: Environment + Clone>(
-        build: impl Fn(&ScenarioConfig) -> E + Send + Sync + 'static,
+    /// A factory for an environment that takes scenario families `S` from the config's
+    /// `[scenario]` section: `build` makes the environment for them
+    /// ([`configured`](Self::configured)); as it stands, the factory holds the environment with
+    /// `S::default()`.
+    pub fn with_scenarios<S: ScenarioFamilies, E: Environment + Clone>(
+        build: impl Fn(&S) -> E + Send + Sync + 'static,
     ) -> Self {
         let build = Arc::new(build);
         let scenarios: ScenarioBuilder = {
             let build = build.clone();
-            Arc::new(move |scenario: &ScenarioConfig| {
-                let mut factory = EnvFactory::environment(build(scenario));
-                factory.scenarios = None;
-                factory
+            Arc::new(move |config: &Config| {
+                let families: S = config.scenario.parse()?;
+                families.validate(config)?;
+                let mut factory = EnvFactory::environment(build(&families));
+                factory.distribution = families.describe().into();
+                Ok((factory, ScenarioSection::of(&families), families.describe()))
             })
         };
-        let mut factory = EnvFactory::environment(build(&ScenarioConfig::default()));
+        let families = S::default();
+        let mut factory = EnvFactory::environment(build(&families));
+        factory.distribution = families.describe().into();
         factory.scenarios = Some(scenarios);
         factory
     }
 
-    /// The factory for a run whose config has `scenario`: the environment with those families,
-    /// or this one when every family is off. An environment that takes no scenario families
-    /// refuses a section with any of them on.
-    pub fn configured(&self, scenario: &ScenarioConfig) -> Result<EnvFactory> {
+    /// The factory for a run on `config`, with its `[scenario]` families. An environment that
+    /// takes no families refuses a section that holds anything but families that are off.
+    pub fn configured(&self, config: &Config) -> Result<EnvFactory> {
+        Ok(self.configure(config)?.0)
+    }
+
+    /// [`configured`](Self::configured), with the section as the environment reads it, every
+    /// default written out (what a run directory's `config.toml` holds), and the scenario
+    /// distribution in words.
+    pub fn configure(&self, config: &Config) -> Result<Configured> {
         match &self.scenarios {
             Some(build) => {
-                let mut factory = build(scenario);
+                let (mut factory, section, words) = build(config)?;
                 factory.scenarios = self.scenarios.clone();
-                Ok(factory)
+                Ok((factory, section, words))
             }
-            None if scenario.any_enabled() => Err(Error::OutOfRange {
+            None if !config.scenario.all_off() => Err(Error::OutOfRange {
                 key: "scenario".into(),
-                value: "a section with a family on".into(),
+                value: format!(
+                    "a section with {}",
+                    match config.scenario.enabled_families().as_slice() {
+                        [] => "keys other than families that are off".to_string(),
+                        on => format!("{} on", on.join(", ")),
+                    }
+                ),
                 allowed: format!(
-                    "every family off: environment `{}` takes no scenario families (the \
-                     locomotion tasks do)",
+                    "no family: environment `{}` takes no scenario families (the locomotion \
+                     tasks do)",
                     self.name
                 ),
             }),
-            None => Ok(self.clone()),
+            None => Ok((
+                self.clone(),
+                config.scenario.clone(),
+                self.distribution.to_string(),
+            )),
         }
+    }
+
+    /// The scenario distribution of this factory's environment, in words, for reports.
+    pub fn distribution(&self) -> &str {
+        &self.distribution
     }
 
     /// A factory for an [`Environment`], run by [`EnvironmentPlugin`]; its name is its spec's.
@@ -87,6 +137,7 @@ impl EnvFactory {
             }),
             scenarios: None,
             describe: None,
+            distribution: OWN_RESET.into(),
         }
     }
 
@@ -113,6 +164,7 @@ mod tests {
     use crate::envs::cartpole::{CartPole, initial_state};
     use crate::envs::locomotion::env::Locomotion;
     use crate::envs::locomotion::robot::builtin_robot;
+    use crate::envs::locomotion::scenario_config::ScenarioConfig;
     use crate::seed::Scenario;
 
     #[derive(Clone)]
@@ -134,14 +186,18 @@ mod tests {
         assert_ne!(record, cartpole.describe_scenario(8).unwrap());
 
         let robot = builtin_robot("hopper").unwrap();
-        let hopper = EnvFactory::with_scenarios(move |scenario| {
+        let hopper = EnvFactory::with_scenarios(move |scenario: &ScenarioConfig| {
             Locomotion::with_scenario(robot.clone(), scenario.clone())
         });
         assert!(hopper.describe_scenario(7).unwrap()["terrain"].is_null());
         let mut scenario = ScenarioConfig::default();
         scenario.terrain.enabled = true;
+        let config = Config {
+            scenario: ScenarioSection::of(&scenario),
+            ..Config::default()
+        };
         let on = hopper
-            .configured(&scenario)
+            .configured(&config)
             .unwrap()
             .describe_scenario(7)
             .unwrap();
@@ -158,6 +214,47 @@ mod tests {
         assert_eq!(
             EnvFactory::new("bare", BarePlugin).describe_scenario(7),
             None
+        );
+    }
+
+    /// A plain environment takes a section of families that are off (a config written out in
+    /// full) and refuses one with a family on, naming it; a configured one writes its section
+    /// back with every default.
+    #[test]
+    fn sections_by_environment() {
+        let cartpole = EnvFactory::environment(CartPole::default());
+        let mut config = Config {
+            scenario: ScenarioSection::of(&ScenarioConfig::default()),
+            ..Config::default()
+        };
+        let (_, section, words) = cartpole.configure(&config).unwrap();
+        assert_eq!(section, config.scenario);
+        assert_eq!(words, OWN_RESET);
+        config.scenario = toml::from_str("[terrain]\nenabled = true\n").unwrap();
+        let message = cartpole.configure(&config).err().unwrap().to_string();
+        assert!(
+            message.contains("terrain on") && message.contains("cartpole"),
+            "{message}"
+        );
+
+        let robot = builtin_robot("hopper").unwrap();
+        let hopper = EnvFactory::with_scenarios(move |scenario: &ScenarioConfig| {
+            Locomotion::with_scenario(robot.clone(), scenario.clone())
+        });
+        let (_, section, words) = hopper.configure(&config).unwrap();
+        let mut expected = ScenarioConfig::default();
+        expected.terrain.enabled = true;
+        assert_eq!(
+            section,
+            ScenarioSection::of(&expected),
+            "every default written out"
+        );
+        assert!(words.starts_with("terrain ("), "{words}");
+        config.scenario = toml::from_str("[terrain]\nhard_shar = 0.5\n").unwrap();
+        let message = hopper.configure(&config).err().unwrap().to_string();
+        assert!(
+            message.contains("scenario.terrain") && message.contains("hard_shar"),
+            "{message}"
         );
     }
 }

@@ -97,7 +97,7 @@ pub fn run_job(ctx: &JobContext<'_>, plan: &Plan, id: &str) -> Result<JobOutcome
         JobKind::Stage1 { seed } => run_stage1(ctx, seed)?,
         JobKind::Arm { seed, arm } => run_arm(ctx, seed, arm)?,
         JobKind::Report => {
-            report_finished(ctx.out, ctx.config, plan)?;
+            report_finished(ctx.out, ctx.config, plan, ctx.env.distribution())?;
         }
     }
     let seconds = started.elapsed().as_secs_f64();
@@ -118,7 +118,12 @@ pub fn run_job(ctx: &JobContext<'_>, plan: &Plan, id: &str) -> Result<JobOutcome
 }
 
 /// Writes the report from whatever jobs have finished; returns the ids of those that have not.
-pub fn report_finished(out: &Path, config: &Config, plan: &Plan) -> Result<Vec<String>> {
+pub fn report_finished(
+    out: &Path,
+    config: &Config,
+    plan: &Plan,
+    scenarios: &str,
+) -> Result<Vec<String>> {
     let (runs, missing) = finished_runs(out, plan)?;
     if runs.is_empty() {
         return Err(Error::InvalidConfig(format!(
@@ -128,7 +133,7 @@ pub fn report_finished(out: &Path, config: &Config, plan: &Plan) -> Result<Vec<S
             missing.join(", ")
         )));
     }
-    write_report(config, out, &runs, &missing)?;
+    write_report(config, out, &runs, &missing, scenarios)?;
     Ok(missing)
 }
 

@@ -23,6 +23,7 @@ pub(super) fn report_markdown(
     config: &Config,
     runs: &[SeedRuns],
     missing: &[String],
+    scenarios: &str,
     analysis: &Analysis,
 ) -> String {
     let Analysis {
@@ -80,7 +81,7 @@ pub(super) fn report_markdown(
         config.experiment.stage2_steps,
         config.experiment.checkpoint_every,
         eval_episodes,
-        config.scenario.describe(),
+        scenarios,
         arms.iter()
             .map(|a| arm_description(a.arm, config))
             .collect::<Vec<_>>()

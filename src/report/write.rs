@@ -15,12 +15,14 @@ use crate::report::summary::summary_json;
 use crate::run_dir::write_atomic;
 
 /// Writes `<out>/report/`: the plots, `report.md` and `summary.json`, over the finished runs
-/// (`missing` names the jobs that have not finished; the report says so).
+/// (`missing` names the jobs that have not finished; the report says so). `scenarios` is the
+/// environment's scenario distribution in words.
 pub fn write_report(
     config: &Config,
     out: &Path,
     runs: &[SeedRuns],
     missing: &[String],
+    scenarios: &str,
 ) -> Result<()> {
     let dir = out.join("report");
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
@@ -34,6 +36,6 @@ pub fn write_report(
             .expect("summary serialises")
             .as_bytes(),
     )?;
-    let md = report_markdown(config, runs, missing, &analysis);
+    let md = report_markdown(config, runs, missing, scenarios, &analysis);
     write_atomic(&dir.join("report.md"), md.as_bytes())
 }

@@ -5,11 +5,12 @@
 use bevy::prelude::*;
 use bevy_rapier3d::plugin::context::{RapierContextColliders, RapierContextEntityLink};
 use coachnet::app::build_app;
-use coachnet::config::{Config, PRESETS, ScenarioConfig, WorldLayout};
+use coachnet::config::{Config, PRESETS, ScenarioSection, WorldLayout};
 use coachnet::env::{Action, InstanceWorld, Observation, PhysicsSettings, ScenarioMarks};
 use coachnet::envs::factory::EnvFactory;
 use coachnet::envs::locomotion::env::{Locomotion, Robot};
 use coachnet::envs::locomotion::robot::builtin_robot;
+use coachnet::envs::locomotion::scenario_config::ScenarioConfig;
 use coachnet::envs::systems::{InstanceState, with_instance};
 use coachnet::episode::{Episode, EpisodeLog, FinishedEpisode, ScenarioSource};
 use coachnet::registry::EnvRegistry;
@@ -27,10 +28,14 @@ const SEPARATE: PhysicsSettings = PhysicsSettings {
 };
 
 fn hopper(scenario: ScenarioConfig) -> EnvFactory {
+    let config = Config {
+        scenario: ScenarioSection::of(&scenario),
+        ..Config::default()
+    };
     EnvRegistry::builtin()
         .get("hopper")
         .unwrap()
-        .configured(&scenario)
+        .configured(&config)
         .unwrap()
 }
 
@@ -381,15 +386,19 @@ fn with_every_family_off_a_run_is_what_it_was_without_them() {
 /// families refuses a section that turns one on, each naming what to change.
 #[test]
 fn scenario_configs_that_cannot_run_are_refused_clearly() {
-    let err = Config::resolve(
-        "smoke",
-        &[
-            "scenario.terrain.enabled=true".into(),
-            "physics.worlds=\"shared\"".into(),
-        ],
-    )
-    .unwrap_err()
-    .to_string();
+    // The families are the environment's: it checks them when a run is set up, before anything
+    // is written.
+    let refused = |overrides: &[&str]| {
+        let mut all = vec!["env.name=hopper".to_string()];
+        all.extend(overrides.iter().map(|o| o.to_string()));
+        let config = Config::resolve("smoke", &all).unwrap();
+        EnvRegistry::builtin()
+            .resolve(config)
+            .err()
+            .unwrap()
+            .to_string()
+    };
+    let err = refused(&["scenario.terrain.enabled=true", "physics.worlds=\"shared\""]);
     assert!(
         err.contains("physics.worlds") && err.contains("separate"),
         "{err}"
@@ -404,8 +413,11 @@ fn scenario_configs_that_cannot_run_are_refused_clearly() {
         err.contains("cartpole") && err.contains("scenario"),
         "{err}"
     );
-    let err = Config::resolve("smoke", &["scenario.terrain.gap=[2.0, 1.0]".into()])
-        .unwrap_err()
-        .to_string();
+    let err = refused(&["scenario.terrain.gap=[2.0, 1.0]"]);
     assert!(err.contains("scenario.terrain.gap"), "{err}");
+    let err = refused(&["scenario.terrain.hard_shar=0.5"]);
+    assert!(
+        err.contains("scenario.terrain") && err.contains("hard_shar"),
+        "an unknown key is named with its section: {err}"
+    );
 }

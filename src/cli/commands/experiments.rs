@@ -171,9 +171,10 @@ pub(crate) fn run_curves(args: CurvesArgs) -> Result<()> {
     Ok(())
 }
 
-pub(crate) fn run_report(args: ReportArgs) -> Result<()> {
+pub(crate) fn run_report(registry: &EnvRegistry, args: ReportArgs) -> Result<()> {
     let (config, plan) = experiment::load_experiment(&args.dir)?;
-    let missing = experiment::report_finished(&args.dir, &config, &plan)?;
+    let env = registry.for_config(&config)?;
+    let missing = experiment::report_finished(&args.dir, &config, &plan, env.distribution())?;
     let report = args.dir.join("report");
     if missing.is_empty() {
         eprintln!("every job has finished");

@@ -20,8 +20,9 @@ pub(super) fn resolve_config(
 ) -> Result<(Config, EnvFactory)> {
     let config = Config::resolve(source, overrides)
         .with_context(|| format!("resolving config `{source}`"))?;
-    let env = registry.for_config(&config)?;
-    Ok((config, env))
+    registry
+        .resolve(config)
+        .with_context(|| format!("resolving config `{source}`"))
 }
 
 impl ConfigSource {

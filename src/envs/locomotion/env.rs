@@ -4,7 +4,6 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
-use crate::config::ScenarioConfig;
 use crate::env::articulation::JointState;
 use crate::env::{
     BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Visual,
@@ -18,6 +17,7 @@ use crate::envs::locomotion::scenario::{
     BLOCK_HALF_WIDTH, ScenarioDraw, ScenarioRecord, draw_scenario, extra_observation_dim,
     height_scan,
 };
+use crate::envs::locomotion::scenario_config::ScenarioConfig;
 use crate::envs::systems::with_instance;
 use crate::error::{Error, Result};
 use crate::seed::Scenario;

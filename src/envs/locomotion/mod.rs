@@ -48,3 +48,4 @@ pub mod measure;
 pub mod model;
 pub mod robot;
 pub mod scenario;
+pub mod scenario_config;

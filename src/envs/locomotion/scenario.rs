@@ -7,7 +7,9 @@ use rand::RngExt;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::Serialize;
 
-use crate::config::{DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig};
+use crate::envs::locomotion::scenario_config::{
+    DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig,
+};
 use crate::seed::Scenario;
 
 /// Stream tags of the families ([`Scenario::family`]).
