@@ -6,6 +6,10 @@
 //! Where every evaluation of both arms ran on the same held-out scenarios, the ratio and the
 //! difference also get intervals with scenarios paired too (seeds and scenarios resampled as
 //! crossed factors).
+//!
+//! About 460 lines of code and 240 of tests by hand, in one file on purpose: every comparison
+//! draws its resamples from one stream per checkpoint and baseline, so a change to one
+//! interval is read beside the others it shares a stream with.
 
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;

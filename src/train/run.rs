@@ -1,5 +1,9 @@
 //! One training run: setting the App up, the loop that steps it until the budget is spent, and
 //! what is written on the way.
+//!
+//! It is one file of about 800 lines for a reason: the setup, the loop, the checkpoints and the
+//! resume point all read and write one `Session` (its App, clocks, metrics file and evaluator),
+//! and split apart they would hand a dozen of its fields between files at every step.
 
 use bevy::app::App;
 use indicatif::{ProgressBar, ProgressStyle};
