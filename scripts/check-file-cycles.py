@@ -16,16 +16,47 @@ import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parent.parent / "src"
+RAW = re.compile(r"b?r(#*)\"")
+CHAR = re.compile(r"'(?:\\[^']{1,10}|[^'\\])'")
+IDENT = re.compile(r"\w")
 ITEM = re.compile(r"\bpub(?:\([^)]*\))?\s+(?:struct|enum|fn|trait|type|const|static|mod|use)\s+(\w+)")
 
 
 def strip(text: str) -> str:
-    """The code without comments, string literals or char literals."""
-    text = re.sub(r"//[^\n]*", "", text)
-    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
-    text = re.sub(r'r#*"(?:.|\n)*?"#*', '""', text)
-    text = re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
-    return re.sub(r"'(?:\\.|[^'\\])'", "' '", text)
+    """The code without comments, string literals or char literals, read left to right as the
+    compiler does (a quote inside a comment, or `r"` at the end of a string, starts nothing)."""
+    out, i, n = [], 0, len(text)
+    while i < n:
+        c = text[i]
+        if text.startswith("//", i):
+            while i < n and text[i] != "\n":
+                i += 1
+        elif text.startswith("/*", i):
+            depth, i = 1, i + 2
+            while i < n and depth:
+                if text.startswith("/*", i):
+                    depth, i = depth + 1, i + 2
+                elif text.startswith("*/", i):
+                    depth, i = depth - 1, i + 2
+                else:
+                    i += 1
+        elif (m := RAW.match(text, i)) and (i == 0 or not IDENT.match(text[i - 1])):
+            end = text.find('"' + m.group(1), m.end())
+            out.append('""')
+            i = n if end < 0 else end + 1 + len(m.group(1))
+        elif c == '"':
+            i += 1
+            while i < n and text[i] != '"':
+                i += 2 if text[i] == "\\" else 1
+            out.append('""')
+            i += 1
+        elif c == "'" and (m := CHAR.match(text, i)):
+            out.append("' '")
+            i = m.end()
+        else:
+            out.append(c)
+            i += 1
+    return "".join(out)
 
 
 def module_of(path: Path) -> list:

@@ -1,8 +1,7 @@
 //! The `[scenario]` section: the scenario families of the run's environment, kept as a table
-//! that the environment parses and validates itself (see
-//! [`ScenarioFamilies`](crate::envs::factory::ScenarioFamilies)). The config knows no family:
-//! the locomotion robots' terrain, pushes, initial state and dynamics live with them, and an
-//! environment of your own brings its own.
+//! that the environment parses and validates itself (see `coachnet::env::ScenarioFamilies`).
+//! The config knows no family: the locomotion robots' terrain, pushes, initial state and
+//! dynamics live with them, and an environment of your own brings its own.
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};

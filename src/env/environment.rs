@@ -1,8 +1,13 @@
 //! The [`Environment`] trait: an environment in five methods, run by
 //! [`EnvironmentPlugin`](crate::envs::plugin::EnvironmentPlugin), and [`Readouts`], the
-//! optional part that reports more of an instance for Rerun and evaluation.
+//! optional part that reports more of an instance for Rerun and evaluation, and
+//! [`ScenarioFamilies`], the scenario families an environment may take from the config.
 
 use bevy::math::Vec3;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::config::Config;
 
 use crate::env::spec::{EnvSpec, Visual};
 use crate::env::view::{InstanceBuilder, PhysicsView};
@@ -143,4 +148,18 @@ pub trait Readouts<I>: Send + Sync {
         let _ = instance;
         &[]
     }
+}
+
+/// The scenario families an environment takes from the config's `[scenario]` section: a serde
+/// struct (one field per family, every key with a default, unknown keys refused) that the
+/// factory parses, checks and writes back out with its defaults.
+pub trait ScenarioFamilies:
+    Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
+{
+    /// Checks every value, naming its key (`scenario.<family>.<key>`); `config` is the whole
+    /// run's, for a family that needs a setting of another section (a world per instance, say).
+    fn validate(&self, config: &Config) -> Result<()>;
+
+    /// The scenario distribution in words, for reports.
+    fn describe(&self) -> String;
 }

@@ -1,28 +1,12 @@
 //! [`EnvFactory`]: how every driver adds an environment to the Apps it builds.
 
 use bevy::prelude::*;
-use serde::Serialize;
-use serde::de::DeserializeOwned;
 use std::sync::Arc;
 
 use crate::config::{Config, ScenarioSection};
-use crate::env::environment::Environment;
+use crate::env::environment::{Environment, ScenarioFamilies};
 use crate::envs::plugin::EnvironmentPlugin;
 use crate::error::{Error, Result};
-
-/// The scenario families an environment takes from the config's `[scenario]` section: a serde
-/// struct (one field per family, every key with a default, unknown keys refused) that the
-/// factory parses, checks and writes back out with its defaults.
-pub trait ScenarioFamilies:
-    Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
-{
-    /// Checks every value, naming its key (`scenario.<family>.<key>`); `config` is the whole
-    /// run's, for a family that needs a setting of another section (a world per instance, say).
-    fn validate(&self, config: &Config) -> Result<()>;
-
-    /// The scenario distribution in words, for reports.
-    fn describe(&self) -> String;
-}
 
 /// An environment configured for a run: its factory, its section with every default written
 /// out, and its scenario distribution in words.

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::ranges::{float_range, int_range, out_of_range};
 use crate::config::{Config, WorldLayout};
-use crate::envs::factory::ScenarioFamilies;
+use crate::env::ScenarioFamilies;
 use crate::error::Result;
 
 /// Which families vary from scenario to scenario, and how.
