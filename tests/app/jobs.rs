@@ -7,35 +7,11 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::experiment::experiment;
-use crate::support::{coachnet, copy_tree, read_json, temp_dir};
+use crate::support::{coachnet, copy_tree, read_json, smoke_experiment_args, spawn, temp_dir};
 
 /// The report's figures, timing aside.
 fn figures(out: &Path) -> Value {
     coachnet::report::report_figures(&read_json(&out.join("report/summary.json")))
-}
-
-fn smoke_args<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut args = vec![
-        "experiment",
-        "--config",
-        "smoke",
-        "--seeds",
-        "1,2",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(extra);
-    args
-}
-
-fn spawn(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_coachnet"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
 }
 
 /// Sends SIGINT to `target` (a pid, or `-pgid` for a process group), as Ctrl-C does, and
@@ -111,7 +87,7 @@ fn logs_named_in(stderr: &str) -> String {
 #[test]
 fn a_run_by_jobs_in_two_processes_gives_the_figures_of_one_process() {
     let out = temp_dir("jobs-two");
-    succeeds(&smoke_args(&out, &["--jobs", "2"]));
+    succeeds(&smoke_experiment_args(&out, &["--jobs", "2"]));
     assert_eq!(figures(&out), figures(experiment()));
     for id in ["stage1-seed-1", "random-seed-2", "report"] {
         assert!(
@@ -151,14 +127,14 @@ fn a_killed_experiment_continues_from_its_resume_point_to_the_figures_of_an_unin
     let out = temp_dir("jobs-killed");
     // Killed in the middle of seed 2's stage 1, once it has written a resume point: seed 1's
     // stage 1 has finished, seed 2's is part-way.
-    let mut child = spawn(&smoke_args(&out, &[]));
+    let mut child = spawn(&smoke_experiment_args(&out, &[]));
     wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
     wait_for(&out.join("seed-2/stage1/resume/state.cbor"), &mut child);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!out.join("jobs/stage1-seed-2.done.json").exists());
     assert!(!out.join("report").exists());
-    let stderr = succeeds(&smoke_args(&out, &[]));
+    let stderr = succeeds(&smoke_experiment_args(&out, &[]));
     assert!(
         stderr.contains("job stage1-seed-1: finished before"),
         "{stderr}"
@@ -194,7 +170,7 @@ fn killed_arms_resume_to_the_evaluations_of_uninterrupted_ones_and_a_corrupt_poi
         "policy.gsde_resample_every=4",
     ];
     let args = |out: &Path, extra: &[&str]| -> Vec<String> {
-        let mut args: Vec<String> = smoke_args(out, extra)
+        let mut args: Vec<String> = smoke_experiment_args(out, extra)
             .into_iter()
             .map(str::to_string)
             .collect();
@@ -287,7 +263,7 @@ fn a_job_stopped_before_its_first_step_starts_again_from_its_beginning() {
     let stopped = temp_dir("jobs-stopped-at-start");
     let whole = temp_dir("jobs-stopped-at-start-whole");
     // A long held-out evaluation at step 0, so that Ctrl-C lands before the first step.
-    let mut plan = smoke_args(&stopped, &["--plan"]);
+    let mut plan = smoke_experiment_args(&stopped, &["--plan"]);
     plan[4] = "1";
     plan.extend([
         "--set",
@@ -332,7 +308,7 @@ fn resume_point_absent(run: &Path) -> bool {
 #[test]
 fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_missing() {
     let out = temp_dir("jobs-interrupted");
-    let mut child = spawn(&smoke_args(&out, &[]));
+    let mut child = spawn(&smoke_experiment_args(&out, &[]));
     wait_for(&out.join("jobs/stage1-seed-1.done.json"), &mut child);
     // Once seed 2's stage 1 has logged an update it has taken steps, so the stop leaves a
     // resume point however late the signal lands on a busy machine.
@@ -394,7 +370,7 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
 #[test]
 fn a_plan_runs_nothing_and_its_jobs_run_only_in_order() {
     let out = temp_dir("jobs-plan");
-    let stderr = succeeds(&smoke_args(&out, &["--plan"]));
+    let stderr = succeeds(&smoke_experiment_args(&out, &["--plan"]));
     assert!(stderr.contains("plan of 13 jobs"), "{stderr}");
     let plan: Value = read_json(&out.join("plan.json"));
     assert_eq!(plan["jobs"].as_array().unwrap().len(), 13);
@@ -410,9 +386,9 @@ fn a_plan_runs_nothing_and_its_jobs_run_only_in_order() {
     let res = coachnet(&["job", dir, "adv-seed-9"]);
     assert!(String::from_utf8_lossy(&res.stderr).contains("the plan has no job `adv-seed-9`"));
     // The same directory with another config or other seeds is refused, and left as it was.
-    let res = coachnet(&smoke_args(&out, &["--set", "seed=5"]));
+    let res = coachnet(&smoke_experiment_args(&out, &["--set", "seed=5"]));
     assert!(String::from_utf8_lossy(&res.stderr).contains("another config"));
-    let mut other_seeds = smoke_args(&out, &[]);
+    let mut other_seeds = smoke_experiment_args(&out, &[]);
     other_seeds[4] = "1,3";
     let res = coachnet(&other_seeds);
     assert!(String::from_utf8_lossy(&res.stderr).contains("continue it with the same --seeds"));
@@ -429,7 +405,7 @@ fn ctrl_c_stops_every_job_process_of_a_run_by_jobs() {
     let out = temp_dir("jobs-interrupted-processes");
     // Its own process group, as a shell gives a foreground job: Ctrl-C reaches every process.
     let mut child = Command::new(env!("CARGO_BIN_EXE_coachnet"))
-        .args(smoke_args(&out, &["--jobs", "2"]))
+        .args(smoke_experiment_args(&out, &["--jobs", "2"]))
         .process_group(0)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -446,7 +422,7 @@ fn ctrl_c_stops_every_job_process_of_a_run_by_jobs() {
     );
     assert!(!out.join("jobs/report.done.json").exists());
     // It continues to the figures of an uninterrupted run.
-    succeeds(&smoke_args(&out, &["--jobs", "2"]));
+    succeeds(&smoke_experiment_args(&out, &["--jobs", "2"]));
     assert_eq!(figures(&out), figures(experiment()));
 }
 
@@ -481,7 +457,7 @@ fn more_arms_widen_a_finished_experiment_to_the_figures_of_one_run_with_them_all
     };
     let finished = modified("seed-1/adv");
     // The preset's five arms over the same seeds: only the three new arms and the report run.
-    let stderr = succeeds(&smoke_args(&out, &[]));
+    let stderr = succeeds(&smoke_experiment_args(&out, &[]));
     assert!(stderr.contains("6 new jobs"), "{stderr}");
     assert_eq!(
         modified("seed-1/adv"),

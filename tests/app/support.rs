@@ -114,3 +114,29 @@ pub fn copy_tree(from: &Path, to: &Path) {
         .unwrap();
     assert!(copied.success());
 }
+
+/// Starts the `coachnet` binary with `args`, its standard error piped.
+pub fn spawn(args: &[&str]) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_coachnet"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The arguments of the smoke experiment on training seeds 1 and 2 into `out`, then `extra`.
+pub fn smoke_experiment_args<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1,2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    args
+}

@@ -5,20 +5,13 @@
 
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crate::experiment::experiment;
-use crate::support::{coachnet, copy_tree, fails_saying, read_json, temp_dir};
-
-fn spawn(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_coachnet"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
+use crate::support::{
+    coachnet, copy_tree, fails_saying, read_json, smoke_experiment_args, spawn, temp_dir,
+};
 
 /// Waits until `ready()` holds, failing after 300 s.
 fn wait_until(what: &str, ready: impl Fn() -> bool) {
@@ -51,21 +44,6 @@ fn signal(pid: u32, name: &str) {
         .status()
         .unwrap();
     assert!(sent.success());
-}
-
-fn smoke_experiment<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut args = vec![
-        "experiment",
-        "--config",
-        "smoke",
-        "--seeds",
-        "1,2",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(extra);
-    args
 }
 
 fn figures(out: &Path) -> Value {
@@ -154,7 +132,7 @@ fn sigterm_stops_a_training_run_at_a_control_step_and_the_same_command_continues
 #[test]
 fn kill_9_of_an_experiment_takes_its_job_processes_with_it_and_the_rerun_gives_its_figures() {
     let out = temp_dir("writers-orphans");
-    let args = smoke_experiment(&out, &["--jobs", "2"]);
+    let args = smoke_experiment_args(&out, &["--jobs", "2"]);
     let mut parent = spawn(&args);
     let locks = [
         out.join("jobs/stage1-seed-1.lock"),
@@ -200,7 +178,7 @@ fn kill_9_of_an_experiment_takes_its_job_processes_with_it_and_the_rerun_gives_i
 #[test]
 fn sigint_to_the_experiment_alone_stops_its_job_processes_at_a_control_step_too() {
     let out = temp_dir("writers-sigint");
-    let args = smoke_experiment(&out, &["--jobs", "2"]);
+    let args = smoke_experiment_args(&out, &["--jobs", "2"]);
     let parent = spawn(&args);
     wait_until("a stage-1 resume point", || {
         out.join("seed-1/stage1/resume/state.cbor").is_file()
@@ -230,7 +208,7 @@ fn sigint_to_the_experiment_alone_stops_its_job_processes_at_a_control_step_too(
 #[test]
 fn a_job_killed_by_a_signal_is_named_as_killed_and_the_same_command_continues() {
     let out = temp_dir("writers-killed-job");
-    let args = smoke_experiment(&out, &["--jobs", "2"]);
+    let args = smoke_experiment_args(&out, &["--jobs", "2"]);
     let parent = spawn(&args);
     let lock = out.join("jobs/stage1-seed-1.lock");
     wait_until("stage 1 holds its lock", || holder(&lock).is_some());
@@ -264,7 +242,7 @@ fn a_second_experiment_on_a_directory_is_refused_and_a_finished_job_with_a_broke
     bytes.extend_from_slice(&[0; 64]);
     bytes.extend_from_slice(b"{\"global_step\": 1\n");
     std::fs::write(&metrics_path, bytes).unwrap();
-    let res = coachnet(&smoke_experiment(&out, &[]));
+    let res = coachnet(&smoke_experiment_args(&out, &[]));
     fails_saying(
         &res,
         &[
@@ -275,7 +253,7 @@ fn a_second_experiment_on_a_directory_is_refused_and_a_finished_job_with_a_broke
     );
     // While one experiment holds the directory, a second is refused.
     let lock = coachnet::run_dir::lock_dir(&out).unwrap();
-    let res = coachnet(&smoke_experiment(&out, &[]));
+    let res = coachnet(&smoke_experiment_args(&out, &[]));
     fails_saying(
         &res,
         &["is in use by process", &std::process::id().to_string()],
@@ -417,7 +395,7 @@ fn the_smallest_budget_allowed_runs_an_update_and_one_step_less_is_refused() {
 #[test]
 fn slurm_requests_outside_slurms_formats_are_refused_and_nothing_is_written() {
     let out = temp_dir("writers-slurm");
-    let res = coachnet(&smoke_experiment(&out, &["--plan"]));
+    let res = coachnet(&smoke_experiment_args(&out, &["--plan"]));
     assert!(res.status.success());
     let dir = out.to_str().unwrap();
     for (flag, value, needle) in [
