@@ -147,6 +147,12 @@ pub fn run_seed_list(
     let mut finished = Vec::with_capacity(episodes);
     let limit = episodes.div_ceil(n_envs.max(1)) as u64 * (max_steps + 1) + 2;
     for _ in 0..limit {
+        if crate::interrupt::evaluation_should_stop() {
+            return Err(Error::Interrupted(format!(
+                "after {} of {episodes} episodes of an evaluation",
+                finished.len()
+            )));
+        }
         app.update();
         finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
         if finished.len() >= episodes {

@@ -5,6 +5,7 @@ use std::sync::Once;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
+static EVALUATIONS_STOP: AtomicBool = AtomicBool::new(false);
 static INSTALL: Once = Once::new();
 
 /// Installs the Ctrl-C handler (once per process). A second Ctrl-C while the first is being
@@ -31,4 +32,16 @@ pub fn requested() -> bool {
 /// Requests a stop, as Ctrl-C does.
 pub fn request() {
     REQUESTED.store(true, Ordering::SeqCst);
+}
+
+/// Makes a stop end an evaluation at its next control step too: for the commands that only
+/// evaluate. In a training run an evaluation (a checkpoint's, Table 1's) runs to its end and the
+/// run stops at its next step, where it can write a resume point.
+pub fn stop_evaluations_too() {
+    EVALUATIONS_STOP.store(true, Ordering::SeqCst);
+}
+
+/// Whether an evaluation should stop now: a stop was requested and this process only evaluates.
+pub fn evaluation_should_stop() -> bool {
+    requested() && EVALUATIONS_STOP.load(Ordering::SeqCst)
 }

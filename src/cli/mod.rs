@@ -24,7 +24,7 @@ use crate::cli::args::{Cli, Command, ExperimentArgs};
 use crate::cli::commands::{
     run_bench, run_coach_eval, run_coach_train, run_config, run_curves, run_eval, run_experiment,
     run_export, run_import, run_job, run_predictability, run_replay, run_report, run_scenarios,
-    run_slurm, run_train,
+    run_slurm, run_train, stoppable_evaluation,
 };
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
@@ -67,7 +67,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
             },
         ),
         Some(Command::Train(args)) => run_train(registry, args),
-        Some(Command::Eval(args)) => run_eval(registry, args),
+        Some(Command::Eval(args)) => stoppable_evaluation(|| run_eval(registry, args)),
         Some(Command::Config(args)) => run_config(registry, args),
         Some(Command::Bench(args)) => run_bench(registry, args),
         Some(Command::Experiment(args)) => run_experiment(registry, args),
@@ -75,12 +75,14 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Report(args)) => run_report(registry, args),
         Some(Command::Curves(args)) => run_curves(args),
         Some(Command::Slurm(args)) => run_slurm(args),
-        Some(Command::CoachEval(args)) => run_coach_eval(registry, args),
+        Some(Command::CoachEval(args)) => stoppable_evaluation(|| run_coach_eval(registry, args)),
         Some(Command::CoachTrain(args)) => run_coach_train(args),
         Some(Command::Import(args)) => run_import(registry, args),
         Some(Command::Export(args)) => run_export(registry, args),
-        Some(Command::Replay(args)) => run_replay(registry, args),
-        Some(Command::Predictability(args)) => run_predictability(registry, args),
+        Some(Command::Replay(args)) => stoppable_evaluation(|| run_replay(registry, args)),
+        Some(Command::Predictability(args)) => {
+            stoppable_evaluation(|| run_predictability(registry, args))
+        }
         Some(Command::Scenarios(args)) => run_scenarios(registry, args),
     }
 }

@@ -478,3 +478,38 @@ fn config_checks_as_train_does_and_no_command_replaces_a_runs_file() {
         metrics_before
     );
 }
+
+#[test]
+fn ctrl_c_stops_a_long_evaluation_at_a_control_step_and_says_how_to_go_on() {
+    let run = temp_dir("writers-eval-stop");
+    let res = coachnet(&[
+        "train",
+        "--config",
+        "smoke",
+        "--quiet",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(res.status.success());
+    let child = spawn(&[
+        "predictability",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--seeds",
+        "5000000..5001000",
+        "--repeats",
+        "90",
+    ]);
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(child.id(), "INT");
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("interrupted after")
+            && stderr.contains("episodes of an evaluation")
+            && stderr.contains("run the same command again"),
+        "{stderr}"
+    );
+    assert!(output.stdout.is_empty(), "nothing printed");
+}

@@ -12,3 +12,4 @@ pub(crate) use experiments::{run_curves, run_experiment, run_job, run_report, ru
 pub(crate) use runs::{
     run_bench, run_config, run_eval, run_export, run_import, run_replay, run_scenarios, run_train,
 };
+pub(crate) use shared::stoppable_evaluation;

@@ -1,7 +1,7 @@
 //! What the subcommands share: resolving a config or a checkpoint with its environment, the
 //! Rerun stream, and output files made before the work.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, anyhow};
 
 use crate::checkpoint;
 use crate::cli::args::{CheckpointSource, ConfigSource};
@@ -90,4 +90,26 @@ pub(super) fn refuse_a_run_file(path: &std::path::Path) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Runs an evaluation command (`eval`, `coach-eval`, `predictability`, `replay`) with Ctrl-C,
+/// SIGTERM and SIGHUP taken at its next control step: it stops there and says how to go on.
+pub(crate) fn stoppable_evaluation(run: impl FnOnce() -> Result<()>) -> Result<()> {
+    crate::interrupt::install_handler();
+    crate::interrupt::stop_evaluations_too();
+    run().map_err(|e| {
+        let interrupted = e.chain().find_map(|cause| match cause.downcast_ref() {
+            Some(crate::error::Error::Interrupted(at)) => Some(at.clone()),
+            _ => None,
+        });
+        match interrupted {
+            Some(at) => anyhow!(
+                "interrupted {at}: an evaluation keeps no resume point (each of its episodes is \
+                 the same on every run), so it printed nothing, and a --trace, --markdown or \
+                 --episodes file it was writing is incomplete; run the same command again to \
+                 evaluate from its first episode"
+            ),
+            None => e,
+        }
+    })
 }
