@@ -46,7 +46,15 @@ pub fn lock_file(path: &Path, held: &str) -> Result<DirLock> {
                 holder: holder.trim().parse().ok(),
             });
         }
-        Err(TryLockError::Error(e)) => return Err(Error::io(path, e)),
+        // A file system without locks (some cluster file systems): the run goes on, unguarded,
+        // rather than not at all.
+        Err(TryLockError::Error(e)) => {
+            eprintln!(
+                "warning: cannot lock {} ({e}); a second process on {held} would not be refused",
+                path.display()
+            );
+            return Ok(DirLock { _file: file });
+        }
     }
     file.set_len(0).map_err(|e| Error::io(path, e))?;
     file.rewind().map_err(|e| Error::io(path, e))?;
