@@ -93,6 +93,25 @@ impl ArmRuns {
         })
     }
 
+    /// The accepted training episodes that finished, and how many of them failed, over all
+    /// seeds: what PPO trained on. Read from `metrics.jsonl`, whose every line counts the
+    /// episodes that finished since the line before, so the episodes after a run's last update
+    /// are not in it.
+    pub(super) fn training_episodes(&self) -> (u64, u64) {
+        let count = |line: &Value, key: &str| line.get(key).and_then(Value::as_f64).unwrap_or(0.0);
+        let (finished, failed) =
+            self.metrics
+                .iter()
+                .flatten()
+                .fold((0.0, 0.0), |(finished, failed), line| {
+                    (
+                        finished + count(line, "charts/episodes"),
+                        failed + count(line, "charts/failures"),
+                    )
+                });
+        (finished as u64, failed as u64)
+    }
+
     /// The runs' CPU seconds summed; `None` if one of them did not measure it.
     pub(super) fn cpu_seconds(&self) -> Option<f64> {
         self.summaries.iter().map(|s| s.cpu_seconds).sum()

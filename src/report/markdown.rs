@@ -171,6 +171,26 @@ pub(super) fn report_markdown(
             .collect();
         md.push_str(&format!("| {} | {} |\n", r.seed, cells.join(" | ")));
     }
+    md.push_str(
+        "\n## What each arm trained on\n\nThe accepted training episodes of stage 2 that \
+         finished, over all seeds, and the share of them that failed: how far an arm's choice of \
+         episodes moved what PPO trained on (from `metrics.jsonl`, so the episodes after a run's \
+         last update are not counted).\n\n| arm | episodes | failed | failure share | rejected \
+         prefixes |\n|---|---|---|---|---|\n",
+    );
+    for a in arms {
+        let (finished, failed) = a.training_episodes();
+        let (judged, rejected) = a.prefixes();
+        let share = if finished > 0 {
+            format!("{:.3}", failed as f64 / finished as f64)
+        } else {
+            "–".into()
+        };
+        md.push_str(&format!(
+            "| {} | {finished} | {failed} | {share} | {rejected} of {judged} |\n",
+            a.arm.name()
+        ));
+    }
     md.push_str("\n## Cost\n\nWall and CPU time of stage 2 over all seeds (training only, evaluations excluded), the share of the budget that reached the learner, and the prefixes rejected of those judged (an episode is judged once it has run its prefix). The same run timed twice on a shared machine can differ by 10 % or more in wall time, which also counts the waits for a core; CPU time (every thread of the job's process) does not, so it is the steadier of the two where jobs shared the machine.\n\n| arm | wall s | over VMC | CPU s | over VMC | CoachNet scoring s | CoachNet fine-tuning s | accepted steps | rejected prefixes |\n|---|---|---|---|---|---|---|---|---|\n");
     let or_dash =
         |v: Option<f64>, digits: usize| v.map_or("–".into(), |v| format!("{v:.digits$}"));

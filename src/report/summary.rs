@@ -116,6 +116,7 @@ pub(super) fn summary_json(
         let coach_score: f64 = a.summaries.iter().map(|s| s.coach_score_seconds).sum();
         let coach_finetune: f64 = a.summaries.iter().map(|s| s.coach_finetune_seconds).sum();
         let (judged, rejected) = a.prefixes();
+        let (finished, failed) = a.training_episodes();
         per_arm.insert(
             a.arm.name().into(),
             json!({
@@ -130,6 +131,11 @@ pub(super) fn summary_json(
                 "coach_seconds": {"score": coach_score, "finetune": coach_finetune},
                 "env_steps_accepted": a.summaries.iter().map(|s| s.env_steps_accepted).collect::<Vec<_>>(),
                 "prefixes": {"judged": judged, "rejected": rejected},
+                "training_episodes": {
+                    "finished": finished,
+                    "failed": failed,
+                    "failure_share": (finished > 0).then(|| failed as f64 / finished as f64),
+                },
             }),
         );
     }

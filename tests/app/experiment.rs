@@ -154,6 +154,39 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
     }
 }
 
+/// What each arm trained on: the accepted episodes that finished and those that failed, summed
+/// over the seeds' `metrics.jsonl`, in `summary.json` and in the report.
+#[test]
+fn the_report_says_how_many_of_each_arms_training_episodes_failed() {
+    let out = experiment();
+    let summary = read_json(&out.join("report/summary.json"));
+    let report = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(report.contains("## What each arm trained on"), "{report}");
+    for arm in ["vmc", "adv", "random", "plr", "learnability"] {
+        let (mut finished, mut failed) = (0.0, 0.0);
+        for seed in [1, 2] {
+            for line in read_lines(&out.join(format!("seed-{seed}/{arm}/metrics.jsonl"))) {
+                finished += line["charts/episodes"].as_f64().unwrap();
+                failed += line["charts/failures"].as_f64().unwrap();
+            }
+        }
+        let counted = &summary["per_arm"][arm]["training_episodes"];
+        assert_eq!(counted["finished"].as_f64(), Some(finished), "{arm}");
+        assert_eq!(counted["failed"].as_f64(), Some(failed), "{arm}");
+        assert!(finished > 0.0, "{arm} trained on episodes");
+        assert_eq!(
+            counted["failure_share"].as_f64(),
+            Some(failed / finished),
+            "{arm}"
+        );
+        let row = format!(
+            "| {arm} | {finished} | {failed} | {:.3} |",
+            failed / finished
+        );
+        assert!(report.contains(&row), "{row} in {report}");
+    }
+}
+
 /// `coachnet report` prints the headline a person reads (each arm's failure rate, its ratio to
 /// VMC and the verdict, where the report is) in a few lines; `--json` prints `summary.json`.
 #[test]
