@@ -7,12 +7,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::experiment::experiment;
-use crate::support::{coachnet, copy_tree, read_json, smoke_experiment_args, spawn, temp_dir};
-
-/// The report's figures, timing aside.
-fn figures(out: &Path) -> Value {
-    coachnet::report::report_figures(&read_json(&out.join("report/summary.json")))
-}
+use crate::support::{
+    coachnet, copy_tree, read_json, report_figures, run_metrics, smoke_experiment_args, spawn,
+    temp_dir,
+};
 
 /// Sends SIGINT to `target` (a pid, or `-pgid` for a process group), as Ctrl-C does, and
 /// waits for `child`: whether it succeeded, and its stderr.
@@ -88,7 +86,7 @@ fn logs_named_in(stderr: &str) -> String {
 fn a_run_by_jobs_in_two_processes_gives_the_figures_of_one_process() {
     let out = temp_dir("jobs-two");
     succeeds(&smoke_experiment_args(&out, &["--jobs", "2"]));
-    assert_eq!(figures(&out), figures(experiment()));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
     for id in ["stage1-seed-1", "random-seed-2", "report"] {
         assert!(
             out.join(format!("jobs/{id}.log")).is_file(),
@@ -96,21 +94,6 @@ fn a_run_by_jobs_in_two_processes_gives_the_figures_of_one_process() {
         );
         assert!(out.join(format!("jobs/{id}.done.json")).is_file());
     }
-}
-
-/// A run's `metrics.jsonl`, wall-clock figures aside.
-fn metrics(run: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let mut value: Value = serde_json::from_str(line).unwrap();
-            for key in coachnet::train::WALL_CLOCK_KEYS {
-                value.as_object_mut().unwrap().remove(*key);
-            }
-            value
-        })
-        .collect()
 }
 
 /// Starts `args`, waits for `path` (a resume point being written) and kills the process with
@@ -143,8 +126,8 @@ fn a_killed_experiment_continues_from_its_resume_point_to_the_figures_of_an_unin
         stderr.contains("seed-2/stage1: resuming at"),
         "the killed job goes on from its resume point: {stderr}"
     );
-    assert_eq!(figures(&out), figures(experiment()));
-    let stage1 = |root: &Path| metrics(&root.join("seed-2/stage1"));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
+    let stage1 = |root: &Path| run_metrics(&root.join("seed-2/stage1"));
     assert_eq!(stage1(&out), stage1(experiment()), "update for update");
     assert!(
         !out.join("seed-2/stage1/resume").exists(),
@@ -231,8 +214,8 @@ fn killed_arms_resume_to_the_evaluations_of_uninterrupted_ones_and_a_corrupt_poi
             "{arm}: every checkpoint's evaluation, byte for byte"
         );
         assert_eq!(
-            metrics(&run_dir(&killed)),
-            metrics(&run_dir(&whole)),
+            run_metrics(&run_dir(&killed)),
+            run_metrics(&run_dir(&whole)),
             "{arm}"
         );
     }
@@ -341,7 +324,7 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
         md.contains("**Partial report.**") && md.contains("stage1-seed-2"),
         "{md}"
     );
-    let summary = figures(&out);
+    let summary = report_figures(&out);
     assert_eq!(summary["arms"], serde_json::json!(["vmc", "adv"]));
     // The cost, in wall and CPU time: each job ran in a process of its own.
     let full = read_json(&out.join("report/summary.json"));
@@ -357,7 +340,7 @@ fn ctrl_c_stops_between_steps_says_how_to_go_on_and_the_report_names_what_is_mis
     // Seed 2's stage 1 goes on from where Ctrl-C stopped it, to an uninterrupted run's updates.
     let stderr = succeeds(&["job", dir, "stage1-seed-2", "--quiet"]);
     assert!(stderr.contains("resuming at"), "{stderr}");
-    let stage1 = |root: &Path| metrics(&root.join("seed-2/stage1"));
+    let stage1 = |root: &Path| run_metrics(&root.join("seed-2/stage1"));
     assert_eq!(stage1(&out), stage1(experiment()));
     // Its CPU time was kept at the stop and carried over it.
     let resumed = read_json(&out.join("seed-2/stage1/summary.json"));
@@ -423,7 +406,7 @@ fn ctrl_c_stops_every_job_process_of_a_run_by_jobs() {
     assert!(!out.join("jobs/report.done.json").exists());
     // It continues to the figures of an uninterrupted run.
     succeeds(&smoke_experiment_args(&out, &["--jobs", "2"]));
-    assert_eq!(figures(&out), figures(experiment()));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
 }
 
 #[test]
@@ -448,7 +431,10 @@ fn more_arms_widen_a_finished_experiment_to_the_figures_of_one_run_with_them_all
     }
     let dir = out.to_str().unwrap();
     succeeds(&["report", dir]);
-    assert_eq!(figures(&out)["arms"], serde_json::json!(["vmc", "adv"]));
+    assert_eq!(
+        report_figures(&out)["arms"],
+        serde_json::json!(["vmc", "adv"])
+    );
     let modified = |run: &str| {
         std::fs::metadata(out.join(run).join("evaluations.jsonl"))
             .unwrap()
@@ -464,5 +450,5 @@ fn more_arms_widen_a_finished_experiment_to_the_figures_of_one_run_with_them_all
         finished,
         "a finished arm is not run again"
     );
-    assert_eq!(figures(&out), figures(experiment()));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
 }

@@ -140,3 +140,23 @@ pub fn smoke_experiment_args<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a st
     args.extend(extra);
     args
 }
+
+/// An experiment's report figures, timing aside.
+pub fn report_figures(out: &Path) -> serde_json::Value {
+    coachnet::report::report_figures(&read_json(&out.join("report/summary.json")))
+}
+
+/// A run's `metrics.jsonl`, its wall-clock figures aside.
+pub fn run_metrics(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut value: serde_json::Value = serde_json::from_str(line).unwrap();
+            for key in coachnet::train::WALL_CLOCK_KEYS {
+                value.as_object_mut().unwrap().remove(*key);
+            }
+            value
+        })
+        .collect()
+}

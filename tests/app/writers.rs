@@ -3,14 +3,14 @@
 //! a killed job is named as killed, a broken finished job is found, and the inputs that would
 //! allocate without bound are refused with their limits.
 
-use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crate::experiment::experiment;
 use crate::support::{
-    coachnet, copy_tree, fails_saying, read_json, smoke_experiment_args, spawn, temp_dir,
+    coachnet, copy_tree, fails_saying, read_json, report_figures, run_metrics,
+    smoke_experiment_args, spawn, temp_dir,
 };
 
 /// Waits until `ready()` holds, failing after 300 s.
@@ -46,24 +46,6 @@ fn signal(pid: u32, name: &str) {
     assert!(sent.success());
 }
 
-fn figures(out: &Path) -> Value {
-    coachnet::report::report_figures(&read_json(&out.join("report/summary.json")))
-}
-
-fn metrics(run: &Path) -> Vec<Value> {
-    std::fs::read_to_string(run.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let mut value: Value = serde_json::from_str(line).unwrap();
-            for key in coachnet::train::WALL_CLOCK_KEYS {
-                value.as_object_mut().unwrap().remove(*key);
-            }
-            value
-        })
-        .collect()
-}
-
 fn long_train(out: &Path) -> Vec<String> {
     [
         "train",
@@ -96,7 +78,7 @@ fn a_second_process_on_a_run_directory_is_refused_with_the_first_ones_pid() {
     let status = first.wait().unwrap();
     assert!(status.success(), "the first run is left alone");
     // Every line of the first run's metrics parses: no second writer touched them.
-    let lines = metrics(&out);
+    let lines = run_metrics(&out);
     assert!(lines.len() >= 2, "{} updates", lines.len());
 }
 
@@ -126,7 +108,11 @@ fn sigterm_stops_a_training_run_at_a_control_step_and_the_same_command_continues
         "{}",
         String::from_utf8_lossy(&res.stderr)
     );
-    assert_eq!(metrics(&out), metrics(&reference), "update for update");
+    assert_eq!(
+        run_metrics(&out),
+        run_metrics(&reference),
+        "update for update"
+    );
 }
 
 #[test]
@@ -165,11 +151,11 @@ fn kill_9_of_an_experiment_takes_its_job_processes_with_it_and_the_rerun_gives_i
         "{}",
         String::from_utf8_lossy(&res.stderr)
     );
-    assert_eq!(figures(&out), figures(experiment()));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
     for run in ["seed-1/stage1", "seed-2/stage1", "seed-1/vmc", "seed-2/adv"] {
         assert_eq!(
-            metrics(&out.join(run)),
-            metrics(&experiment().join(run)),
+            run_metrics(&out.join(run)),
+            run_metrics(&experiment().join(run)),
             "{run}"
         );
     }
@@ -202,7 +188,7 @@ fn sigint_to_the_experiment_alone_stops_its_job_processes_at_a_control_step_too(
         "{}",
         String::from_utf8_lossy(&res.stderr)
     );
-    assert_eq!(figures(&out), figures(experiment()));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
 }
 
 #[test]
@@ -229,7 +215,7 @@ fn a_job_killed_by_a_signal_is_named_as_killed_and_the_same_command_continues() 
         "{}",
         String::from_utf8_lossy(&res.stderr)
     );
-    assert_eq!(figures(&out), figures(experiment()));
+    assert_eq!(report_figures(&out), report_figures(experiment()));
 }
 
 #[test]
