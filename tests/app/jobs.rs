@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use crate::experiment::experiment;
 use crate::support::{
     coachnet, copy_tree, read_json, report_figures, run_metrics, smoke_experiment_args, spawn,
-    temp_dir,
+    succeeds, temp_dir,
 };
 
 /// Sends SIGINT to `target` (a pid, or `-pgid` for a process group), as Ctrl-C does, and
@@ -56,30 +56,6 @@ fn wait_for_line(path: &Path, child: &mut Child) {
     wait_until(path, child, |p| {
         std::fs::read(p).is_ok_and(|bytes| bytes.contains(&b'\n'))
     });
-}
-
-fn succeeds(args: &[&str]) -> String {
-    let res = coachnet(args);
-    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
-    assert!(
-        res.status.success(),
-        "{args:?}: {stderr}{}",
-        logs_named_in(&stderr)
-    );
-    stderr
-}
-
-/// The job logs that `stderr` points to, so that a failed job's own error is in the message.
-fn logs_named_in(stderr: &str) -> String {
-    stderr
-        .split_whitespace()
-        .map(|word| word.trim_end_matches([';', ',']))
-        .filter(|word| word.ends_with(".log"))
-        .filter_map(|path| {
-            let log = std::fs::read_to_string(path).ok()?;
-            Some(format!("\n--- {path}:\n{log}"))
-        })
-        .collect()
 }
 
 #[test]

@@ -160,3 +160,29 @@ pub fn run_metrics(run: &Path) -> Vec<serde_json::Value> {
         })
         .collect()
 }
+
+/// Runs the `coachnet` binary with `args`, which must succeed (the logs of any job its error
+/// names are in the message); returns its stderr.
+pub fn succeeds(args: &[&str]) -> String {
+    let res = coachnet(args);
+    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
+    assert!(
+        res.status.success(),
+        "{args:?}: {stderr}{}",
+        logs_named_in(&stderr)
+    );
+    stderr
+}
+
+/// The job logs that `stderr` points to, so that a failed job's own error is in the message.
+pub fn logs_named_in(stderr: &str) -> String {
+    stderr
+        .split_whitespace()
+        .map(|word| word.trim_end_matches([';', ',']))
+        .filter(|word| word.ends_with(".log"))
+        .filter_map(|path| {
+            let log = std::fs::read_to_string(path).ok()?;
+            Some(format!("\n--- {path}:\n{log}"))
+        })
+        .collect()
+}

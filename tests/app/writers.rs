@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use crate::experiment::experiment;
 use crate::support::{
     coachnet, copy_tree, fails_saying, read_json, report_figures, run_metrics,
-    smoke_experiment_args, spawn, temp_dir,
+    smoke_experiment_args, spawn, succeeds, temp_dir,
 };
 
 /// Waits until `ready()` holds, failing after 300 s.
@@ -102,12 +102,7 @@ fn sigterm_stops_a_training_run_at_a_control_step_and_the_same_command_continues
         stderr.contains("interrupted at") && stderr.contains("run the same command again"),
         "{stderr}"
     );
-    let res = coachnet(&args);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    succeeds(&args);
     assert_eq!(
         run_metrics(&out),
         run_metrics(&reference),
@@ -145,12 +140,7 @@ fn kill_9_of_an_experiment_takes_its_job_processes_with_it_and_the_rerun_gives_i
         jobs.iter().all(|&pid| !alive(pid))
     });
     // The same command at once continues the experiment to the uninterrupted figures.
-    let res = coachnet(&args);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    succeeds(&args);
     assert_eq!(report_figures(&out), report_figures(experiment()));
     for run in ["seed-1/stage1", "seed-2/stage1", "seed-1/vmc", "seed-2/adv"] {
         assert_eq!(
@@ -182,12 +172,7 @@ fn sigint_to_the_experiment_alone_stops_its_job_processes_at_a_control_step_too(
         !out.join("jobs/stage1-seed-1.done.json").exists(),
         "stopped before its end, not run to it"
     );
-    let res = coachnet(&args);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    succeeds(&args);
     assert_eq!(report_figures(&out), report_figures(experiment()));
 }
 
@@ -209,12 +194,7 @@ fn a_job_killed_by_a_signal_is_named_as_killed_and_the_same_command_continues() 
             && !stderr.contains("invalid config"),
         "{stderr}"
     );
-    let res = coachnet(&args);
-    assert!(
-        res.status.success(),
-        "{}",
-        String::from_utf8_lossy(&res.stderr)
-    );
+    succeeds(&args);
     assert_eq!(report_figures(&out), report_figures(experiment()));
 }
 
