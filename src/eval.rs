@@ -216,6 +216,8 @@ mod tests {
             episode_return,
             end: EpisodeEnd::Truncated,
             failure_probability: None,
+            acceptance_probability: None,
+            stratum: None,
             forward_distance: None,
             reward_terms: terms.iter().map(|&(n, v)| (n.to_string(), v)).collect(),
         }

@@ -167,6 +167,19 @@ pub enum AcceptanceRule {
         /// The rate now (set every step).
         rate: f32,
     },
+    /// The oracle: ADV's `p = min(f^alpha + mu, 1)` and schedule, with `f` the truth: 1 if the
+    /// episode failed within `horizon` steps, else 0. The verdict waits until the episode ends or
+    /// reaches the horizon, so a success is kept with probability `mu` and a failure always.
+    Oracle {
+        /// Exponent on `f` (with `f` 0 or 1, it only matters at `alpha = 0`, where `p = 1`).
+        alpha: f32,
+        /// The schedule of `mu`.
+        schedule: MuSchedule,
+        /// `mu` now (set from the schedule every step).
+        mu: f32,
+        /// Steps within which a failure counts, CoachNet's horizon `H`.
+        horizon: u32,
+    },
     /// Sampling for learnability: `p = min(scale * f (1 - f), 1)`, the scale matched on the last
     /// [`LEARNABILITY_WINDOW`] prefixes so that the acceptance rate follows the curve.
     Learnability {
@@ -180,16 +193,34 @@ pub enum AcceptanceRule {
 }
 
 impl AcceptanceRule {
-    /// The rule of a sampler config; `total_steps` is the default ramp length, and `curve` the
-    /// acceptance rate that the random and learnability rules follow (`None` for the others).
+    /// The rule of a sampler config; `total_steps` is the default ramp length, `curve` the
+    /// acceptance rate that the random and learnability rules follow (`None` for the others),
+    /// and `horizon` the steps within which the oracle counts a failure (CoachNet's `H`).
     pub fn from_config(
         config: &SamplerConfig,
         total_steps: u64,
         curve: Option<AcceptanceCurve>,
+        horizon: u32,
     ) -> AcceptanceRule {
         let curve = curve.unwrap_or_default();
+        let schedule = || {
+            let ramp_steps = if config.mu_ramp_steps == 0 {
+                total_steps
+            } else {
+                config.mu_ramp_steps
+            };
+            match config.mu_schedule {
+                MuScheduleKind::Constant => MuSchedule::Constant { mu0: config.mu0 },
+                MuScheduleKind::Linear => MuSchedule::Linear {
+                    mu0: config.mu0,
+                    ramp_steps,
+                },
+            }
+        };
         match config.rule {
-            SamplerRule::Vmc | SamplerRule::Plr => AcceptanceRule::AlwaysAccept,
+            SamplerRule::Vmc | SamplerRule::Plr | SamplerRule::Stratum => {
+                AcceptanceRule::AlwaysAccept
+            }
             SamplerRule::Random => AcceptanceRule::AtRandom {
                 rate: curve.rate_at(0),
                 curve,
@@ -200,25 +231,37 @@ impl AcceptanceRule {
                 recent: VecDeque::with_capacity(LEARNABILITY_WINDOW),
             },
             SamplerRule::Coachnet => {
-                let ramp_steps = if config.mu_ramp_steps == 0 {
-                    total_steps
-                } else {
-                    config.mu_ramp_steps
-                };
-                let schedule = match config.mu_schedule {
-                    MuScheduleKind::Constant => MuSchedule::Constant { mu0: config.mu0 },
-                    MuScheduleKind::Linear => MuSchedule::Linear {
-                        mu0: config.mu0,
-                        ramp_steps,
-                    },
-                };
+                let schedule = schedule();
                 AcceptanceRule::CoachNet {
                     alpha: config.alpha,
                     schedule,
                     mu: schedule.mu(0),
                 }
             }
+            SamplerRule::Oracle => {
+                let schedule = schedule();
+                AcceptanceRule::Oracle {
+                    alpha: config.alpha,
+                    schedule,
+                    mu: schedule.mu(0),
+                    horizon,
+                }
+            }
         }
+    }
+
+    /// The episode step at which the rule judges an episode that is still running: the prefix
+    /// for every rule but the oracle, which waits for the outcome up to its horizon.
+    pub fn verdict_step(&self, prefix_len: u32) -> u32 {
+        match self {
+            AcceptanceRule::Oracle { horizon, .. } => (*horizon).max(prefix_len),
+            _ => prefix_len,
+        }
+    }
+
+    /// Whether the verdict waits past the prefix for the episode's outcome (the oracle).
+    pub fn waits_for_outcome(&self) -> bool {
+        matches!(self, AcceptanceRule::Oracle { .. })
     }
 
     /// The acceptance probability for a predicted failure probability `f` (`None` when no
@@ -228,9 +271,11 @@ impl AcceptanceRule {
             (AcceptanceRule::AlwaysAccept, _) => 1.0,
             (AcceptanceRule::AtRandom { rate, .. }, _) => *rate,
             (_, None) => 1.0,
-            (AcceptanceRule::CoachNet { alpha, mu, .. }, Some(f)) => {
-                acceptance_probability(f, *alpha, *mu)
-            }
+            (
+                AcceptanceRule::CoachNet { alpha, mu, .. }
+                | AcceptanceRule::Oracle { alpha, mu, .. },
+                Some(f),
+            ) => acceptance_probability(f, *alpha, *mu),
             (AcceptanceRule::Learnability { rate, recent, .. }, Some(f)) => {
                 if recent.is_empty() {
                     *rate
@@ -259,7 +304,8 @@ impl AcceptanceRule {
     pub fn advance(&mut self, step: u64) {
         match self {
             AcceptanceRule::AlwaysAccept => {}
-            AcceptanceRule::CoachNet { schedule, mu, .. } => *mu = schedule.mu(step),
+            AcceptanceRule::CoachNet { schedule, mu, .. }
+            | AcceptanceRule::Oracle { schedule, mu, .. } => *mu = schedule.mu(step),
             AcceptanceRule::AtRandom { curve, rate }
             | AcceptanceRule::Learnability { curve, rate, .. } => *rate = curve.rate_at(step),
         }
@@ -268,7 +314,7 @@ impl AcceptanceRule {
     /// `mu` now (1 for the rules without one).
     pub fn mu(&self) -> f32 {
         match self {
-            AcceptanceRule::CoachNet { mu, .. } => *mu,
+            AcceptanceRule::CoachNet { mu, .. } | AcceptanceRule::Oracle { mu, .. } => *mu,
             _ => 1.0,
         }
     }
@@ -302,6 +348,7 @@ mod tests {
             mu0: 0.2,
             mu_schedule: schedule,
             mu_ramp_steps: 0,
+            hard_share: 0.5,
         }
     }
 
@@ -311,6 +358,7 @@ mod tests {
             &sampler(SamplerRule::Vmc, MuScheduleKind::Linear),
             100,
             None,
+            300,
         );
         assert_eq!(rule.acceptance_probability(None), 1.0);
         assert_eq!(rule.acceptance_probability(Some(0.0)), 1.0);
@@ -360,6 +408,7 @@ mod tests {
             &sampler(SamplerRule::Coachnet, MuScheduleKind::Linear),
             100,
             None,
+            300,
         );
         assert_eq!(rule.mu(), 0.2);
         assert!((rule.acceptance_probability(Some(0.5)) - 0.45).abs() < 1e-6);
@@ -375,6 +424,51 @@ mod tests {
             rule.acceptance_probability(Some(0.0)),
             1.0,
             "mu = 1 at the end: VMC"
+        );
+    }
+
+    /// The oracle keeps a failure always and a success with probability `mu`, waits for the
+    /// outcome up to its horizon, and follows ADV's schedule.
+    #[test]
+    fn the_oracle_keeps_failures_and_successes_at_mu() {
+        let mut rule = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Oracle, MuScheduleKind::Linear),
+            100,
+            None,
+            300,
+        );
+        assert!(rule.waits_for_outcome() && !rule.needs_scores() && !rule.follows_curve());
+        assert_eq!(rule.verdict_step(5), 300, "the horizon, not the prefix");
+        assert_eq!(rule.judge(Some(1.0)), 1.0, "a failure is kept");
+        assert!((rule.judge(Some(0.0)) - 0.2).abs() < 1e-7, "a success: mu0");
+        rule.advance(50);
+        assert!((rule.judge(Some(0.0)) - 0.6).abs() < 1e-6, "mu half-way up");
+        assert_eq!(rule.judge(Some(1.0)), 1.0);
+        // Over many draws a success is kept at mu's rate.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(7);
+        let p = rule.judge(Some(0.0));
+        let kept = (0..100_000).filter(|_| rng.random::<f32>() < p).count();
+        assert!((kept as f64 / 1e5 - 0.6).abs() < 0.01, "{kept}");
+        // Every other rule judges at the prefix.
+        let adv = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Coachnet, MuScheduleKind::Linear),
+            100,
+            None,
+            300,
+        );
+        assert_eq!(adv.verdict_step(5), 5);
+        assert!(!adv.waits_for_outcome());
+        let stratum = AcceptanceRule::from_config(
+            &sampler(SamplerRule::Stratum, MuScheduleKind::Linear),
+            100,
+            None,
+            300,
+        );
+        assert_eq!(
+            stratum,
+            AcceptanceRule::AlwaysAccept,
+            "the stratum rule keeps all"
         );
     }
 
@@ -455,6 +549,7 @@ mod tests {
             &sampler(SamplerRule::Random, MuScheduleKind::Linear),
             200,
             Some(curve),
+            300,
         );
         assert!(!rule.needs_scores());
         assert_eq!(rule.judge(Some(0.99)), 0.9);
@@ -470,6 +565,7 @@ mod tests {
             &sampler(SamplerRule::Learnability, MuScheduleKind::Linear),
             1000,
             Some(curve),
+            300,
         );
         assert!(rule.needs_scores());
         // Nothing seen yet: the target rate itself.

@@ -262,6 +262,48 @@ pub fn paired_bootstrap(
     percentile_interval(estimate, draws, confidence)
 }
 
+/// As [`paired_bootstrap`] with [`Pairing::Seeds`] for a statistic of any number of arms: each
+/// resample draws one set of seed indices for every arm, then each arm's values within each
+/// drawn seed independently. `arms[k][i]` is arm `k`'s values of seed `i`.
+///
+/// # Panics
+/// If the arms have different numbers of seeds.
+pub fn seed_paired_bootstrap(
+    arms: &[&[Vec<f64>]],
+    reps: usize,
+    confidence: f64,
+    rng: &mut impl Rng,
+    statistic: impl Fn(&[Vec<Vec<f64>>]) -> f64,
+) -> Interval {
+    let seeds = arms.first().map_or(0, |a| a.len());
+    assert!(
+        arms.iter().all(|a| a.len() == seeds),
+        "paired arms have the same seeds"
+    );
+    let whole: Vec<Vec<Vec<f64>>> = arms.iter().map(|a| a.to_vec()).collect();
+    let estimate = statistic(&whole);
+    let draws = (0..reps)
+        .map(|_| {
+            let picks = indices(seeds, rng);
+            let drawn: Vec<Vec<Vec<f64>>> = arms.iter().map(|a| resample(a, &picks, rng)).collect();
+            statistic(&drawn)
+        })
+        .collect();
+    percentile_interval(estimate, draws, confidence)
+}
+
+/// The share of the reduction from `baseline` to `bound` that `arm` reaches,
+/// `(baseline - arm) / (baseline - bound)`: 1 where the arm does as well as the bound, 0 where
+/// it does no better than the baseline; not finite where the bound does not beat the baseline.
+pub fn share_of_reduction(baseline: f64, arm: f64, bound: f64) -> f64 {
+    let room = baseline - bound;
+    if room > 0.0 {
+        (baseline - arm) / room
+    } else {
+        f64::NAN
+    }
+}
+
 /// `n` indices into `0..n`, drawn with replacement.
 fn indices(n: usize, rng: &mut impl Rng) -> Vec<usize> {
     (0..n).map(|_| rng.random_range(0..n)).collect()
@@ -278,6 +320,48 @@ pub fn pooled_mean(groups: &[Vec<f64>]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_share_of_a_reduction_by_hand() {
+        // VMC fails 0.4, the oracle 0.2, ADV 0.3: half the oracle's reduction.
+        assert!((share_of_reduction(0.4, 0.3, 0.2) - 0.5).abs() < 1e-12);
+        assert!((share_of_reduction(0.4, 0.2, 0.2) - 1.0).abs() < 1e-12);
+        assert!(
+            (share_of_reduction(0.4, 0.5, 0.2) + 0.5).abs() < 1e-12,
+            "worse than the baseline"
+        );
+        assert!(share_of_reduction(0.4, 0.3, 0.4).is_nan(), "no room");
+    }
+
+    #[test]
+    fn a_seed_paired_bootstrap_of_three_arms_draws_the_same_seeds_for_all() {
+        use rand::SeedableRng;
+        // Each arm's seed i holds the single value i (seed 0: 0, seed 1: 1, ...), so a resample
+        // that paired the seeds gives the three arms the same mean, whatever it drew.
+        let arm: Vec<Vec<f64>> = (0..6).map(|i| vec![i as f64]).collect();
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(1);
+        let spread = seed_paired_bootstrap(&[&arm, &arm, &arm], 500, 0.95, &mut rng, |g| {
+            let m: Vec<f64> = g.iter().map(|a| pooled_mean(a)).collect();
+            (m[0] - m[1]).abs() + (m[1] - m[2]).abs()
+        });
+        assert_eq!((spread.low, spread.estimate, spread.high), (0.0, 0.0, 0.0));
+        // The share of the reduction: baseline 0.4, arm 0.3, bound 0.2 in every seed.
+        let rates = |p: f64| -> Vec<Vec<f64>> {
+            (0..5)
+                .map(|_| {
+                    (0..10)
+                        .map(|j| f64::from(u8::from((j as f64) < p * 10.0)))
+                        .collect()
+                })
+                .collect()
+        };
+        let (base, adv, oracle) = (rates(0.4), rates(0.3), rates(0.2));
+        let share = seed_paired_bootstrap(&[&base, &adv, &oracle], 200, 0.95, &mut rng, |g| {
+            share_of_reduction(pooled_mean(&g[0]), pooled_mean(&g[1]), pooled_mean(&g[2]))
+        });
+        assert!((share.estimate - 0.5).abs() < 1e-12);
+        assert!(share.low < 0.5 && share.high > 0.5, "{share:?}");
+    }
+
     use super::*;
     use rand::SeedableRng;
     use rand::rngs::Xoshiro256PlusPlus;

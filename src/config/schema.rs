@@ -306,6 +306,14 @@ pub struct SamplerConfig {
     pub mu_schedule: MuScheduleKind,
     /// Steps of the linear ramp; 0 means the whole run (`total_steps`).
     pub mu_ramp_steps: u64,
+    /// The share of episodes the `stratum` rule draws from the hard stratum of scenarios
+    /// (0..1), for an environment whose scenarios have strata.
+    #[serde(default = "default_hard_share")]
+    pub hard_share: f64,
+}
+
+fn default_hard_share() -> f64 {
+    0.5
 }
 
 /// Held-out evaluation.
@@ -376,6 +384,7 @@ impl Default for Config {
                 mu0: 0.1,
                 mu_schedule: MuScheduleKind::Linear,
                 mu_ramp_steps: 0,
+                hard_share: default_hard_share(),
             },
             eval: EvalConfig {
                 episodes: 50,
@@ -419,7 +428,7 @@ impl Default for Config {
                 eval_episodes: 50,
                 coach_eval_episodes: 100,
                 final_window: 3,
-                arms: Arm::ALL.to_vec(),
+                arms: Arm::DEFAULT.to_vec(),
             },
             slurm: SlurmConfig {
                 cpus_per_task: 2,
@@ -520,6 +529,15 @@ pub enum SamplerRule {
     /// Prioritized Level Replay over scenario seeds: every episode is kept, and the scenarios
     /// are drawn by PLR (see [`PlrConfig`]).
     Plr,
+    /// The oracle: the `coachnet` rule with CoachNet's `f` replaced by the truth, whether this
+    /// very episode fails within `coach.horizon` steps. The verdict waits for the outcome, so
+    /// the rejected episodes are simulated whole; their steps past the prefix are not counted
+    /// against the budget (a prefix rule would not have run them) and are reported apart.
+    Oracle,
+    /// The curriculum of someone who knows the task: every episode is kept, and its scenario is
+    /// from the hard stratum with probability `hard_share` (for an environment whose scenarios
+    /// have strata).
+    Stratum,
 }
 
 impl SamplerRule {
@@ -531,6 +549,8 @@ impl SamplerRule {
             SamplerRule::Random => "random",
             SamplerRule::Learnability => "learnability",
             SamplerRule::Plr => "plr",
+            SamplerRule::Oracle => "oracle",
+            SamplerRule::Stratum => "stratum",
         }
     }
 }
@@ -552,11 +572,34 @@ pub enum Arm {
     /// Sampling for learnability: acceptance peaks where CoachNet's `f` is near 0.5, at ADV's
     /// acceptance rate.
     Learnability,
+    /// ADV's rule and schedule with the truth in place of CoachNet's `f`: what a perfect
+    /// predictor would do, at the cost of simulating rejected episodes whole (reported apart).
+    Oracle,
+    /// The hard stratum of scenarios drawn at `sampler.hard_share`: a curriculum that knows
+    /// which scenarios are hard.
+    Stratum,
+    /// A check rather than a sampler: stage 2 on the hard stratum alone. Its hard-stratum test
+    /// failures against VMC's say whether the hard cases can be learned at all.
+    Specialist,
 }
 
 impl Arm {
+    /// The arms of an experiment that lists none: the method and its controls. The oracle, the
+    /// stratum curriculum and the specialist bound what any sampler could do and are listed
+    /// where wanted (the last two need scenarios with strata).
+    pub const DEFAULT: [Arm; 5] = [Arm::Vmc, Arm::Adv, Arm::Random, Arm::Plr, Arm::Learnability];
+
     /// Every arm, in report order.
-    pub const ALL: [Arm; 5] = [Arm::Vmc, Arm::Adv, Arm::Random, Arm::Plr, Arm::Learnability];
+    pub const ALL: [Arm; 8] = [
+        Arm::Vmc,
+        Arm::Adv,
+        Arm::Random,
+        Arm::Plr,
+        Arm::Learnability,
+        Arm::Oracle,
+        Arm::Stratum,
+        Arm::Specialist,
+    ];
 
     /// The config, directory and report name.
     pub fn name(self) -> &'static str {
@@ -566,6 +609,9 @@ impl Arm {
             Arm::Random => "random",
             Arm::Plr => "plr",
             Arm::Learnability => "learnability",
+            Arm::Oracle => "oracle",
+            Arm::Stratum => "stratum",
+            Arm::Specialist => "specialist",
         }
     }
 
@@ -578,6 +624,9 @@ impl Arm {
             Arm::Random => "random rejection",
             Arm::Plr => "PLR",
             Arm::Learnability => "learnability",
+            Arm::Oracle => "oracle",
+            Arm::Stratum => "stratum curriculum",
+            Arm::Specialist => "the hard-stratum specialist",
         }
     }
 
@@ -589,12 +638,19 @@ impl Arm {
             Arm::Random => SamplerRule::Random,
             Arm::Plr => SamplerRule::Plr,
             Arm::Learnability => SamplerRule::Learnability,
+            Arm::Oracle => SamplerRule::Oracle,
+            Arm::Stratum | Arm::Specialist => SamplerRule::Stratum,
         }
     }
 
-    /// Whether the arm scores prefixes with CoachNet (and fine-tunes it as ADV does).
-    pub fn uses_coach(self) -> bool {
-        matches!(self, Arm::Adv | Arm::Learnability)
+    /// The hard stratum's share of the arm's training scenarios, where the arm sets it: all of
+    /// them for the specialist, `sampler.hard_share` for the stratum curriculum.
+    pub fn hard_share(self, sampler_hard_share: f64) -> Option<f64> {
+        match self {
+            Arm::Stratum => Some(sampler_hard_share),
+            Arm::Specialist => Some(1.0),
+            _ => None,
+        }
     }
 
     /// Whether the arm's acceptance rate is ADV's, so its run waits for ADV's of the same seed.

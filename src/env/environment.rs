@@ -14,6 +14,23 @@ use crate::env::view::{InstanceBuilder, PhysicsView};
 use crate::error::Result;
 use crate::seed::Scenario;
 
+/// The two strata of a scenario distribution that declares a hard case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stratum {
+    /// The common scenarios.
+    Easy,
+    /// The rare ones that need a skill of their own.
+    Hard,
+}
+
+impl Stratum {
+    /// Whether this is the hard stratum.
+    pub fn is_hard(self) -> bool {
+        self == Stratum::Hard
+    }
+}
+
 /// What one control step gave, as the environment measures it after the physics.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Outcome {
@@ -82,6 +99,16 @@ pub trait Environment: Send + Sync + 'static {
     /// [`reset`](Environment::reset) does, from [`Scenario::new(seed)`](Scenario::new), through
     /// one function that both call. `None` (the default): the environment does not say.
     fn describe_scenario(&self, seed: u64) -> Option<serde_json::Value> {
+        let _ = seed;
+        None
+    }
+
+    /// The stratum scenario `seed` falls in, for an environment whose scenario families declare
+    /// a rare hard case (the terrain's hard blocks): what the `stratum` arm draws at a set share,
+    /// and what the report splits training episodes and test failures by. It must be a pure
+    /// function of the seed, drawn as [`reset`](Environment::reset) draws it. `None` (the
+    /// default): the scenarios have no strata.
+    fn scenario_stratum(&self, seed: u64) -> Option<Stratum> {
         let _ = seed;
         None
     }

@@ -31,6 +31,6 @@ pub mod pristine;
 pub mod spec;
 pub mod view;
 
-pub use environment::{Environment, Outcome, Readouts, ScenarioFamilies};
+pub use environment::{Environment, Outcome, Readouts, ScenarioFamilies, Stratum};
 pub use spec::*;
 pub use view::{BodyContacts, BodyState, InstanceBuilder, PhysicsView};

@@ -4,9 +4,11 @@ use bevy::prelude::*;
 use std::sync::Arc;
 
 use crate::config::{Config, ScenarioSection};
-use crate::env::environment::{Environment, ScenarioFamilies};
+use crate::env::environment::{Environment, ScenarioFamilies, Stratum};
 use crate::envs::plugin::EnvironmentPlugin;
+use crate::episode::ScenarioStrata;
 use crate::error::{Error, Result};
+use crate::seed::training_scenario_seed;
 
 /// An environment configured for a run: its factory, its section with every default written
 /// out, and its scenario distribution in words.
@@ -17,6 +19,9 @@ type ScenarioBuilder = Arc<dyn Fn(&Config) -> Result<Configured> + Send + Sync>;
 
 /// An environment's [`Environment::describe_scenario`].
 type ScenarioDescriber = Arc<dyn Fn(u64) -> Option<serde_json::Value> + Send + Sync>;
+
+/// An environment's [`Environment::scenario_stratum`].
+type StratumOf = Arc<dyn Fn(u64) -> Option<Stratum> + Send + Sync>;
 
 /// What a report says of the scenarios of an environment without families.
 const OWN_RESET: &str = "the environment's own reset";
@@ -29,6 +34,7 @@ pub struct EnvFactory {
     install: Arc<dyn Fn(&mut App) + Send + Sync>,
     scenarios: Option<ScenarioBuilder>,
     describe: Option<ScenarioDescriber>,
+    strata: Option<StratumOf>,
     distribution: Arc<str>,
 }
 
@@ -106,8 +112,11 @@ impl EnvFactory {
     pub fn environment<E: Environment + Clone>(env: E) -> Self {
         let name = env.spec().name;
         let describer = env.clone();
+        let env_for_strata = env.clone();
         let mut factory = EnvFactory::new(name, EnvironmentPlugin { env });
         factory.describe = Some(Arc::new(move |seed| describer.describe_scenario(seed)));
+        let classifier = env_for_strata;
+        factory.strata = Some(Arc::new(move |seed| classifier.scenario_stratum(seed)));
         factory
     }
 
@@ -121,6 +130,7 @@ impl EnvFactory {
             }),
             scenarios: None,
             describe: None,
+            strata: None,
             distribution: OWN_RESET.into(),
         }
     }
@@ -136,9 +146,35 @@ impl EnvFactory {
         self.describe.as_ref().and_then(|describe| describe(seed))
     }
 
-    /// Adds the environment's plugin to `app`.
+    /// The stratum of scenario `seed` ([`Environment::scenario_stratum`]); `None` where the
+    /// scenarios have no strata.
+    pub fn scenario_stratum(&self, seed: u64) -> Option<Stratum> {
+        self.strata.as_ref().and_then(|stratum_of| stratum_of(seed))
+    }
+
+    /// Whether this environment's scenarios fall in strata, judged on the first `probes`
+    /// training scenario seeds of `run_seed`: how many of them were hard, or `None` when none
+    /// had a stratum.
+    pub fn hard_scenarios_among(&self, run_seed: u64, probes: u64) -> Option<u64> {
+        let mut classified = false;
+        let mut hard = 0;
+        for k in 0..probes {
+            if let Some(stratum) = self.scenario_stratum(training_scenario_seed(run_seed, 0, k)) {
+                classified = true;
+                hard += u64::from(stratum.is_hard());
+            }
+        }
+        classified.then_some(hard)
+    }
+
+    /// Adds the environment's plugin to `app`, and the strata of its scenarios where it has
+    /// them ([`ScenarioStrata`]).
     pub fn install(&self, app: &mut App) {
-        (self.install)(app)
+        (self.install)(app);
+        if let Some(strata) = &self.strata {
+            let strata = strata.clone();
+            app.insert_resource(ScenarioStrata(Arc::new(move |seed| strata(seed))));
+        }
     }
 }
 

@@ -344,30 +344,33 @@ fn run_arm(ctx: &JobContext<'_>, seed: u64, arm: Arm) -> Result<()> {
     stage2.ppo.learning_rate = config.experiment.stage2_learning_rate;
     stage2.checkpoint.every_steps = config.experiment.checkpoint_every;
     stage2.sampler.rule = arm.rule();
+    if let Some(share) = arm.hard_share(config.sampler.hard_share) {
+        stage2.sampler.hard_share = share;
+    }
     let kind = config.coach.model;
-    let coach = if arm.uses_coach() {
-        Some(CoachSetup {
-            coach: stage1_checkpoint.to_coach(seed)?,
-            settings: CoachSettings {
-                age_offset: 0,
-                age_frozen: false,
-                phi_scale: config.coach.phi_scale,
-                collect: true,
-                finetune: Some(FinetuneSchedule {
-                    kind,
-                    every: config.coach.finetune_every,
-                    steps: config.coach.finetune_steps,
-                    budget: stage2.total_steps,
-                }),
-            },
-            scores: Some(ScoreSource::Coach(kind)),
-            collect_after_return: None,
-            stop_after_records: None,
-            train_at_end: None,
-        })
-    } else {
-        None
-    };
+    // Every arm carries the stage-1 CoachNet and fine-tunes it on its own episodes as ADV does,
+    // so that its in-run quality is measured under every arm; only the arms whose rule reads
+    // the score act on it, and scoring draws on no generator the run shares, so the others'
+    // figures are those of a run without it.
+    let coach = Some(CoachSetup {
+        coach: stage1_checkpoint.to_coach(seed)?,
+        settings: CoachSettings {
+            age_offset: 0,
+            age_frozen: false,
+            phi_scale: config.coach.phi_scale,
+            collect: true,
+            finetune: Some(FinetuneSchedule {
+                kind,
+                every: config.coach.finetune_every,
+                steps: config.coach.finetune_steps,
+                budget: stage2.total_steps,
+            }),
+        },
+        scores: Some(ScoreSource::Coach(kind)),
+        collect_after_return: None,
+        stop_after_records: None,
+        train_at_end: None,
+    });
     let acceptance = if arm.follows_adv() {
         Some(acceptance_curve(&arm_dir(ctx.out, seed, Arm::Adv))?)
     } else {

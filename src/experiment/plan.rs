@@ -329,7 +329,7 @@ mod tests {
 
     #[test]
     fn the_plan_orders_jobs_by_their_dependencies() {
-        let plan = Plan::new(&[1, 2], &Arm::ALL).unwrap();
+        let plan = Plan::new(&[1, 2], &Arm::DEFAULT).unwrap();
         let ids: Vec<&str> = plan.jobs.iter().map(|j| j.id.as_str()).collect();
         assert_eq!(
             ids,
@@ -362,8 +362,8 @@ mod tests {
         let layers: Vec<usize> = plan.layers().iter().map(Vec::len).collect();
         assert_eq!(layers, [2, 6, 4, 1]);
         assert!(plan.job("nope").is_err());
-        assert!(Plan::new(&[1, 1], &Arm::ALL).is_err());
-        assert!(Plan::new(&[], &Arm::ALL).is_err());
+        assert!(Plan::new(&[1, 1], &Arm::DEFAULT).is_err());
+        assert!(Plan::new(&[], &Arm::DEFAULT).is_err());
     }
 
     fn smoke(arms: &str) -> Config {

@@ -95,7 +95,7 @@ mod tests {
     #[test]
     fn one_array_per_layer_each_after_the_one_before() {
         let dir = tempfile::tempdir().unwrap();
-        let plan = Plan::new(&[1, 2], &Arm::ALL).unwrap();
+        let plan = Plan::new(&[1, 2], &Arm::DEFAULT).unwrap();
         let resources = SlurmConfig {
             cpus_per_task: 3,
             mem: "6G".into(),

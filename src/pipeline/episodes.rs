@@ -7,8 +7,8 @@ use crate::env::{
     RewardTerms, StepOutcome,
 };
 use crate::episode::{
-    ActionTape, Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource,
-    StepCounters, is_running,
+    ActionTape, Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, Sampler,
+    ScenarioSource, ScenarioStrata, StepCounters, is_running,
 };
 use crate::physics::worlds::spawn_worlds;
 
@@ -19,10 +19,11 @@ pub fn spawn_instances(
     settings: Res<PipelineSettings>,
     spec: Res<EnvSpec>,
     mut scenarios: ResMut<ScenarioSource>,
+    strata: Option<Res<ScenarioStrata>>,
 ) {
     let worlds = spawn_worlds(&mut commands, &spec, &settings.physics, settings.n_envs);
     for (index, world) in worlds.into_iter().enumerate() {
-        let (episode, reset) = match scenarios.next_seed(index, 0) {
+        let (episode, reset) = match scenarios.next_seed(index, 0, strata.as_deref()) {
             Some(seed) => (Episode::start(seed, 0), ResetRequest(Some(seed))),
             None => (Episode::idle(0), ResetRequest(None)),
         };
@@ -55,18 +56,27 @@ pub fn record_actions(mut instances: Query<(&Episode, &ResetRequest, &Action, &m
 }
 
 /// Score stage, first: counts the step, adds the reward, and decides whether the episode ended
-/// (failure, step limit, or non-finite physics).
+/// (failure, step limit, or non-finite physics). A step past the prefix of an episode still
+/// awaiting its verdict (the oracle's) is held, not counted against the budget, until the
+/// verdict keeps the episode.
 pub fn advance_episodes(
     spec: Res<EnvSpec>,
+    settings: Res<PipelineSettings>,
+    rule: Res<Sampler>,
     mut counters: ResMut<StepCounters>,
     mut instances: Query<(&mut Episode, &ResetRequest, &StepOutcome)>,
 ) {
+    let holds = rule.waits_for_outcome();
     for (mut episode, reset, outcome) in &mut instances {
         if !is_running(&episode, reset) {
             continue;
         }
         episode.step += 1;
-        counters.env_steps_total += 1;
+        if holds && episode.accepted.is_none() && episode.step > settings.prefix_len {
+            episode.held_steps += 1;
+        } else {
+            counters.env_steps_total += 1;
+        }
         if episode.accepted == Some(true) {
             counters.env_steps_accepted += 1;
         }
@@ -96,6 +106,7 @@ pub fn finish_episodes(
     mut counters: ResMut<StepCounters>,
     mut log: ResMut<EpisodeLog>,
     mut scenarios: ResMut<ScenarioSource>,
+    strata: Option<Res<ScenarioStrata>>,
     mut instances: Query<(
         &EnvInstance,
         &mut Episode,
@@ -103,6 +114,7 @@ pub fn finish_episodes(
         EpisodeMeasures,
     )>,
 ) {
+    let strata = strata.as_deref();
     let mut ended: Vec<_> = instances
         .iter_mut()
         .filter(|(_, episode, _, _)| episode.end.is_some())
@@ -121,6 +133,8 @@ pub fn finish_episodes(
             episode_return: episode.episode_return,
             end,
             failure_probability: episode.failure_probability,
+            acceptance_probability: episode.acceptance_probability,
+            stratum: strata.and_then(|s| s.of(episode.seed)),
             forward_distance: distance.map(|d| d.0),
             reward_terms: terms.map_or_else(Vec::new, |t| {
                 t.names
@@ -131,7 +145,7 @@ pub fn finish_episodes(
             }),
         });
         let counter = episode.counter + 1;
-        match scenarios.next_seed(instance.index, counter) {
+        match scenarios.next_seed(instance.index, counter, strata) {
             Some(seed) => {
                 *episode = Episode::start(seed, counter);
                 reset.0 = Some(seed);

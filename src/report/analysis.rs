@@ -1,20 +1,78 @@
 //! The report's second phase: every interval and comparison the figures, `summary.json` and
 //! `report.md` show, computed once from the loaded runs.
 
+use serde::Serialize;
 use serde_json::{Value, json};
+use std::collections::BTreeSet;
 
 use crate::coach::metrics::{
     CalibrationBin, WithinVersion, pooled_calibration, within_version, within_version_by_position,
 };
 use crate::config::{Arm, Config};
+use crate::env::Stratum;
 use crate::error::{Error, Result};
+use crate::report::diagnostics::{
+    CVAR_ALPHAS, InRunQuality, Share, failures_on, hardest_scenarios, in_run_quality,
+};
+use crate::report::intervals::{BOOTSTRAP_REPS, CONFIDENCE, comparison_seed, groups};
 use crate::report::intervals::{
     CheckpointIntervals, Stage2Progress, arm_intervals, checkpoint_intervals, stage2_progress,
     window_intervals,
 };
 use crate::report::load::{ArmRuns, SeedRuns};
 use crate::report::profile::{FailureProfile, failure_profile};
-use crate::stats::Interval;
+use crate::stats::{Interval, pooled_mean, seed_paired_bootstrap, share_of_reduction};
+use crate::train::summary::{CheckpointEvaluation, HeldOutEpisode};
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+
+/// A checkpoint's evaluation cut to the held-out episodes `keep` holds; `None` where none is
+/// left. Its failure count and return statistics are the kept episodes'.
+fn restricted(
+    evaluation: &CheckpointEvaluation,
+    keep: impl Fn(&HeldOutEpisode) -> bool,
+) -> Option<CheckpointEvaluation> {
+    let episodes: Vec<HeldOutEpisode> = evaluation
+        .episodes
+        .iter()
+        .filter(|e| keep(e))
+        .copied()
+        .collect();
+    if episodes.is_empty() {
+        return None;
+    }
+    let n = episodes.len() as f64;
+    let mean_return = episodes.iter().map(|e| e.episode_return).sum::<f64>() / n;
+    let mut eval = evaluation.eval.clone();
+    eval.episodes = episodes.len();
+    eval.failures = episodes.iter().filter(|e| e.failed).count();
+    eval.mean_return = mean_return;
+    eval.std_return = (episodes
+        .iter()
+        .map(|e| (e.episode_return - mean_return).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    Some(CheckpointEvaluation {
+        eval,
+        episodes,
+        ..evaluation.clone()
+    })
+}
+
+/// One arm's failures on the hardest `alpha` share of the held-out scenarios at the last
+/// checkpoint, the scenarios ranked on the stage-1 agent's evaluation of each seed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub(super) struct CvarRow {
+    /// The share of the scenarios, hardest first.
+    pub(super) alpha: f64,
+    /// The arm.
+    pub(super) arm: Arm,
+    /// Its failures on them, pooled over the seeds.
+    pub(super) failures: Share,
+    /// Against VMC on the same scenarios (`None` for VMC itself).
+    pub(super) against_vmc: Option<CheckpointIntervals>,
+}
 
 /// What the report says about the finished runs: each arm's own intervals at every checkpoint,
 /// the comparisons with VMC and of ADV with each control arm (at every checkpoint and over the
@@ -48,7 +106,22 @@ pub(super) struct Analysis {
     pub(super) by_position: Vec<WithinVersion>,
     /// Calibration of WSP and MLP with every seed's held-out episodes binned together.
     pub(super) calibration: [Vec<CalibrationBin>; 2],
+    /// Per arm other than VMC, its hard-stratum failures against VMC's at the last checkpoint
+    /// (the held-out episodes of the hard stratum alone), where the scenarios have strata.
+    pub(super) hard_comparisons: Vec<CheckpointIntervals>,
+    /// Each arm's failures on the hardest shares of the held-out scenarios at the last
+    /// checkpoint ([`CVAR_ALPHAS`]), alpha by alpha.
+    pub(super) cvar: Vec<CvarRow>,
+    /// `(VMC - ADV) / (VMC - oracle)` of the failure rates at the last checkpoint, with its
+    /// interval: the share of the oracle's reduction that ADV reaches (where both ran).
+    pub(super) adv_share_of_oracle: Option<Interval>,
+    /// Per arm with an episode log, CoachNet's quality on the prefixes it scored in each of
+    /// [`IN_RUN_STRETCHES`] stretches of stage 2 and then over all of it, the seeds pooled.
+    pub(super) in_run: Vec<(Arm, Vec<InRunQuality>)>,
 }
+
+/// The stretches of stage 2 the report gives CoachNet's in-run quality for.
+pub(super) const IN_RUN_STRETCHES: u64 = 3;
 
 impl Analysis {
     /// Loads each arm of `config.experiment.arms` from `runs` and computes every figure.
@@ -175,6 +248,127 @@ impl Analysis {
             })
             .unwrap_or_default();
 
+        // The same comparison with VMC on the hard stratum's held-out episodes alone: whether an
+        // arm learned the hard cases (the specialist's says whether they can be learned at all).
+        let is_hard = |e: &HeldOutEpisode| e.stratum.is_some_and(Stratum::is_hard);
+        let hard_comparisons: Vec<CheckpointIntervals> = grid
+            .last()
+            .map(|&last| {
+                against_vmc
+                    .iter()
+                    .filter_map(|(a, base)| {
+                        let seeds = common_seeds(a, base);
+                        let hard = |runs: &ArmRuns| -> Option<Vec<CheckpointEvaluation>> {
+                            runs.at(&seeds, last)?
+                                .into_iter()
+                                .map(|e| restricted(e, is_hard))
+                                .collect()
+                        };
+                        let (base_hard, arm_hard) = (hard(base)?, hard(a)?);
+                        checkpoint_intervals(
+                            a.arm,
+                            base.arm,
+                            last,
+                            &base_hard.iter().collect::<Vec<_>>(),
+                            &arm_hard.iter().collect::<Vec<_>>(),
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+
+        // SFL's CVaR: each arm's failures on the hardest shares of the held-out scenarios, ranked
+        // on an evaluation independent of the one scored (the stage-1 agent's, VMC's step 0).
+        let cvar: Vec<CvarRow> = match (grid.first(), grid.last()) {
+            (Some(&start), Some(&last)) if last > start => CVAR_ALPHAS
+                .iter()
+                .flat_map(|&alpha| {
+                    arms.iter().filter_map(move |a| {
+                        let seeds = common_seeds(a, vmc);
+                        let ranking = vmc.at(&seeds, start)?;
+                        let hardest: Vec<BTreeSet<u64>> = ranking
+                            .iter()
+                            .map(|e| hardest_scenarios(&e.episodes, alpha))
+                            .collect();
+                        let cut = |runs: &ArmRuns| -> Option<Vec<CheckpointEvaluation>> {
+                            runs.at(&seeds, last)?
+                                .into_iter()
+                                .zip(&hardest)
+                                .map(|(e, set)| restricted(e, |h| set.contains(&h.seed)))
+                                .collect()
+                        };
+                        let (arm_cut, vmc_cut) = (cut(a)?, cut(vmc)?);
+                        let (failed, total) = a.at(&seeds, last)?.iter().zip(&hardest).fold(
+                            (0, 0),
+                            |(failed, total), (e, set)| {
+                                let share = failures_on(&e.episodes, set);
+                                (failed + share.of, total + share.total)
+                            },
+                        );
+                        Some(CvarRow {
+                            alpha,
+                            arm: a.arm,
+                            failures: Share::new(failed, total),
+                            against_vmc: (a.arm != Arm::Vmc)
+                                .then(|| {
+                                    checkpoint_intervals(
+                                        a.arm,
+                                        Arm::Vmc,
+                                        last,
+                                        &vmc_cut.iter().collect::<Vec<_>>(),
+                                        &arm_cut.iter().collect::<Vec<_>>(),
+                                    )
+                                })
+                                .flatten(),
+                        })
+                    })
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
+
+        // How much of the oracle's reduction of VMC's failures ADV reaches, at the last
+        // checkpoint, over the seeds where all three finished.
+        let adv_share_of_oracle = (|| {
+            let last = *grid.last()?;
+            let adv = arms.iter().find(|a| a.arm == Arm::Adv)?;
+            let oracle = arms.iter().find(|a| a.arm == Arm::Oracle)?;
+            let seeds: Vec<u64> = vmc
+                .seeds
+                .iter()
+                .copied()
+                .filter(|s| adv.seeds.contains(s) && oracle.seeds.contains(s))
+                .collect();
+            let failed = |a: &ArmRuns| groups(&a.at(&seeds, last)?, |f, _| f64::from(u8::from(f)));
+            let (v, d, o) = (failed(vmc)?, failed(adv)?, failed(oracle)?);
+            let mut rng =
+                Xoshiro256PlusPlus::seed_from_u64(comparison_seed(Arm::Oracle, last) ^ 0x5a);
+            Some(seed_paired_bootstrap(
+                &[&v, &d, &o],
+                BOOTSTRAP_REPS,
+                CONFIDENCE,
+                &mut rng,
+                |g| share_of_reduction(pooled_mean(&g[0]), pooled_mean(&g[1]), pooled_mean(&g[2])),
+            ))
+        })();
+
+        // CoachNet's quality at stage-2 ages, on every arm's own scored episodes.
+        let in_run: Vec<(Arm, Vec<InRunQuality>)> = arms
+            .iter()
+            .filter(|a| !a.episodes.iter().any(Vec::is_empty))
+            .map(|a| {
+                let pooled: Vec<_> = a.episodes.iter().flatten().cloned().collect();
+                let quality = in_run_quality(
+                    &pooled,
+                    config.coach.horizon as u32,
+                    config.experiment.stage2_steps,
+                    IN_RUN_STRETCHES,
+                );
+                (a.arm, quality)
+            })
+            .filter(|(_, q)| q.last().is_some_and(|whole| whole.episodes > 0))
+            .collect();
+
         let mean_of = |f: &dyn Fn(&SeedRuns) -> Option<f64>| -> Option<f64> {
             let v: Vec<f64> = runs.iter().filter_map(f).collect();
             (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -222,6 +416,10 @@ impl Analysis {
             versions,
             by_position,
             calibration,
+            hard_comparisons,
+            cvar,
+            adv_share_of_oracle,
+            in_run,
             arms,
         })
     }

@@ -22,6 +22,9 @@ pub(super) fn arm_color(arm: Arm) -> RGBColor {
         Arm::Random => RGBColor(0x7f, 0x7f, 0x7f),
         Arm::Plr => RGBColor(0x94, 0x67, 0xbd),
         Arm::Learnability => RGBColor(0xff, 0x7f, 0x0e),
+        Arm::Oracle => RGBColor(0x2c, 0xa0, 0x2c),
+        Arm::Stratum => RGBColor(0x8c, 0x56, 0x4b),
+        Arm::Specialist => RGBColor(0xe3, 0x77, 0xc2),
     }
 }
 
@@ -29,6 +32,7 @@ pub(super) fn arm_color(arm: Arm) -> RGBColor {
 pub(super) fn arm_label(arm: Arm) -> &'static str {
     match arm {
         Arm::Adv => "ADV (CoachNet)",
+        Arm::Oracle => "oracle (reads the truth)",
         other => other.title(),
     }
 }

@@ -141,6 +141,9 @@ pub(super) fn comparison_seed(baseline: Arm, env_steps: u64) -> u64 {
         Arm::Random => 2,
         Arm::Plr => 3,
         Arm::Learnability => 4,
+        Arm::Oracle => 5,
+        Arm::Stratum => 6,
+        Arm::Specialist => 7,
     };
     BOOTSTRAP_SEED ^ env_steps ^ (salt << 56)
 }
@@ -494,6 +497,7 @@ pub(super) mod tests {
                 .map(|(i, &failed)| HeldOutEpisode {
                     seed: i as u64,
                     failed,
+                    stratum: None,
                     episode_return: if failed { 10.0 } else { 100.0 },
                 })
                 .collect(),

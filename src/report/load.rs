@@ -7,8 +7,12 @@ use std::path::PathBuf;
 use crate::coach::metrics::StageOneTable;
 use crate::config::Arm;
 use crate::error::Result;
+use crate::report::diagnostics::{
+    StratumFailures, TrainingDiagnostics, stratum_failures, training_diagnostics,
+};
 use crate::report::plot::read_json;
 use crate::run_dir::read_jsonl;
+use crate::train::episode_log::{EpisodeRecord, read_episodes};
 use crate::train::{CheckpointEvaluation, Summary, read_evaluations};
 
 /// The finished runs of one training seed.
@@ -28,6 +32,8 @@ pub(super) struct ArmRuns {
     pub(super) evals: Vec<Vec<CheckpointEvaluation>>,
     pub(super) metrics: Vec<Vec<Value>>,
     pub(super) summaries: Vec<Summary>,
+    /// Each run's `episodes.jsonl` (empty for runs written before it was kept).
+    pub(super) episodes: Vec<Vec<EpisodeRecord>>,
 }
 
 impl ArmRuns {
@@ -38,6 +44,7 @@ impl ArmRuns {
             evals: Vec::new(),
             metrics: Vec::new(),
             summaries: Vec::new(),
+            episodes: Vec::new(),
         };
         for r in runs {
             let Some((_, dir)) = r.arms.iter().find(|(a, _)| *a == arm) else {
@@ -49,6 +56,7 @@ impl ArmRuns {
                 .push(read_evaluations(&dir.join("evaluations.jsonl"))?);
             loaded.metrics.push(read_jsonl(&dir.join("metrics.jsonl"))?);
             loaded.summaries.push(read_json(&dir.join("summary.json"))?);
+            loaded.episodes.push(read_episodes(dir)?);
         }
         Ok(loaded)
     }
@@ -110,6 +118,31 @@ impl ArmRuns {
                     )
                 });
         (finished as u64, failed as u64)
+    }
+
+    /// What the arm's runs trained on, from their `episodes.jsonl`; `None` where a run has no
+    /// episode log (written before it was kept).
+    pub(super) fn training_diagnostics(&self) -> Option<TrainingDiagnostics> {
+        if self.episodes.iter().any(Vec::is_empty) {
+            return None;
+        }
+        let pooled: Vec<EpisodeRecord> = self.episodes.iter().flatten().cloned().collect();
+        Some(training_diagnostics(&pooled))
+    }
+
+    /// Test failures by stratum at `env_steps`, pooled over the seeds; `None` where the
+    /// scenarios have no strata or a seed has no evaluation there.
+    pub(super) fn stratum_failures(&self, env_steps: u64) -> Option<StratumFailures> {
+        let evals = self.at(&self.seeds, env_steps)?;
+        stratum_failures(evals.iter().flat_map(|e| &e.episodes))
+    }
+
+    /// Steps the runs simulated, summed: the budget, and the steps past the prefix of the
+    /// episodes the oracle ran to their outcome and rejected.
+    pub(super) fn steps_simulated(&self) -> (u64, u64) {
+        self.summaries.iter().fold((0, 0), |(budget, beyond), s| {
+            (budget + s.env_steps_total, beyond + s.env_steps_unbudgeted)
+        })
     }
 
     /// The runs' CPU seconds summed; `None` if one of them did not measure it.

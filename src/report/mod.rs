@@ -1,9 +1,11 @@
 //! The experiment report: plots, `report.md` and `summary.json` ([`mod@write`]), the few lines
 //! printed after it ([`headline`]), the intervals that say how sure the comparison is
-//! ([`intervals`]) and each arm's failure profile over its seeds ([`profile`]).
+//! ([`intervals`]), each arm's failure profile over its seeds ([`profile`]) and what explains
+//! an arm's figures ([`diagnostics`]).
 
 mod analysis;
 pub mod curves;
+pub mod diagnostics;
 mod figures;
 pub mod headline;
 pub mod intervals;

@@ -92,6 +92,10 @@ pub(super) fn summary_json(
         versions,
         by_position,
         calibration,
+        hard_comparisons,
+        cvar,
+        adv_share_of_oracle,
+        in_run,
     } = analysis;
     let env_name = analysis.env_name();
     let mut per_arm = Map::new();
@@ -117,6 +121,8 @@ pub(super) fn summary_json(
         let coach_finetune: f64 = a.summaries.iter().map(|s| s.coach_finetune_seconds).sum();
         let (judged, rejected) = a.prefixes();
         let (finished, failed) = a.training_episodes();
+        let (budget, beyond_budget) = a.steps_simulated();
+        let last = grid.last().copied();
         per_arm.insert(
             a.arm.name().into(),
             json!({
@@ -136,6 +142,9 @@ pub(super) fn summary_json(
                     "failed": failed,
                     "failure_share": (finished > 0).then(|| failed as f64 / finished as f64),
                 },
+                "training": a.training_diagnostics(),
+                "test_strata": last.and_then(|s| a.stratum_failures(s)),
+                "steps_simulated": {"budget": budget, "beyond_budget": beyond_budget},
             }),
         );
     }
@@ -150,6 +159,10 @@ pub(super) fn summary_json(
         "comparisons": comparisons,
         "adv_against_controls": adv_against_controls,
         "stage2_progress": progress,
+        "hard_stratum_comparisons": hard_comparisons,
+        "cvar": cvar,
+        "adv_share_of_oracle_reduction": adv_share_of_oracle,
+        "coach_in_run": in_run.iter().map(|(arm, q)| (arm.name().to_string(), json!(q))).collect::<Map<_, _>>(),
         "failure_profile": profiles,
         "final_window": {
             "checkpoints": window,

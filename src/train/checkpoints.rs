@@ -54,6 +54,7 @@ impl Evaluator {
                 .map(|e| HeldOutEpisode {
                     seed: e.seed,
                     failed: e.failed(),
+                    stratum: e.stratum,
                     episode_return: e.episode_return,
                 })
                 .collect(),

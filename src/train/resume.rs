@@ -39,6 +39,7 @@ use crate::eval::EvalReport;
 use crate::pipeline::clock::StageSeconds;
 use crate::resume_part::{Entries, PointMap, ResumeParts, entry, map_value};
 use crate::train::checkpoints::save_checkpoint_to;
+use crate::train::episode_log::EPISODES_FILE;
 use crate::train::metrics::EpisodeWindow;
 
 /// Version of the resume point layout.
@@ -75,6 +76,9 @@ pub(crate) struct DriverPoint {
     pub(crate) metrics_bytes: u64,
     /// Bytes of `evaluations.jsonl` written by then (0 when checkpoints are not evaluated).
     pub(crate) evaluations_bytes: u64,
+    /// Bytes of `episodes.jsonl` written by then.
+    #[serde(default)]
+    pub(crate) episodes_bytes: u64,
     /// The evaluator's last evaluation.
     pub(crate) last_evaluation: Option<(u64, EvalReport)>,
     /// Training seconds (checkpointing and evaluation excluded) by then.
@@ -125,6 +129,7 @@ impl ResumePoint {
             env_steps: self.env_steps(),
             metrics_bytes: self.state.driver.metrics_bytes,
             evaluations_bytes: self.state.driver.evaluations_bytes,
+            episodes_bytes: self.state.driver.episodes_bytes,
         }
     }
 }
@@ -134,6 +139,7 @@ pub(crate) struct Rewind {
     env_steps: u64,
     metrics_bytes: u64,
     evaluations_bytes: u64,
+    episodes_bytes: u64,
 }
 
 /// Whether a run on `config` can write resume points: only when every instance has a world of
@@ -325,12 +331,13 @@ pub(crate) fn load(dir: &Path, config: &Config) -> Result<ResumePoint> {
     })
 }
 
-/// Puts `run_dir` back as it was at the resume point: `metrics.jsonl` and `evaluations.jsonl`
-/// cut to what they held then, and checkpoints written after it removed.
+/// Puts `run_dir` back as it was at the resume point: `metrics.jsonl`, `evaluations.jsonl` and
+/// `episodes.jsonl` cut to what they held then, and checkpoints written after it removed.
 pub(crate) fn rewind_run_dir(run_dir: &Path, point: &Rewind) -> Result<()> {
     for (name, bytes) in [
         ("metrics.jsonl", point.metrics_bytes),
         ("evaluations.jsonl", point.evaluations_bytes),
+        (EPISODES_FILE, point.episodes_bytes),
     ] {
         let path = run_dir.join(name);
         if path.exists() {

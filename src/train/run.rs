@@ -37,6 +37,7 @@ use crate::telemetry::log::{Telemetry, log_metrics};
 use crate::telemetry::plugin::TelemetryPlugin;
 use crate::telemetry::stream::TelemetrySink;
 use crate::train::checkpoints::{Evaluator, final_checkpoint, save_checkpoint};
+use crate::train::episode_log::{EPISODES_FILE, EpisodeFile, EpisodeRecord};
 use crate::train::metrics::{EpisodeWindow, MetricsFile, mean, metrics_line};
 use crate::train::resume::{self, DriverPoint, ResumePoint};
 use crate::train::summary::Summary;
@@ -204,8 +205,15 @@ pub fn finished_run(run_dir: &Path) -> Result<Option<RunOutcome>> {
 fn check(setup: &RunSetup<'_>) -> Result<AcceptanceRule> {
     setup.config.validate()?;
     let sampler = &setup.config.sampler;
-    let rule =
-        AcceptanceRule::from_config(sampler, setup.config.total_steps, setup.acceptance.clone());
+    let rule = AcceptanceRule::from_config(
+        sampler,
+        setup.config.total_steps,
+        setup.acceptance.clone(),
+        setup.config.coach.horizon as u32,
+    );
+    if sampler.rule == SamplerRule::Stratum {
+        check_strata(setup.env, setup.config)?;
+    }
     let scored = setup.coach.as_ref().and_then(|c| c.scores).is_some();
     if rule.needs_scores() && !scored {
         return Err(Error::InvalidConfig(format!(
@@ -222,6 +230,29 @@ fn check(setup: &RunSetup<'_>) -> Result<AcceptanceRule> {
         )));
     }
     Ok(rule)
+}
+
+/// Training scenarios the stratum rule looks at to check that both strata occur.
+const STRATA_PROBES: u64 = 4096;
+
+/// The stratum rule needs scenarios in both strata: refuses an environment without strata, or
+/// a family that gives only one of them.
+pub fn check_strata(env: &EnvFactory, config: &Config) -> Result<()> {
+    let rule = "sampler.rule = \"stratum\"";
+    match env.hard_scenarios_among(config.seed, STRATA_PROBES) {
+        None => Err(Error::InvalidConfig(format!(
+            "{rule} draws the hard stratum of scenarios at sampler.hard_share, but the \
+             scenarios of `{}` have no strata (turn on a family that declares a hard case, \
+             such as scenario.terrain)",
+            env.name()
+        ))),
+        Some(hard) if hard == 0 || hard == STRATA_PROBES => Err(Error::InvalidConfig(format!(
+            "{rule} needs both strata, but {hard} of {STRATA_PROBES} training scenarios are \
+             hard (set the family's hard share, such as scenario.terrain.hard_share, inside \
+             (0, 1))"
+        ))),
+        Some(_) => Ok(()),
+    }
 }
 
 /// A run in progress: its App and what the loop needs besides it.
@@ -264,6 +295,7 @@ enum Flow {
 /// What the loop carries from one control step to the next.
 struct LoopState {
     metrics: MetricsFile,
+    episodes: EpisodeFile,
     bar: ProgressBar,
     started: Instant,
     window: EpisodeWindow,
@@ -312,18 +344,21 @@ impl<'a> Session<'a> {
                 judge_seed: splitmix64(config.seed ^ 0x1d9e),
                 physics: PhysicsSettings::from_config(&config.physics),
             },
-            scenarios: if config.sampler.rule == SamplerRule::Plr {
-                ScenarioSource::Prioritized {
+            scenarios: match config.sampler.rule {
+                SamplerRule::Plr => ScenarioSource::Prioritized {
                     run_seed: config.seed,
                     sampler: Box::new(LevelSampler::new(
                         config.plr.clone(),
                         splitmix64(config.seed ^ 0x9e7e),
                     )),
-                }
-            } else {
-                ScenarioSource::Training {
+                },
+                SamplerRule::Stratum => ScenarioSource::Stratified {
                     run_seed: config.seed,
-                }
+                    hard_share: config.sampler.hard_share,
+                },
+                _ => ScenarioSource::Training {
+                    run_seed: config.seed,
+                },
             },
             rule,
         };
@@ -425,6 +460,7 @@ impl<'a> Session<'a> {
             next_checkpoint: state.next_checkpoint,
             metrics_bytes: length("metrics.jsonl"),
             evaluations_bytes: length("evaluations.jsonl"),
+            episodes_bytes: length(EPISODES_FILE),
             last_evaluation: self.evaluator.as_ref().and_then(|e| e.last.clone()),
             training_seconds: state.training_time().as_secs_f64(),
             paused_seconds: state.paused.as_secs_f64(),
@@ -473,6 +509,7 @@ impl<'a> Session<'a> {
         } else {
             MetricsFile::create(&metrics_path)?
         };
+        let episodes = EpisodeFile::open(&self.run_dir.join(EPISODES_FILE), resumed.is_some())?;
         let bar = if progress {
             ProgressBar::new(config.total_steps)
         } else {
@@ -507,6 +544,7 @@ impl<'a> Session<'a> {
         let paused = Duration::from_secs_f64(driver.paused_seconds);
         let mut state = LoopState {
             metrics,
+            episodes,
             bar,
             started: Instant::now(),
             window: driver.window,
@@ -566,7 +604,17 @@ impl<'a> Session<'a> {
     fn step(&mut self, state: &mut LoopState) -> Result<Flow> {
         self.app.update();
         let world = self.app.world_mut();
-        for episode in world.resource_mut::<EpisodeLog>().finished.drain(..) {
+        let env_steps = world.resource::<StepCounters>().env_steps_total;
+        let finished = std::mem::take(&mut world.resource_mut::<EpisodeLog>().finished);
+        for episode in &finished {
+            state
+                .episodes
+                .write(&EpisodeRecord::of(episode, env_steps, self.age_offset))?;
+        }
+        if !finished.is_empty() {
+            state.episodes.flush()?;
+        }
+        for episode in finished {
             if episode.end != EpisodeEnd::Rejected {
                 state.recent_returns.push_back(episode.episode_return);
                 if state.recent_returns.len() > 100 {
@@ -748,6 +796,7 @@ impl<'a> Session<'a> {
             episodes: counters.episodes_finished,
             episodes_rejected: counters.episodes_rejected,
             verdicts: counters.verdicts,
+            env_steps_unbudgeted: counters.env_steps_unbudgeted,
             updates,
             wall_seconds,
             cpu_seconds: stepped.cpu_seconds,

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use crate::env::Stratum;
 use crate::error::Result;
 use crate::eval::EvalReport;
 use crate::pipeline::clock::{StageSeconds, TimeBreakdown};
@@ -28,6 +29,11 @@ pub struct Summary {
     pub episodes_rejected: u64,
     /// Verdicts given by the Judge stage.
     pub verdicts: u64,
+    /// Steps simulated beyond `env_steps_total`: those past the prefix of the episodes that
+    /// the oracle ran to their outcome and then rejected (0, and left out, for every other
+    /// rule). What the oracle's knowledge cost in simulation.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub env_steps_unbudgeted: u64,
     /// PPO updates.
     pub updates: u64,
     /// Wall-clock seconds of the training loop (periodic checkpoint writing and evaluation
@@ -63,6 +69,10 @@ pub struct Summary {
     pub checkpoint: String,
     /// Held-out evaluation of the final checkpoint.
     pub eval: EvalReport,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// Keys of `metrics.jsonl` and `summary.json` that depend on the wall clock; everything else is
@@ -104,6 +114,9 @@ pub struct HeldOutEpisode {
     pub seed: u64,
     /// Terminated before the step limit.
     pub failed: bool,
+    /// Its scenario's stratum, where the environment's scenarios have strata.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stratum: Option<Stratum>,
     /// Undiscounted return.
     pub episode_return: f64,
 }

@@ -44,7 +44,12 @@ fn coach_settings() -> CoachSettings {
 #[test]
 fn a_predictor_that_says_never_fails_rejects_nearly_everything() {
     let config = adversarial_config(0.02);
-    let rule = AcceptanceRule::from_config(&config.sampler, config.total_steps, None);
+    let rule = AcceptanceRule::from_config(
+        &config.sampler,
+        config.total_steps,
+        None,
+        config.coach.horizon as u32,
+    );
     let pipeline = CoachNetPlugin {
         settings: PipelineSettings {
             n_envs: config.n_envs,

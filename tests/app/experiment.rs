@@ -7,6 +7,7 @@ use coachnet::config::Config;
 use coachnet::registry::builtin;
 use coachnet::stats::{Contrast, Interval, seeds_to_resolve};
 use coachnet::train::TrainOptions;
+use coachnet::train::episode_log::read_episodes;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -138,16 +139,18 @@ fn the_report_has_its_plots_and_a_figure_per_checkpoint() {
         assert_eq!(scope["return_iqm"].as_array().unwrap().len(), 3, "{arm}");
         assert_eq!(scope["failures_per_seed"]["2"].as_array().unwrap().len(), 3);
     }
-    // ADV's own CoachNet time is reported beside the wall times: it scored every prefix.
-    let coach_seconds = &summary["per_arm"]["adv"]["coach_seconds"];
-    assert!(
-        coach_seconds["score"].as_f64().unwrap() > 0.0,
-        "{coach_seconds}"
-    );
-    assert_eq!(
-        summary["per_arm"]["vmc"]["coach_seconds"]["score"].as_f64(),
-        Some(0.0)
-    );
+    // Every arm's CoachNet time is reported beside the wall times: each scored every prefix,
+    // and each has CoachNet's in-run quality over the stretches of stage 2 and the whole.
+    for arm in ["vmc", "adv", "random"] {
+        let coach_seconds = &summary["per_arm"][arm]["coach_seconds"];
+        assert!(
+            coach_seconds["score"].as_f64().unwrap() > 0.0,
+            "{arm}: {coach_seconds}"
+        );
+        let in_run = summary["coach_in_run"][arm].as_array().unwrap();
+        assert_eq!(in_run.len(), 4, "{arm}: three stretches and the whole");
+        assert!(in_run[3]["episodes"].as_u64().unwrap() > 0, "{arm}");
+    }
     let svg = std::fs::read_to_string(out.join("report/test_failures.svg")).unwrap();
     for label in ["VMC", "ADV", "random rejection", "PLR", "learnability"] {
         assert!(svg.contains(label), "{label}");
@@ -579,7 +582,8 @@ fn the_report_gives_intervals_at_every_checkpoint() {
 }
 
 /// The controls do what they say: random rejection follows ADV's acceptance rate without
-/// scoring a prefix, learnability scores every prefix, PLR replays scenarios and rejects none.
+/// reading the score its CoachNet gives each prefix, learnability acts on it, PLR replays
+/// scenarios and rejects none.
 #[test]
 fn the_control_arms_reject_and_replay_as_they_should() {
     let out = experiment();
@@ -589,9 +593,21 @@ fn the_control_arms_reject_and_replay_as_they_should() {
     };
     let random = lines("random");
     assert!(sum(&random, "sampler/rejected") > 0, "random rejects");
+    // Every arm scores its prefixes, but random rejection's keep probability is the followed
+    // rate whatever the score: one probability is shared by prefixes scored differently.
+    let judged: Vec<(f32, f32)> = read_episodes(&out.join("seed-1/random"))
+        .unwrap()
+        .iter()
+        .filter_map(|e| Some((e.failure_probability?, e.acceptance_probability?)))
+        .filter(|(_, p)| *p < 1.0)
+        .collect();
+    let rates: std::collections::BTreeSet<u32> = judged.iter().map(|(_, p)| p.to_bits()).collect();
+    let scores: std::collections::BTreeSet<u32> = judged.iter().map(|(f, _)| f.to_bits()).collect();
     assert!(
-        random.iter().all(|l| l["sampler/mean_f"].is_null()),
-        "and scores nothing"
+        scores.len() > 2 * rates.len(),
+        "{} scores, {} keep probabilities",
+        scores.len(),
+        rates.len()
     );
     let learnability = lines("learnability");
     assert!(learnability.iter().any(|l| l["sampler/mean_f"].is_number()));

@@ -7,6 +7,7 @@ mod cli;
 mod coach_tools;
 mod contacts;
 mod experiment;
+mod headroom;
 mod hostile;
 mod jobs;
 mod locomotion;

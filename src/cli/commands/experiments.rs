@@ -14,11 +14,21 @@ use crate::report::curves::{CurveRun, write_curves};
 use crate::report::{first_difference, report_figures};
 use crate::run_dir::fresh_run_dir;
 use crate::run_dir::lock_dir;
-use crate::train::TrainOptions;
+use crate::train::{TrainOptions, check_strata};
 
 pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Result<()> {
     let (config, env) = resolve_config(registry, &args.config, &args.overrides)?;
     let seeds = parse_seeds(&args.seeds)?;
+    if let Some(arm) = config
+        .experiment
+        .arms
+        .iter()
+        .find(|a| a.hard_share(0.5).is_some())
+    {
+        // Refused now, not after every seed's stage 1.
+        check_strata(&env, &config)
+            .with_context(|| format!("experiment.arms holds \"{}\"", arm.name()))?;
+    }
     let out = match args.out {
         Some(out) => out,
         None => {

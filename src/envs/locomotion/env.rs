@@ -6,7 +6,8 @@ use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
 use crate::env::articulation::JointState;
 use crate::env::{
-    BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Visual,
+    BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Stratum,
+    Visual,
 };
 use crate::envs::locomotion::measure::{
     REWARD_TERM_NAMES, RobotState, is_failure, observation, potential, reset_pose, reward_terms,
@@ -15,7 +16,7 @@ use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, R
 use crate::envs::locomotion::robot::RobotDescription;
 use crate::envs::locomotion::scenario::{
     BLOCK_HALF_WIDTH, ScenarioDraw, ScenarioRecord, draw_scenario, extra_observation_dim,
-    height_scan,
+    height_scan, scenario_stratum,
 };
 use crate::envs::locomotion::scenario_config::ScenarioConfig;
 use crate::envs::systems::with_instance;
@@ -402,6 +403,10 @@ impl Environment for Locomotion {
         Some(
             serde_json::to_value(self.scenario_record(seed)).expect("a scenario record serialises"),
         )
+    }
+
+    fn scenario_stratum(&self, seed: u64) -> Option<Stratum> {
+        scenario_stratum(&self.scenario, &Scenario::new(seed))
     }
 
     fn readouts(&self) -> Option<&dyn Readouts<Robot>> {

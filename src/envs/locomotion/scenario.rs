@@ -7,6 +7,7 @@ use rand::RngExt;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::Serialize;
 
+use crate::env::Stratum;
 use crate::envs::locomotion::scenario_config::{
     DynamicsConfig, InitConfig, PushConfig, ScenarioConfig, TerrainConfig,
 };
@@ -197,6 +198,18 @@ pub struct ScenarioDraw {
     pub torso_velocity: [f32; 3],
     /// The dynamics scales (all 1 when the family is off).
     pub dynamics: DynamicsScales,
+}
+
+/// The stratum of a scenario: hard or easy by its terrain's draw, for the one family that
+/// declares strata; `None` while the terrain family is off.
+pub fn scenario_stratum(config: &ScenarioConfig, scenario: &Scenario) -> Option<Stratum> {
+    config.terrain.enabled.then(|| {
+        if draw_terrain(&config.terrain, scenario).hard {
+            Stratum::Hard
+        } else {
+            Stratum::Easy
+        }
+    })
 }
 
 /// Draws every family that is on.
