@@ -205,7 +205,7 @@ impl AcceptanceRule {
         let curve = curve.unwrap_or_default();
         let schedule = || {
             let ramp_steps = if config.mu_ramp_steps == 0 {
-                total_steps
+                ((config.mu_ramp_share * total_steps as f64).round() as u64).max(1)
             } else {
                 config.mu_ramp_steps
             };
@@ -348,8 +348,32 @@ mod tests {
             mu0: 0.2,
             mu_schedule: schedule,
             mu_ramp_steps: 0,
+            mu_ramp_share: 1.0,
             hard_share: 0.5,
         }
+    }
+
+    /// With no ramp length in steps, the ramp runs over `mu_ramp_share` of the run: a quarter
+    /// of 1,000 steps takes `mu` from 0.2 to 1 by step 250 (0.6 at 125), and a set
+    /// `mu_ramp_steps` wins over the share.
+    #[test]
+    fn the_mu_ramp_runs_over_its_share_of_the_run() {
+        let config = SamplerConfig {
+            mu_ramp_share: 0.25,
+            ..sampler(SamplerRule::Coachnet, MuScheduleKind::Linear)
+        };
+        let mut rule = AcceptanceRule::from_config(&config, 1000, None, 300);
+        rule.advance(125);
+        assert!((rule.mu() - 0.6).abs() < 1e-6, "{}", rule.mu());
+        rule.advance(250);
+        assert_eq!(rule.mu(), 1.0);
+        let steps = SamplerConfig {
+            mu_ramp_steps: 500,
+            ..config
+        };
+        let mut rule = AcceptanceRule::from_config(&steps, 1000, None, 300);
+        rule.advance(250);
+        assert!((rule.mu() - 0.6).abs() < 1e-6, "{}", rule.mu());
     }
 
     #[test]

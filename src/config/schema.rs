@@ -304,8 +304,13 @@ pub struct SamplerConfig {
     pub mu0: f32,
     /// `constant` or `linear` (from `mu0` to 1 over `mu_ramp_steps`).
     pub mu_schedule: MuScheduleKind,
-    /// Steps of the linear ramp; 0 means the whole run (`total_steps`).
+    /// Steps of the linear ramp; 0 means `mu_ramp_share` of the run.
     pub mu_ramp_steps: u64,
+    /// The linear ramp's length as a share of the run's `total_steps` (stage 2's budget in an
+    /// experiment), 0..1, where `mu_ramp_steps` is 0: a shorter ramp keeps the selection
+    /// strong (`mu` low) over less of the run and keeps everything after it.
+    #[serde(default = "default_mu_ramp_share")]
+    pub mu_ramp_share: f64,
     /// The share of episodes the `stratum` rule draws from the hard stratum of scenarios
     /// (0..1), for an environment whose scenarios have strata.
     #[serde(default = "default_hard_share")]
@@ -314,6 +319,10 @@ pub struct SamplerConfig {
 
 fn default_hard_share() -> f64 {
     0.5
+}
+
+fn default_mu_ramp_share() -> f64 {
+    1.0
 }
 
 /// Held-out evaluation.
@@ -384,6 +393,7 @@ impl Default for Config {
                 mu0: 0.1,
                 mu_schedule: MuScheduleKind::Linear,
                 mu_ramp_steps: 0,
+                mu_ramp_share: 1.0,
                 hard_share: default_hard_share(),
             },
             eval: EvalConfig {

@@ -85,6 +85,12 @@ impl Config {
         }
         float_range("sampler.alpha", self.sampler.alpha as f64, 0.0, 100.0)?;
         float_range("sampler.hard_share", self.sampler.hard_share, 0.0, 1.0)?;
+        float_range_open_low(
+            "sampler.mu_ramp_share",
+            self.sampler.mu_ramp_share,
+            0.0,
+            1.0,
+        )?;
         float_range_open_low("sampler.mu0", self.sampler.mu0 as f64, 0.0, 1.0)?;
         let c = &self.coach;
         int_range("coach.horizon", c.horizon as u64, 2, 10_000)?;
