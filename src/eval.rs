@@ -108,6 +108,38 @@ pub fn evaluate(
     telemetry: Option<Telemetry>,
     trace: Option<&Path>,
 ) -> Result<Vec<FinishedEpisode>> {
+    let mut finished = Vec::with_capacity(seeds.len());
+    evaluate_into(
+        env,
+        make_agent,
+        seeds,
+        n_envs,
+        physics,
+        telemetry,
+        trace,
+        &mut finished,
+    )?;
+    finished.sort_by_key(|e| e.seed);
+    Ok(finished)
+}
+
+/// [`evaluate`], appending each episode to `finished` as it ends (in finishing order), so that
+/// the episodes of an evaluation stopped part-way are the caller's to keep (see
+/// [`EvalResume`](crate::eval_resume::EvalResume)).
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_into(
+    env: &EnvFactory,
+    make_agent: impl FnOnce(&EnvSpec, usize) -> Result<AgentState>,
+    seeds: &[u64],
+    n_envs: usize,
+    physics: PhysicsSettings,
+    telemetry: Option<Telemetry>,
+    trace: Option<&Path>,
+    finished: &mut Vec<FinishedEpisode>,
+) -> Result<()> {
+    if seeds.is_empty() {
+        return Ok(());
+    }
     let n_envs = n_envs.clamp(1, seeds.len().max(1));
     let pipeline = seed_list_pipeline(seeds, n_envs, 1, physics);
     let mut max_steps = 0u64;
@@ -126,12 +158,11 @@ pub fn evaluate(
         }
         Ok(())
     })?;
-    let mut finished = run_seed_list(&mut app, seeds.len(), n_envs, max_steps)?;
+    run_seed_list_into(&mut app, seeds.len(), n_envs, max_steps, finished)?;
     if let Some(trace) = app.world_mut().remove_resource::<StepTrace>() {
         trace.finish()?;
     }
-    finished.sort_by_key(|e| e.seed);
-    Ok(finished)
+    Ok(())
 }
 
 /// Steps an App whose scenarios are an explicit list of `episodes` seeds until every episode
@@ -145,27 +176,40 @@ pub fn run_seed_list(
     max_steps: u64,
 ) -> Result<Vec<FinishedEpisode>> {
     let mut finished = Vec::with_capacity(episodes);
+    run_seed_list_into(app, episodes, n_envs, max_steps, &mut finished)?;
+    Ok(finished)
+}
+
+/// [`run_seed_list`], appending to `finished`, which keeps the episodes that ended before a stop.
+pub fn run_seed_list_into(
+    app: &mut App,
+    episodes: usize,
+    n_envs: usize,
+    max_steps: u64,
+    finished: &mut Vec<FinishedEpisode>,
+) -> Result<()> {
+    let start = finished.len();
     let limit = episodes.div_ceil(n_envs.max(1)) as u64 * (max_steps + 1) + 2;
     for _ in 0..limit {
         if crate::interrupt::evaluation_should_stop() {
             return Err(Error::Interrupted(format!(
                 "after {} of {episodes} episodes of an evaluation",
-                finished.len()
+                finished.len() - start
             )));
         }
         app.update();
         finished.append(&mut app.world_mut().resource_mut::<EpisodeLog>().finished);
-        if finished.len() >= episodes {
+        if finished.len() - start >= episodes {
             break;
         }
     }
-    if finished.len() != episodes {
+    if finished.len() - start != episodes {
         return Err(Error::InvalidConfig(format!(
             "only {} of {episodes} episodes finished",
-            finished.len()
+            finished.len() - start
         )));
     }
-    Ok(finished)
+    Ok(())
 }
 
 /// Evaluates a checkpoint on `episodes` seeds starting at `seed_start`.

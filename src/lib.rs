@@ -75,6 +75,7 @@ pub mod checkpoint;
 pub mod coach_eval;
 pub mod coach_retrain;
 pub mod eval;
+pub mod eval_resume;
 pub mod experiment;
 pub mod policy_import;
 pub mod predictability;

@@ -479,3 +479,69 @@ fn ctrl_c_stops_a_long_evaluation_at_a_control_step_and_says_how_to_go_on() {
     );
     assert!(output.stdout.is_empty(), "nothing printed");
 }
+
+/// `eval` stopped part-way keeps the episodes that finished; the same command evaluates only
+/// the others and prints what an uninterrupted evaluation prints.
+#[test]
+fn a_stopped_eval_keeps_its_finished_episodes_and_the_same_command_gives_the_whole_report() {
+    let run = temp_dir("writers-eval-resume");
+    let resume = temp_dir("writers-eval-resume-points");
+    succeeds(&[
+        "train",
+        "--config",
+        "smoke",
+        "--quiet",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let args = [
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--episodes",
+        "1200",
+        "--n-envs",
+        "4",
+    ];
+    let eval = |dir: &Path| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_coachnet"));
+        command.args(args).env("COACHNET_RESUME_DIR", dir);
+        command
+    };
+    let child = eval(&resume)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(child.id(), "INT");
+    let stopped = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&stopped.stderr);
+    assert!(!stopped.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("finished episodes are saved in")
+            && stderr.contains("evaluate only the other"),
+        "{stderr}"
+    );
+    assert!(stopped.stdout.is_empty(), "nothing printed");
+
+    let resumed = eval(&resume).output().unwrap();
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
+    assert!(stderr.contains("resuming:"), "{stderr}");
+    let points: Vec<_> = std::fs::read_dir(&*resume)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
+        .collect();
+    assert!(points.is_empty(), "a finished evaluation leaves no point");
+
+    let fresh = temp_dir("writers-eval-resume-fresh");
+    let whole = eval(&fresh).output().unwrap();
+    assert!(whole.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&resumed.stdout),
+        String::from_utf8_lossy(&whole.stdout),
+        "the report of the continued evaluation is the uninterrupted one's"
+    );
+}

@@ -14,7 +14,8 @@ use crate::cli::args::{
 use crate::config::{PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
 use crate::error::Error;
-use crate::eval::{EvalReport, evaluate};
+use crate::eval::{EvalReport, evaluate, evaluate_into};
+use crate::eval_resume::{EvalResume, evaluation_key, resume_dir};
 use crate::experiment::{self};
 use crate::interrupt;
 use crate::policy_import::{ExternalPolicy, export_policy, import_policy};
@@ -224,15 +225,75 @@ pub(crate) fn run_eval(registry: &EnvRegistry, args: EvalArgs) -> Result<()> {
     if let Some(trace) = &args.trace {
         refuse_a_run_file(trace)?;
     }
-    let finished = evaluate(
-        &env,
-        |spec, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate),
-        &seeds,
-        args.n_envs,
-        physics,
-        telemetry,
-        args.trace.as_deref(),
-    )?;
+    let make_agent = |spec: &_, n| checkpoint.to_agent(spec, n, AgentMode::Evaluate);
+    // A per-step trace or a Rerun stream holds every episode's steps, which a continuation
+    // would not write again: only an evaluation without them keeps a resume point.
+    // A resume directory that cannot be written costs the resume point, not the evaluation.
+    let point = if args.trace.is_none() && rec.is_none() {
+        let config = toml::to_string(&checkpoint.config)?;
+        let key = evaluation_key("eval", &checkpoint.dir, &config, &seeds)?;
+        match EvalResume::open(&resume_dir(), key) {
+            Ok(point) => Some(point),
+            Err(Error::Io { path, source }) => {
+                eprintln!(
+                    "warning: no resume point for this evaluation ({}: {source}); set \
+                     COACHNET_RESUME_DIR to a writable directory to keep one",
+                    path.display()
+                );
+                None
+            }
+            Err(e) => return Err(e.into()),
+        }
+    } else {
+        None
+    };
+    let finished = if let Some(mut point) = point {
+        let remaining = point.remaining(&seeds);
+        if remaining.len() < seeds.len() {
+            eprintln!(
+                "resuming: {} of {} episodes finished before a stop ({})",
+                seeds.len() - remaining.len(),
+                seeds.len(),
+                point.path().display()
+            );
+        }
+        let mut finished = std::mem::take(&mut point.finished);
+        let result = evaluate_into(
+            &env,
+            make_agent,
+            &remaining,
+            args.n_envs,
+            physics,
+            None,
+            None,
+            &mut finished,
+        );
+        point.finished = finished;
+        match result {
+            Ok(()) => point.finish()?,
+            Err(Error::Interrupted(at)) => {
+                point.save()?;
+                bail!(
+                    "interrupted {at}; the {} finished episodes are saved in {}: run the same \
+                     command again to evaluate only the other {}",
+                    point.finished.len(),
+                    point.path().display(),
+                    seeds.len() - point.finished.len()
+                );
+            }
+            Err(e) => return Err(e.into()),
+        }
+    } else {
+        evaluate(
+            &env,
+            make_agent,
+            &seeds,
+            args.n_envs,
+            physics,
+            telemetry,
+            args.trace.as_deref(),
+        )?
+    };
     flush(&rec);
     let report = EvalReport::from_episodes(&finished);
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -104,10 +104,11 @@ pub(crate) fn stoppable_evaluation(run: impl FnOnce() -> Result<()>) -> Result<(
         });
         match interrupted {
             Some(at) => anyhow!(
-                "interrupted {at}: an evaluation keeps no resume point (each of its episodes is \
-                 the same on every run), so it printed nothing, and a --trace, --markdown or \
-                 --episodes file it was writing is incomplete; run the same command again to \
-                 evaluate from its first episode"
+                "interrupted {at}: this evaluation keeps no resume point (`eval` keeps one when \
+                 it writes no --trace and streams nothing to Rerun; each episode is the same on \
+                 every run), so it printed nothing, and a --trace, --markdown or --episodes file \
+                 it was writing is incomplete; run the same command again to evaluate from its \
+                 first episode"
             ),
             None => e,
         }

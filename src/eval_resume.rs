@@ -1,0 +1,249 @@
+//! A standalone evaluation's resume point: the episodes that finished before a stop (Ctrl-C,
+//! SIGTERM, SIGHUP), so that the same command evaluates only the rest.
+//!
+//! Every held-out episode depends on its scenario seed and the agent alone (not on which
+//! instance ran it, or on how many ran side by side), so the episodes of a stopped evaluation
+//! and those of its continuation are the episodes of an uninterrupted one. The point is one JSON
+//! file in [`resume_dir`], named by a digest of everything the episodes depend on (the command,
+//! the agent's files, the config, the seeds) and holding that description in full, so that a
+//! changed checkpoint or config never continues from another evaluation's episodes. The file
+//! goes when the evaluation finishes.
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use crate::episode::FinishedEpisode;
+use crate::error::{Error, Result};
+use crate::run_dir::{DirLock, lock_file, write_atomic};
+
+/// Where resume points go: `$COACHNET_RESUME_DIR`, else `$XDG_CACHE_HOME/coachnet/resume`, else
+/// `$HOME/.cache/coachnet/resume`, else `.coachnet-resume` in the working directory.
+pub fn resume_dir() -> PathBuf {
+    let var = |name: &str| std::env::var_os(name).filter(|v| !v.is_empty());
+    if let Some(dir) = var("COACHNET_RESUME_DIR") {
+        return PathBuf::from(dir);
+    }
+    if let Some(cache) = var("XDG_CACHE_HOME") {
+        return PathBuf::from(cache).join("coachnet").join("resume");
+    }
+    if let Some(home) = var("HOME") {
+        return PathBuf::from(home)
+            .join(".cache")
+            .join("coachnet")
+            .join("resume");
+    }
+    PathBuf::from(".coachnet-resume")
+}
+
+/// What the episodes of an evaluation depend on, written out: the command, each file of the
+/// agent's checkpoint (name and SHA-256), the resolved config and the seeds.
+pub fn evaluation_key(
+    command: &str,
+    checkpoint_dir: &Path,
+    config_toml: &str,
+    seeds: &[u64],
+) -> Result<String> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(checkpoint_dir)
+        .map_err(|e| Error::io(checkpoint_dir, e))?
+        .filter_map(|entry| Some(entry.ok()?.path()))
+        .filter(|path| path.is_file())
+        .collect();
+    files.sort();
+    let mut key = format!("command: {command}\n");
+    for path in files {
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        key.push_str(&format!("file {name}: {:x}\n", Sha256::digest(&bytes)));
+    }
+    let seed_digest = Sha256::digest(
+        seeds
+            .iter()
+            .flat_map(|s| s.to_le_bytes())
+            .collect::<Vec<u8>>(),
+    );
+    key.push_str(&format!(
+        "seeds: {} from {:?} to {:?}, {seed_digest:x}\nconfig:\n{config_toml}",
+        seeds.len(),
+        seeds.first(),
+        seeds.last()
+    ));
+    Ok(key)
+}
+
+#[derive(Serialize, Deserialize)]
+struct ResumeFile {
+    key: String,
+    finished: Vec<FinishedEpisode>,
+}
+
+/// One evaluation's resume point, held by this process (a second process on the same
+/// evaluation is refused) for as long as the value lives.
+#[derive(Debug)]
+pub struct EvalResume {
+    path: PathBuf,
+    key: String,
+    /// The episodes that finished before the last stop, and since.
+    pub finished: Vec<FinishedEpisode>,
+    _lock: DirLock,
+}
+
+impl EvalResume {
+    /// The resume point of the evaluation `key` describes, in `dir`: the episodes a stopped run
+    /// of it saved, or none. A file that does not parse, or whose key is another evaluation's,
+    /// is an error that names it and leaves it as it is.
+    pub fn open(dir: &Path, key: String) -> Result<EvalResume> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let digest = format!("{:x}", Sha256::digest(key.as_bytes()));
+        let stem = format!("eval-{}", &digest[..16]);
+        let path = dir.join(format!("{stem}.json"));
+        let lock = lock_file(
+            &dir.join(format!("{stem}.lock")),
+            &format!("the evaluation resumed from {}", path.display()),
+        )?;
+        let finished = if path.exists() {
+            let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+            let file: ResumeFile = serde_json::from_str(&text).map_err(|e| Error::Serde {
+                path: path.clone(),
+                reason: format!(
+                    "{e}: this evaluation's resume point is unreadable; remove it to evaluate \
+                     from the first episode"
+                ),
+            })?;
+            if file.key != key {
+                return Err(Error::Serde {
+                    path: path.clone(),
+                    reason: "is the resume point of another evaluation with the same digest; \
+                             remove it to evaluate from the first episode"
+                        .into(),
+                });
+            }
+            file.finished
+        } else {
+            Vec::new()
+        };
+        Ok(EvalResume {
+            path,
+            key,
+            finished,
+            _lock: lock,
+        })
+    }
+
+    /// The resume point's file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The seeds of `seeds` that have no finished episode yet, in order.
+    pub fn remaining(&self, seeds: &[u64]) -> Vec<u64> {
+        let done: BTreeSet<u64> = self.finished.iter().map(|e| e.seed).collect();
+        seeds
+            .iter()
+            .copied()
+            .filter(|s| !done.contains(s))
+            .collect()
+    }
+
+    /// Writes the finished episodes (atomically: a kill leaves the old point or the new one).
+    pub fn save(&self) -> Result<()> {
+        let file = ResumeFile {
+            key: self.key.clone(),
+            finished: self.finished.clone(),
+        };
+        write_atomic(
+            &self.path,
+            serde_json::to_string(&file)
+                .expect("episodes serialise")
+                .as_bytes(),
+        )
+    }
+
+    /// The evaluation finished: its episodes sorted by seed; the resume point goes.
+    pub fn finish(mut self) -> Result<Vec<FinishedEpisode>> {
+        if self.path.exists() {
+            std::fs::remove_file(&self.path).map_err(|e| Error::io(&self.path, e))?;
+        }
+        self.finished.sort_by_key(|e| e.seed);
+        Ok(std::mem::take(&mut self.finished))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::EpisodeEnd;
+
+    fn episode(seed: u64) -> FinishedEpisode {
+        FinishedEpisode {
+            instance: 0,
+            seed,
+            length: 7,
+            episode_return: seed as f64 * 0.5,
+            end: EpisodeEnd::Truncated,
+            failure_probability: None,
+            acceptance_probability: None,
+            stratum: None,
+            forward_distance: None,
+            reward_terms: Vec::new(),
+        }
+    }
+
+    /// A saved point gives its episodes back to the same key and leaves the rest to run; another
+    /// key starts from nothing; a broken file is named, not overwritten; finishing removes it.
+    #[test]
+    fn a_resume_point_round_trips_and_belongs_to_its_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let key = "command: eval\nseeds: 1..4".to_string();
+        let mut point = EvalResume::open(dir.path(), key.clone()).unwrap();
+        assert!(point.finished.is_empty());
+        point.finished = vec![episode(3), episode(1)];
+        point.save().unwrap();
+        let path = point.path().to_path_buf();
+        drop(point);
+
+        let again = EvalResume::open(dir.path(), key.clone()).unwrap();
+        assert_eq!(again.finished, vec![episode(3), episode(1)]);
+        assert_eq!(again.remaining(&[1, 2, 3, 4]), vec![2, 4]);
+        let other = EvalResume::open(dir.path(), format!("{key}\nother")).unwrap();
+        assert!(other.finished.is_empty());
+        drop(other);
+        let sorted = again.finish().unwrap();
+        assert_eq!(
+            sorted.iter().map(|e| e.seed).collect::<Vec<_>>(),
+            vec![1, 3]
+        );
+        assert!(!path.exists(), "a finished evaluation leaves no point");
+
+        std::fs::write(&path, "{ half a file").unwrap();
+        let message = EvalResume::open(dir.path(), key).unwrap_err().to_string();
+        assert!(message.contains("remove it"), "{message}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "{ half a file");
+    }
+
+    /// A second process on the same evaluation is refused while the first holds it.
+    #[test]
+    fn one_process_per_resume_point() {
+        let dir = tempfile::tempdir().unwrap();
+        let _held = EvalResume::open(dir.path(), "k".into()).unwrap();
+        let second = EvalResume::open(dir.path(), "k".into()).unwrap_err();
+        assert!(matches!(second, Error::Busy { .. }), "{second}");
+    }
+
+    /// The key changes with any file of the checkpoint, the config and the seeds.
+    #[test]
+    fn the_key_names_what_the_episodes_depend_on() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("policy.bpk"), b"weights").unwrap();
+        let key = |config: &str, seeds: &[u64]| {
+            evaluation_key("eval", dir.path(), config, seeds).unwrap()
+        };
+        let base = key("a = 1", &[1, 2]);
+        assert_eq!(base, key("a = 1", &[1, 2]));
+        assert_ne!(base, key("a = 2", &[1, 2]));
+        assert_ne!(base, key("a = 1", &[1, 3]));
+        std::fs::write(dir.path().join("policy.bpk"), b"weight5").unwrap();
+        assert_ne!(base, key("a = 1", &[1, 2]));
+    }
+}
