@@ -29,6 +29,14 @@ impl Stratum {
     pub fn is_hard(self) -> bool {
         self == Stratum::Hard
     }
+
+    /// The config, log and report name: `easy` or `hard`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stratum::Easy => "easy",
+            Stratum::Hard => "hard",
+        }
+    }
 }
 
 /// What one control step gave, as the environment measures it after the physics.

@@ -211,11 +211,27 @@ pub fn log_step(
         } else {
             rerun::TextLogLevel::WARN
         };
+        let stratum = episode
+            .stratum
+            .map_or(String::new(), |s| format!(" [{}]", s.name()));
         let _ = rec.log(
             format!("{}episodes/log", t.root),
-            &rerun::TextLog::new(format!("instance {}: {text}", episode.instance))
+            &rerun::TextLog::new(format!("instance {}: {text}{stratum}", episode.instance))
                 .with_level(level),
         );
+        // How strongly the verdict favoured the episodes that went on to fail: their keep
+        // probabilities beside those of the others, as the report's table gives them pooled.
+        if let Some(p) = episode.acceptance_probability {
+            let outcome = if episode.end == EpisodeEnd::Terminated {
+                "failed"
+            } else {
+                "not_failed"
+            };
+            let _ = rec.log(
+                format!("{}sampler/keep_p_{outcome}", t.root),
+                &rerun::Scalars::single(p as f64),
+            );
+        }
     }
     t.finished_logged = log.finished.len();
     // Prefix paths of every instance; bodies of the tracked ones.

@@ -138,6 +138,7 @@ fn a_training_run_logs_bodies_verdicts_and_curves_to_an_rrd_file() {
         "/sampler/mu",
         "/sampler/f_accepted",
         "/sampler/f_rejected",
+        "/sampler/keep_p_failed",
     ] {
         assert!(
             rows.contains_key(path),
