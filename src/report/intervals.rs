@@ -454,6 +454,11 @@ fn same_scenarios(evals: &[&CheckpointEvaluation]) -> bool {
     })
 }
 
+/// A figure to three decimals, or `–` where there is none.
+pub fn figure_cell(x: Option<f64>) -> String {
+    x.map_or("–".into(), |v| format!("{v:.3}"))
+}
+
 /// `x [low, high]`, with `–` for what is not finite.
 pub fn cell(i: &Interval, digits: usize) -> String {
     let f = |v: f64| {

@@ -14,6 +14,7 @@ mod markdown;
 mod plot;
 pub mod profile;
 mod summary;
+mod why_markdown;
 pub mod write;
 
 pub use load::SeedRuns;
