@@ -116,6 +116,11 @@ pub(crate) struct ExperimentArgs {
     /// Print the report's `summary.json` on standard output instead of its headline.
     #[arg(long)]
     pub(crate) json: bool,
+    /// Take each seed's finished stage 1 from this experiment directory where it ran with the
+    /// same stage-1 settings (a sweep over stage-2 settings runs stage 1 once); the others run
+    /// here.
+    #[arg(long, value_name = "DIR")]
+    pub(crate) stage1_from: Option<PathBuf>,
 }
 
 #[derive(Args)]

@@ -64,6 +64,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
                     .map_or(1, |n| n.get())
                     .min(MAIN_JOB_SEEDS.split(',').count()),
                 json: false,
+                stage1_from: None,
             },
         ),
         Some(Command::Train(args)) => run_train(registry, args),

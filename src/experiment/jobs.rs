@@ -194,6 +194,16 @@ fn sink(ctx: &JobContext<'_>, seed: u64, stage: &str) -> Option<TelemetrySink> {
     })
 }
 
+/// The config of `seed`'s stage-1 run in an experiment of `config`: VMC on the stage-1 budget.
+pub fn stage1_config(config: &Config, seed: u64) -> Config {
+    let mut stage1 = config.clone();
+    stage1.seed = seed;
+    stage1.total_steps = config.experiment.stage1_max_steps;
+    stage1.sampler.rule = SamplerRule::Vmc;
+    stage1.checkpoint.every_steps = config.experiment.checkpoint_every;
+    stage1
+}
+
 /// Stage 1 of `seed`: PPO (VMC) until the return threshold, then collection, then CoachNet's
 /// training; then Table 1 on held-out seeds.
 fn run_stage1(ctx: &JobContext<'_>, seed: u64) -> Result<()> {
@@ -201,11 +211,7 @@ fn run_stage1(ctx: &JobContext<'_>, seed: u64) -> Result<()> {
     let spec = env_spec(ctx.env)?;
     let dir = seed_dir(ctx.out, seed);
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    let mut stage1 = config.clone();
-    stage1.seed = seed;
-    stage1.total_steps = config.experiment.stage1_max_steps;
-    stage1.sampler.rule = SamplerRule::Vmc;
-    stage1.checkpoint.every_steps = config.experiment.checkpoint_every;
+    let stage1 = stage1_config(config, seed);
     let stage1_dir = dir.join("stage1");
     // A job killed after its training (in the evaluation below) goes on from the finished run.
     let outcome = match finished_run(&stage1_dir)? {

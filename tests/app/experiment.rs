@@ -637,3 +637,63 @@ fn adv_scores_prefixes_while_mu_rises() {
             .all(|w| w[1]["sampler/mu"].as_f64() >= w[0]["sampler/mu"].as_f64())
     );
 }
+
+/// A sweep over stage-2 settings takes each seed's stage 1 from an experiment with the same
+/// stage-1 settings: the new experiment runs only its arms, and its VMC (which a keep-rule
+/// setting does not touch) trains exactly as the first experiment's did. Stage 1 run with
+/// other stage-1 settings is refused with the key that differs.
+#[test]
+fn a_sweep_takes_stage_1_from_an_experiment_with_the_same_stage_1_settings() {
+    let from = experiment();
+    let out = crate::support::temp_dir("stage1-from");
+    let args = |out: &Path, extra: &'static str| {
+        vec![
+            "experiment".to_string(),
+            "--config".into(),
+            "smoke".into(),
+            "--seeds".into(),
+            "1".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+            "--stage1-from".into(),
+            from.display().to_string(),
+            "--set".into(),
+            "experiment.arms=[\"vmc\",\"adv\"]".into(),
+            "--set".into(),
+            extra.into(),
+        ]
+    };
+    let run = |args: Vec<String>| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_coachnet"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let swept = run(args(&out, "sampler.mu_ramp_share=0.5"));
+    let stderr = String::from_utf8_lossy(&swept.stderr);
+    assert!(swept.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("took the finished stage 1 of seeds [1]"),
+        "{stderr}"
+    );
+    assert!(
+        !out.join("jobs/stage1-seed-1.log").exists(),
+        "stage 1 did not run again"
+    );
+    let metrics = |dir: &Path| crate::support::run_metrics(&dir.join("seed-1/vmc"));
+    assert_eq!(
+        metrics(&out),
+        metrics(from),
+        "the same VMC, update for update"
+    );
+
+    let other = crate::support::temp_dir("stage1-from-other");
+    let refused = run(args(&other, "coach.horizon=40"));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(
+        stderr.contains("ran with another `coach.horizon`"),
+        "{stderr}"
+    );
+}

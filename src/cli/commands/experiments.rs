@@ -64,6 +64,14 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
             plan.arms.iter().map(|a| a.name()).collect::<Vec<_>>()
         );
     }
+    if let Some(from) = &args.stage1_from {
+        let adopted = experiment::adopt_stage1(from, &out, &config, &plan)
+            .with_context(|| format!("experiment into {}", out.display()))?;
+        eprintln!(
+            "took the finished stage 1 of seeds {adopted:?} from {}",
+            from.display()
+        );
+    }
     if args.plan {
         eprintln!(
             "plan of {} jobs written to {}; run one with `coachnet job {} <id>`, all with the same \
