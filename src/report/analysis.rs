@@ -19,7 +19,7 @@ use crate::report::intervals::{
     CheckpointIntervals, Stage2Progress, arm_intervals, checkpoint_intervals, stage2_progress,
     window_intervals,
 };
-use crate::report::load::{ArmRuns, SeedRuns};
+use crate::report::load::{ArmRuns, SeedRuns, align_checkpoints};
 use crate::report::profile::{FailureProfile, failure_profile};
 use crate::stats::{Interval, pooled_mean, seed_paired_bootstrap, share_of_reduction};
 use crate::train::summary::{CheckpointEvaluation, HeldOutEpisode};
@@ -133,10 +133,30 @@ impl Analysis {
                 arms.push(loaded);
             }
         }
+        let vmc_steps: Vec<u64> = arms
+            .iter()
+            .find(|a| a.arm == Arm::Vmc)
+            .ok_or_else(|| Error::InvalidConfig("the report needs VMC's runs".into()))?
+            .evals[0]
+            .iter()
+            .map(|e| e.env_steps)
+            .collect();
+        for evals in arms
+            .iter_mut()
+            .filter(|a| a.arm != Arm::Vmc)
+            .flat_map(|a| a.evals.iter_mut())
+        {
+            align_checkpoints(
+                evals,
+                &vmc_steps,
+                config.experiment.checkpoint_every,
+                config.experiment.stage2_steps,
+            );
+        }
         let vmc = arms
             .iter()
             .find(|a| a.arm == Arm::Vmc)
-            .ok_or_else(|| Error::InvalidConfig("the report needs VMC's runs".into()))?;
+            .expect("found above");
         // The checkpoint grid: the steps every run evaluated.
         let mut grid: Vec<u64> = vmc.evals[0].iter().map(|e| e.env_steps).collect();
         for evals in arms.iter().flat_map(|a| &a.evals) {

@@ -150,3 +150,70 @@ impl ArmRuns {
         self.summaries.iter().map(|s| s.cpu_seconds).sum()
     }
 }
+
+/// The checkpoint period of `env_steps` in a run of `budget` steps checkpointed every `every`:
+/// its index, or `u64::MAX` for the final checkpoint (at or past the budget).
+fn checkpoint_period(env_steps: u64, every: u64, budget: u64) -> u64 {
+    if env_steps >= budget {
+        u64::MAX
+    } else {
+        env_steps / every.max(1)
+    }
+}
+
+/// Moves each evaluation of `evals` that is not at a step of `grid` (the baseline's
+/// checkpoints) to the grid's step of the same checkpoint period, where there is one.
+///
+/// A rule that holds steps past the prefix (the oracle) counts them at the verdict, so its
+/// budget moves in jumps and its checkpoints fall a few steps past the baseline's (50,001 for
+/// 50,016, 200,225 for the final 200,000): the same checkpoint, compared as one.
+pub(super) fn align_checkpoints(
+    evals: &mut [CheckpointEvaluation],
+    grid: &[u64],
+    every: u64,
+    budget: u64,
+) {
+    for e in evals {
+        if grid.contains(&e.env_steps) {
+            continue;
+        }
+        let period = checkpoint_period(e.env_steps, every, budget);
+        if let Some(&step) = grid
+            .iter()
+            .find(|&&g| checkpoint_period(g, every, budget) == period)
+        {
+            e.env_steps = step;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::EvalReport;
+
+    fn at(env_steps: u64) -> CheckpointEvaluation {
+        CheckpointEvaluation {
+            env_steps,
+            env_steps_accepted: 0,
+            age: 0,
+            eval: EvalReport::from_episodes(&[]),
+            episodes: Vec::new(),
+        }
+    }
+
+    /// A 200-step run checkpointed every 50: the baseline's checkpoints at 0, 52, 100, 150 and
+    /// 200; another run's at 0, 50, 101, 163 and 207 are taken at the baseline's, and one in a
+    /// period the baseline has no checkpoint of stays where it is.
+    #[test]
+    fn checkpoints_a_few_steps_apart_are_taken_as_the_same_by_hand() {
+        let grid = [0, 52, 100, 150, 200];
+        let mut evals: Vec<_> = [0, 50, 101, 163, 207].into_iter().map(at).collect();
+        align_checkpoints(&mut evals, &grid, 50, 200);
+        let steps: Vec<u64> = evals.iter().map(|e| e.env_steps).collect();
+        assert_eq!(steps, vec![0, 52, 100, 150, 200]);
+        let mut lone = vec![at(75)];
+        align_checkpoints(&mut lone, &[0, 200], 50, 200);
+        assert_eq!(lone[0].env_steps, 75);
+    }
+}

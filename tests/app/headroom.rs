@@ -162,3 +162,43 @@ fn the_stratum_rule_needs_strata() {
         "{message}"
     );
 }
+
+/// The oracle as an arm of an experiment, from the smoke experiment's stage 1: its budget moves
+/// in jumps (held steps count at the verdict), yet the report compares it with VMC at every one
+/// of VMC's checkpoints, and gives the steps it simulated beyond the budget and CoachNet's
+/// in-run quality beside it.
+#[test]
+fn the_oracle_arm_is_compared_with_vmc_at_every_checkpoint() {
+    let from = crate::experiment::experiment();
+    let out = temp_dir("oracle-arm");
+    crate::support::succeeds(&[
+        "experiment",
+        "--config",
+        "smoke",
+        "--seeds",
+        "1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--stage1-from",
+        from.to_str().unwrap(),
+        "--set",
+        "experiment.arms=[\"vmc\",\"oracle\"]",
+    ]);
+    let summary = crate::support::read_json(&out.join("report/summary.json"));
+    let checkpoints = summary["checkpoints"].as_array().unwrap().len();
+    assert!(checkpoints >= 3, "{}", summary["checkpoints"]);
+    let oracle = &summary["comparisons"][0];
+    assert_eq!(
+        oracle.as_array().unwrap().len(),
+        checkpoints,
+        "{}",
+        summary["checkpoints"]
+    );
+    let simulated = &summary["per_arm"]["oracle"]["steps_simulated"];
+    assert!(
+        simulated["beyond_budget"].as_u64().unwrap() > 0,
+        "{simulated}"
+    );
+    assert!(summary["coach_in_run"]["oracle"].is_array());
+}
