@@ -636,7 +636,7 @@ impl Arm {
             Arm::Learnability => "learnability",
             Arm::Oracle => "oracle",
             Arm::Stratum => "stratum curriculum",
-            Arm::Specialist => "the hard-stratum specialist",
+            Arm::Specialist => "hard-stratum specialist",
         }
     }
 

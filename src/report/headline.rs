@@ -30,9 +30,17 @@ pub fn headline(summary: &Value, report_dir: &Path) -> String {
         seeds.join(", "),
         summary["eval_episodes"]
     );
+    // The arm column fits the longest name, and is never narrower than the main job's.
+    let width = summary["arms"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(arm_of)
+        .map(|arm| arm.title().len())
+        .fold(18, usize::max);
     let _ = writeln!(
         out,
-        "  {:<18} {:<22} {:<20} verdict",
+        "  {:<width$} {:<22} {:<20} verdict",
         "arm", "failure rate", "ratio to VMC"
     );
     let against_vmc = last_comparisons(&summary["comparisons"]);
@@ -50,7 +58,7 @@ pub fn headline(summary: &Value, report_dir: &Path) -> String {
             None => (String::new(), String::new()),
         };
         let row = format!(
-            "  {:<18} {:<22} {:<20} {verdict}",
+            "  {:<width$} {:<22} {:<20} {verdict}",
             arm.title(),
             rate.map_or("–".into(), |r| format_rate(&r)),
             ratio
