@@ -690,10 +690,5 @@ fn a_sweep_takes_stage_1_from_an_experiment_with_the_same_stage_1_settings() {
 
     let other = crate::support::temp_dir("stage1-from-other");
     let refused = run(args(&other, "coach.horizon=40"));
-    let stderr = String::from_utf8_lossy(&refused.stderr);
-    assert!(!refused.status.success());
-    assert!(
-        stderr.contains("ran with another `coach.horizon`"),
-        "{stderr}"
-    );
+    crate::support::fails_saying(&refused, &["ran with another `coach.horizon`"]);
 }

@@ -516,12 +516,9 @@ fn a_stopped_eval_keeps_its_finished_episodes_and_the_same_command_gives_the_who
     std::thread::sleep(Duration::from_millis(1500));
     signal(child.id(), "INT");
     let stopped = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&stopped.stderr);
-    assert!(!stopped.status.success(), "{stderr}");
-    assert!(
-        stderr.contains("finished episodes are saved in")
-            && stderr.contains("evaluate only the other"),
-        "{stderr}"
+    fails_saying(
+        &stopped,
+        &["finished episodes are saved in", "evaluate only the other"],
     );
     assert!(stopped.stdout.is_empty(), "nothing printed");
 
