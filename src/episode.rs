@@ -14,6 +14,13 @@ use crate::level_replay::LevelSampler;
 use crate::sampler::AcceptanceRule;
 use crate::seed::{splitmix64, training_scenario_seed};
 
+/// A step limit below the environment's own: an episode that reaches this many control steps
+/// ends as truncated. For Apps that need only an episode's first steps (the rollouts that label
+/// CoachNet's records run to its horizon `H`, not to the environment's limit); absent, the
+/// limit is [`EnvSpec::max_episode_steps`](crate::env::EnvSpec::max_episode_steps) alone.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EpisodeStepCap(pub u32);
+
 /// Settings of the generic pipeline, fixed for the App's lifetime.
 #[derive(Resource, Debug, Clone)]
 pub struct PipelineSettings {

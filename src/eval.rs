@@ -14,7 +14,9 @@ use crate::app::{add_agent, build_app};
 use crate::checkpoint::Checkpoint;
 use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
-use crate::episode::{EpisodeLog, FinishedEpisode, PipelineSettings, ScenarioSource};
+use crate::episode::{
+    EpisodeLog, EpisodeStepCap, FinishedEpisode, PipelineSettings, ScenarioSource,
+};
 use crate::error::{Error, Result};
 use crate::pipeline::plugin::CoachNetPlugin;
 use crate::sampler::AcceptanceRule;
@@ -163,6 +165,37 @@ pub fn evaluate_into(
         trace.finish()?;
     }
     Ok(())
+}
+
+/// The first `steps` control steps of one episode per seed under `agent`'s deterministic
+/// policy, on `n_envs` parallel instances: each episode ends at a termination or at `steps`
+/// (truncated), whichever comes first, so a failure within `steps` is `end == Terminated`.
+/// Returns the episodes sorted by seed; a seed listed twice runs twice.
+pub fn first_steps(
+    env: &EnvFactory,
+    mut agent: AgentState,
+    seeds: &[u64],
+    n_envs: usize,
+    physics: PhysicsSettings,
+    steps: u32,
+) -> Result<Vec<FinishedEpisode>> {
+    if seeds.is_empty() {
+        return Ok(Vec::new());
+    }
+    let n_envs = n_envs.clamp(1, seeds.len());
+    let pipeline = seed_list_pipeline(seeds, n_envs, 1, physics);
+    agent.mode = AgentMode::Evaluate;
+    agent.learner = None;
+    let mut max_steps = 0u64;
+    let mut app = build_app(env, pipeline, |app, spec| {
+        max_steps = u64::from(steps.min(spec.max_episode_steps));
+        app.insert_resource(EpisodeStepCap(steps));
+        add_agent(app, agent);
+        Ok(())
+    })?;
+    let mut finished = run_seed_list(&mut app, seeds.len(), n_envs, max_steps)?;
+    finished.sort_by_key(|e| e.seed);
+    Ok(finished)
 }
 
 /// Steps an App whose scenarios are an explicit list of `episodes` seeds until every episode

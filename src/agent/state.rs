@@ -265,6 +265,33 @@ impl AgentState {
             self.exploration.clear();
         }
     }
+
+    /// An evaluation copy of the acting policy for an App of `n_envs` instances: the same
+    /// weights and frozen observation statistics, no learner, and generators of its own, so
+    /// that running it changes nothing of this agent.
+    pub fn evaluation_copy(&self, n_envs: usize) -> AgentState {
+        AgentState {
+            shape: self.shape.clone(),
+            time_limit: self.time_limit,
+            init_log_std: self.init_log_std,
+            ppo: self.ppo.clone(),
+            mode: AgentMode::Evaluate,
+            learner: None,
+            acting: self.acting.clone(),
+            acting_device: self.acting_device.clone(),
+            obs_stats: self.obs_stats.clone(),
+            reward_scaler: RewardScaler::new(n_envs, self.ppo.gamma),
+            action_rng: self.action_rng.clone(),
+            exploration: ExplorationMatrices::new(n_envs),
+            gsde_resample_every: self.gsde_resample_every,
+            update_rng: self.update_rng.clone(),
+            rollout: Rollout::new(n_envs),
+            pending: vec![Vec::new(); n_envs],
+            updates: self.updates,
+            total_steps: self.total_steps,
+            committed: 0,
+        }
+    }
 }
 
 /// The agent as a resource. Burn modules are `Send` but not `Sync`; the cell gives exclusive

@@ -1,5 +1,7 @@
 //! CoachNet's part of a resume point, outside its checkpoint: whether it is collecting, when it
-//! is next fine-tuned, its time so far, and every running episode's trace.
+//! is next fine-tuned, its time and label steps so far, and every running episode's trace.
+//! Records waiting for a label from the mean action are never part of it: the driver labels
+//! them after every control step, before a point can be written.
 
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -16,6 +18,9 @@ struct CoachPoint {
     finetune_due: Option<u64>,
     score_seconds: f64,
     finetune_seconds: f64,
+    /// Absent in points written before labels from the mean action existed: none were run.
+    #[serde(default)]
+    label_steps: u64,
 }
 
 /// CoachNet's [`ResumePart`].
@@ -36,6 +41,7 @@ fn save(world: &mut World) -> Result<Entries> {
         finetune_due: world.resource::<FinetuneClock>().0,
         score_seconds: log.score_seconds,
         finetune_seconds: log.finetune_seconds,
+        label_steps: log.label_steps,
     };
     Ok(vec![entry("coach", &point)?])
 }
@@ -50,6 +56,7 @@ fn restore(world: &mut World, point: &PointMap) -> Result<()> {
     let mut log = world.resource_mut::<CoachLog>();
     log.score_seconds = coach.score_seconds;
     log.finetune_seconds = coach.finetune_seconds;
+    log.label_steps = coach.label_steps;
     Ok(())
 }
 

@@ -5,7 +5,7 @@ use bevy::platform::cell::SyncCell;
 use bevy::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::coach::dataset::EpisodeRecorder;
+use crate::coach::dataset::{EpisodeRecord, EpisodeRecorder};
 use crate::coach::predictor::{Coach, CoachTrainStats};
 use crate::config::CoachKind;
 use crate::episode::StepCounters;
@@ -82,6 +82,12 @@ impl FinetuneSchedule {
 #[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FinetuneClock(pub Option<u64>);
 
+/// Finished episodes' records waiting for the label of a rollout under the mean action
+/// (`coach.label_action = "mean"`): present only then. The Record stage queues them here in
+/// place of the store; the driver labels them after the control step and stores them, in order.
+#[derive(Resource, Debug, Default)]
+pub struct PendingLabels(pub Vec<EpisodeRecord>);
+
 /// Per-instance trace of the current episode.
 #[derive(Component, Debug, Clone, Default)]
 pub struct CoachTrace(pub EpisodeRecorder);
@@ -99,6 +105,9 @@ pub struct CoachLog {
     pub score_seconds: f64,
     /// Wall seconds spent fine-tuning, over the whole run.
     pub finetune_seconds: f64,
+    /// Control steps simulated, over the whole run, by the rollouts that labelled records from
+    /// the mean action: simulation apart from the budget, which no learner sees.
+    pub label_steps: u64,
 }
 
 /// The agent's age as CoachNet's phi.

@@ -5,7 +5,8 @@ use bevy::prelude::*;
 
 use crate::agent::state::{LearnerFault, PolicyStep};
 use crate::coach_ecs::state::{
-    CoachLog, CoachResource, CoachSettings, CoachTrace, FinetuneClock, ScoreSource, phi,
+    CoachLog, CoachResource, CoachSettings, CoachTrace, FinetuneClock, PendingLabels, ScoreSource,
+    phi,
 };
 use crate::env::{EnvInstance, ResetRequest};
 use crate::episode::{Episode, EpisodeEnd, PipelineSettings, StepCounters, is_running};
@@ -81,11 +82,13 @@ pub fn score_prefixes(
 }
 
 /// Record stage: finished episodes (terminated or truncated) become dataset records while
-/// collecting; rejected and non-finite episodes leave nothing.
+/// collecting, or wait in [`PendingLabels`] for a label from the mean action where it is
+/// present; rejected and non-finite episodes leave nothing.
 pub fn store_episodes(
     mut coach: ResMut<CoachResource>,
     settings: Res<CoachSettings>,
     mut log: ResMut<CoachLog>,
+    mut pending: Option<ResMut<PendingLabels>>,
     mut instances: Query<(&Episode, &mut CoachTrace)>,
 ) {
     let coach = coach.coach();
@@ -99,8 +102,13 @@ pub fn store_episodes(
             let mut record =
                 recorder.finish(end == EpisodeEnd::Terminated, episode.step as usize, h, s);
             record.seed = episode.seed;
-            coach.add_record(record);
-            log.stored += 1;
+            match pending.as_deref_mut() {
+                Some(pending) => pending.0.push(record),
+                None => {
+                    coach.add_record(record);
+                    log.stored += 1;
+                }
+            }
         }
     }
 }

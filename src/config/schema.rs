@@ -111,6 +111,36 @@ pub struct CoachConfig {
     /// Checkpoints written before the key existed read it as 1.
     #[serde(default = "one_member")]
     pub ensemble: usize,
+    /// Which rollout labels a stored episode failed or not. `sampled`: the training episode
+    /// itself, under the sampled actions it was collected with (the paper's label). `mean`: the
+    /// same scenario run again for `H` steps by the policy's mean action, as the held-out test
+    /// acts, so that CoachNet predicts the failure that the test counts; its steps are simulated
+    /// apart and never reach the learner. The stored states are the training episode's either
+    /// way, since those are the prefixes CoachNet scores. Checkpoints written before the key
+    /// existed read it as `sampled`.
+    #[serde(default)]
+    pub label_action: LabelAction,
+}
+
+/// Which actions the rollout that labels a CoachNet record takes (`coach.label_action`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LabelAction {
+    /// The training episode's own sampled actions.
+    #[default]
+    Sampled,
+    /// The policy's mean action, on a rerun of the episode's scenario.
+    Mean,
+}
+
+impl LabelAction {
+    /// The config and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            LabelAction::Sampled => "sampled",
+            LabelAction::Mean => "mean",
+        }
+    }
 }
 
 /// `coach.age_bins` where a stored config predates it: the failure share over the whole batch.
@@ -429,6 +459,7 @@ impl Default for Config {
                 max_failure_share: 0.7,
                 age_bins: 1,
                 ensemble: 1,
+                label_action: LabelAction::Sampled,
             },
             experiment: ExperimentConfig {
                 stage1_max_steps: 1_000_000,

@@ -133,6 +133,7 @@ mod tests {
             "experiment.stage1_max_steps=40960",
             "coach.horizon=40",
             "sampler.prefix_len=4",
+            "coach.label_action=\"mean\"",
             "experiment.coach_eval_episodes=12",
         ] {
             assert_ne!(inputs(&[changed]), stage1_inputs(&base), "{changed}");

@@ -7,8 +7,8 @@ use crate::env::{
     RewardTerms, StepOutcome,
 };
 use crate::episode::{
-    ActionTape, Episode, EpisodeEnd, EpisodeLog, FinishedEpisode, PipelineSettings, Sampler,
-    ScenarioSource, ScenarioStrata, StepCounters, is_running,
+    ActionTape, Episode, EpisodeEnd, EpisodeLog, EpisodeStepCap, FinishedEpisode, PipelineSettings,
+    Sampler, ScenarioSource, ScenarioStrata, StepCounters, is_running,
 };
 use crate::physics::worlds::spawn_worlds;
 
@@ -63,10 +63,12 @@ pub fn advance_episodes(
     spec: Res<EnvSpec>,
     settings: Res<PipelineSettings>,
     rule: Res<Sampler>,
+    cap: Option<Res<EpisodeStepCap>>,
     mut counters: ResMut<StepCounters>,
     mut instances: Query<(&mut Episode, &ResetRequest, &StepOutcome)>,
 ) {
     let holds = rule.waits_for_outcome();
+    let step_limit = cap.map_or(spec.max_episode_steps, |c| c.0.min(spec.max_episode_steps));
     for (mut episode, reset, outcome) in &mut instances {
         if !is_running(&episode, reset) {
             continue;
@@ -87,7 +89,7 @@ pub fn advance_episodes(
         episode.episode_return += outcome.reward as f64;
         if outcome.terminated {
             episode.end = Some(EpisodeEnd::Terminated);
-        } else if episode.step >= spec.max_episode_steps {
+        } else if episode.step >= step_limit {
             episode.end = Some(EpisodeEnd::Truncated);
         }
     }

@@ -4,7 +4,7 @@ use serde_json::Value;
 
 use crate::coach::metrics::{CalibrationBin, WithinVersion};
 use crate::coach_eval::calibration_markdown;
-use crate::config::{Arm, Config};
+use crate::config::{Arm, Config, LabelAction};
 use crate::report::analysis::Analysis;
 use crate::report::figures::arm_label;
 use crate::report::intervals::{
@@ -58,7 +58,7 @@ pub(super) fn report_markdown(
     }
     md.push_str(&format!(
         "Training seeds: {}. Stage 1 trains PPO until the mean training return reaches {} and then \
-         collects for CoachNet {} (horizon H = {}, prefix l = {}); both predictors are \
+         collects for CoachNet {} (horizon H = {}, prefix l = {}; {}); both predictors are \
          trained on them. From that same checkpoint, every arm runs stage 2 for {} environment \
          steps (rejected prefixes count against its budget), evaluated every {} steps on {} \
          held-out seeds with the deterministic policy. Scenarios: {}. The arms: {}.\n\n",
@@ -79,6 +79,15 @@ pub(super) fn report_markdown(
         },
         config.coach.horizon,
         config.sampler.prefix_len,
+        match config.coach.label_action {
+            LabelAction::Sampled =>
+                "an episode fails if it terminates within H steps under the \
+                                     sampled actions it was collected with",
+            LabelAction::Mean =>
+                "an episode is labelled by its scenario run again for H steps \
+                                  under the policy's mean action, as the test acts: failed if that \
+                                  run terminates",
+        },
         config.experiment.stage2_steps,
         config.experiment.checkpoint_every,
         eval_episodes,

@@ -11,6 +11,7 @@
 
 pub mod checkpoints;
 pub mod episode_log;
+pub mod mean_labels;
 pub mod metrics;
 pub mod resume;
 pub mod run;

@@ -16,8 +16,8 @@ use crate::agent::state::{Agent, AgentMode, AgentState, LearnerFault, UpdateLog,
 use crate::app::{add_agent, add_coach, build_app};
 use crate::checkpoint::{self, Checkpoint, CoachContent};
 use crate::coach::predictor::Coach;
-use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, ScoreSource};
-use crate::config::{CoachKind, Config, SamplerRule};
+use crate::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, PendingLabels, ScoreSource};
+use crate::config::{CoachKind, Config, LabelAction, SamplerRule};
 use crate::cpu_time::process_cpu_time;
 use crate::env::{EnvSpec, PhysicsSettings};
 use crate::envs::factory::EnvFactory;
@@ -38,6 +38,7 @@ use crate::telemetry::plugin::TelemetryPlugin;
 use crate::telemetry::stream::TelemetrySink;
 use crate::train::checkpoints::{Evaluator, final_checkpoint, save_checkpoint};
 use crate::train::episode_log::{EPISODES_FILE, EpisodeFile, EpisodeRecord};
+use crate::train::mean_labels;
 use crate::train::metrics::{EpisodeWindow, MetricsFile, mean, metrics_line};
 use crate::train::resume::{self, DriverPoint, ResumePoint};
 use crate::train::summary::Summary;
@@ -381,6 +382,9 @@ impl<'a> Session<'a> {
             };
             add_agent(app, agent);
             if let Some(setup) = coach {
+                if config.coach.label_action == LabelAction::Mean {
+                    app.init_resource::<PendingLabels>();
+                }
                 add_coach(
                     app,
                     setup.coach,
@@ -603,6 +607,12 @@ impl<'a> Session<'a> {
     /// of the updates that ran, and a periodic checkpoint.
     fn step(&mut self, state: &mut LoopState) -> Result<Flow> {
         self.app.update();
+        // Before anything reads the store or writes a point: none waits past its step.
+        mean_labels::label_pending(
+            &mut self.app,
+            self.env,
+            PhysicsSettings::from_config(&self.config.physics),
+        )?;
         let world = self.app.world_mut();
         let env_steps = world.resource::<StepCounters>().env_steps_total;
         let finished = std::mem::take(&mut world.resource_mut::<EpisodeLog>().finished);
@@ -768,11 +778,13 @@ impl<'a> Session<'a> {
             .and_then(|e| e.report_at(counters.env_steps_total, config.eval.episodes));
         let updates = self.app.world_mut().resource_mut::<Agent>().state().updates;
         let stage_seconds = self.app.world().resource::<StageClock>().seconds();
-        let (coach_score_seconds, coach_finetune_seconds) = self
+        let (coach_score_seconds, coach_finetune_seconds, coach_label_steps) = self
             .app
             .world()
             .get_resource::<CoachLog>()
-            .map_or((0.0, 0.0), |l| (l.score_seconds, l.finetune_seconds));
+            .map_or((0.0, 0.0, 0), |l| {
+                (l.score_seconds, l.finetune_seconds, l.label_steps)
+            });
         drop(self.app);
 
         let eval = match evaluated {
@@ -797,6 +809,7 @@ impl<'a> Session<'a> {
             episodes_rejected: counters.episodes_rejected,
             verdicts: counters.verdicts,
             env_steps_unbudgeted: counters.env_steps_unbudgeted,
+            coach_label_steps,
             updates,
             wall_seconds,
             cpu_seconds: stepped.cpu_seconds,

@@ -34,6 +34,11 @@ pub struct Summary {
     /// rule). What the oracle's knowledge cost in simulation.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub env_steps_unbudgeted: u64,
+    /// Steps simulated beyond `env_steps_total` by the mean-action rollouts that labelled
+    /// CoachNet's records (`coach.label_action = "mean"`; 0, and left out, otherwise): what the
+    /// test's label cost in simulation. No learner sees them.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub coach_label_steps: u64,
     /// PPO updates.
     pub updates: u64,
     /// Wall-clock seconds of the training loop (periodic checkpoint writing and evaluation

@@ -10,6 +10,7 @@ mod experiment;
 mod headroom;
 mod hostile;
 mod jobs;
+mod labels;
 mod locomotion;
 mod pipeline;
 mod scenario;
