@@ -243,14 +243,14 @@ pub fn check_strata(env: &EnvFactory, config: &Config) -> Result<()> {
     match env.hard_scenarios_among(config.seed, STRATA_PROBES) {
         None => Err(Error::InvalidConfig(format!(
             "{rule} draws the hard stratum of scenarios at sampler.hard_share, but the \
-             scenarios of `{}` have no strata (turn on a family that declares a hard case, \
-             such as scenario.terrain)",
+             scenarios of `{}` have no strata (turn on a family that declares a hard case: \
+             scenario.terrain or scenario.init)",
             env.name()
         ))),
         Some(hard) if hard == 0 || hard == STRATA_PROBES => Err(Error::InvalidConfig(format!(
             "{rule} needs both strata, but {hard} of {STRATA_PROBES} training scenarios are \
-             hard (set the family's hard share, such as scenario.terrain.hard_share, inside \
-             (0, 1))"
+             hard (set the family's hard share, scenario.terrain.hard_share or \
+             scenario.init.hard_share, inside (0, 1))"
         ))),
         Some(_) => Ok(()),
     }

@@ -62,6 +62,7 @@ impl Locomotion {
         ScenarioRecord {
             seed,
             joint_offsets: pose,
+            stratum: scenario_stratum(&self.scenario, &Scenario::new(seed)),
             draw: draw_scenario(&self.scenario, &scenario),
         }
     }

@@ -200,15 +200,50 @@ pub struct ScenarioDraw {
     pub dynamics: DynamicsScales,
 }
 
-/// The stratum of a scenario: hard or easy by its terrain's draw, for the one family that
-/// declares strata; `None` while the terrain family is off.
+/// The stratum of a scenario: hard or easy by its terrain's draw where the terrain family is
+/// on, else by its initial torso velocity where the init family is on ([`init_stratum`]);
+/// `None` while neither is.
 pub fn scenario_stratum(config: &ScenarioConfig, scenario: &Scenario) -> Option<Stratum> {
-    config.terrain.enabled.then(|| {
-        if draw_terrain(&config.terrain, scenario).hard {
+    if config.terrain.enabled {
+        Some(if draw_terrain(&config.terrain, scenario).hard {
             Stratum::Hard
         } else {
             Stratum::Easy
-        }
+        })
+    } else if config.init.enabled {
+        init_stratum(&config.init, draw_torso_velocity(&config.init, scenario))
+    } else {
+        None
+    }
+}
+
+/// The threshold of [`init_stratum`]: `(1 - hard_share)^(1/k)` for the `k` velocity components
+/// with a positive half-width (1 where there are none).
+pub fn init_hard_threshold(config: &InitConfig) -> f64 {
+    let k = config.torso_velocity.iter().filter(|&&h| h > 0.0).count();
+    if k == 0 {
+        return 1.0;
+    }
+    (1.0 - config.hard_share).powf(1.0 / k as f64)
+}
+
+/// The init family's stratum of a drawn torso velocity: hard when its largest component over
+/// that component's half-width, `max_i |v_i| / h_i`, exceeds [`init_hard_threshold`]. Each
+/// `|v_i| / h_i` is uniform on [0, 1] and independent of the others, so the largest of `k` stays
+/// below `t` with probability `t^k`: exactly `hard_share` of the scenarios are hard, those
+/// furthest from rest along some component. `None` where no component varies.
+pub fn init_stratum(config: &InitConfig, velocity: [f32; 3]) -> Option<Stratum> {
+    let largest = config
+        .torso_velocity
+        .iter()
+        .zip(velocity)
+        .filter(|(h, _)| **h > 0.0)
+        .map(|(h, v)| (v.abs() / h) as f64)
+        .reduce(f64::max)?;
+    Some(if largest > init_hard_threshold(config) {
+        Stratum::Hard
+    } else {
+        Stratum::Easy
     })
 }
 
@@ -248,6 +283,9 @@ pub struct ScenarioRecord {
     /// Each actuated joint's initial position, rad, in the robot description's actuator order
     /// (uniform in +/- the reset spread, clipped to the joint's range).
     pub joint_offsets: Vec<f32>,
+    /// Its stratum, where a family declares strata (see [`scenario_stratum`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stratum: Option<Stratum>,
     /// What the families drew.
     #[serde(flatten)]
     pub draw: ScenarioDraw,
@@ -374,12 +412,61 @@ mod tests {
         assert!((0.43..=0.57).contains(&share), "{share}");
     }
 
+    /// By hand: with three varying components and a hard share of 0.25 the threshold is
+    /// 0.75^(1/3) = 0.908560; with two (the vertical one fixed) 0.75^(1/2) = 0.866025.
+    #[test]
+    fn the_init_strata_by_hand() {
+        let mut init = InitConfig {
+            enabled: true,
+            joint_spread: 0.2,
+            torso_velocity: [0.5, 0.2, 0.5],
+            hard_share: 0.25,
+        };
+        assert!((init_hard_threshold(&init) - 0.908560).abs() < 1e-6);
+        // 0.46 / 0.5 = 0.92 on the forward component alone.
+        assert_eq!(init_stratum(&init, [0.46, 0.0, 0.0]), Some(Stratum::Hard));
+        // 0.9 of every half-width: near the corner, still inside.
+        assert_eq!(
+            init_stratum(&init, [-0.45, 0.18, 0.45]),
+            Some(Stratum::Easy)
+        );
+        // -0.19 / 0.2 = 0.95 on the vertical one.
+        assert_eq!(init_stratum(&init, [0.0, -0.19, 0.1]), Some(Stratum::Hard));
+        init.torso_velocity = [0.5, 0.0, 0.5];
+        assert!((init_hard_threshold(&init) - 0.866025).abs() < 1e-6);
+        assert_eq!(init_stratum(&init, [0.44, 0.7, 0.0]), Some(Stratum::Hard));
+        assert_eq!(init_stratum(&init, [0.43, 0.7, 0.0]), Some(Stratum::Easy));
+        init.torso_velocity = [0.0; 3];
+        assert_eq!(init_stratum(&init, [0.0; 3]), None);
+    }
+
+    /// Over many seeds the hard stratum holds its share, and the strata follow the draws that
+    /// the reset uses.
+    #[test]
+    fn the_init_strata_hold_their_share() {
+        let mut config = ScenarioConfig::default();
+        config.init.enabled = true;
+        config.init.torso_velocity = [0.5, 0.2, 0.5];
+        for share in [0.1, 0.25, 0.5] {
+            config.init.hard_share = share;
+            let n = 20_000;
+            let hard = (0..n)
+                .filter(|&seed| {
+                    scenario_stratum(&config, &Scenario::new(seed)) == Some(Stratum::Hard)
+                })
+                .count();
+            let observed = hard as f64 / n as f64;
+            assert!((observed - share).abs() < 0.015, "{share}: {observed}");
+        }
+    }
+
     #[test]
     fn init_and_dynamics_draws_stay_in_their_ranges() {
         let init = InitConfig {
             enabled: true,
             joint_spread: 0.3,
             torso_velocity: [0.5, 0.0, 1.0],
+            hard_share: 0.25,
         };
         let dynamics = DynamicsConfig {
             enabled: true,

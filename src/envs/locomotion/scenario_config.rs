@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::ranges::{float_range, int_range, out_of_range};
 use crate::config::{Config, WorldLayout};
 use crate::env::ScenarioFamilies;
+use crate::envs::locomotion::scenario::init_hard_threshold;
 use crate::error::Result;
 
 /// Which families vary from scenario to scenario, and how.
@@ -76,8 +77,18 @@ impl ScenarioConfig {
             let [vx, vz, w] = i.torso_velocity;
             parts.push(format!(
                 "a wider initial state (joints ±{} rad, torso ±{vx} m/s forward, ±{vz} m/s up, \
-                 ±{w} rad/s pitch)",
-                i.joint_spread
+                 ±{w} rad/s pitch{})",
+                i.joint_spread,
+                if t.enabled {
+                    String::new()
+                } else {
+                    format!(
+                        "; hard: the outer {} of the torso velocities, its largest component \
+                         over its half-width above {:.3}",
+                        i.hard_share,
+                        init_hard_threshold(i)
+                    )
+                }
             ));
         }
         let d = &self.dynamics;
@@ -162,6 +173,7 @@ impl ScenarioConfig {
                 ));
             }
         }
+        float_range("scenario.init.hard_share", i.hard_share, 0.0, 1.0)?;
         let d = &self.dynamics;
         range_within("scenario.dynamics.mass_scale", d.mass_scale, 0.05, 20.0)?;
         range_within(
@@ -282,6 +294,11 @@ pub struct InitConfig {
     pub joint_spread: f32,
     /// Half-widths of the torso's initial forward, vertical and pitch velocity (m/s, m/s, rad/s).
     pub torso_velocity: [f32; 3],
+    /// The family's strata: a scenario is hard when its torso velocity lies in this outer share
+    /// of its distribution (see [`init_stratum`](crate::envs::locomotion::scenario::init_stratum)),
+    /// 0..1. It changes no draw; it names the scenarios furthest from rest, for the arms that
+    /// draw by stratum and the report's figures per stratum.
+    pub hard_share: f64,
 }
 
 impl Default for InitConfig {
@@ -290,6 +307,7 @@ impl Default for InitConfig {
             enabled: false,
             joint_spread: 0.3,
             torso_velocity: [0.5, 0.3, 0.5],
+            hard_share: 0.25,
         }
     }
 }
