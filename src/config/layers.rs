@@ -35,6 +35,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../../assets/experiments/hopper-terrain.toml"),
     ),
     (
+        "hopper-ledge",
+        include_str!("../../assets/experiments/hopper-ledge.toml"),
+    ),
+    (
         "hopper-init",
         include_str!("../../assets/experiments/hopper-init.toml"),
     ),
