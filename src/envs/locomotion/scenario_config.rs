@@ -406,7 +406,11 @@ mod tests {
             config.describe(),
             "pushes (1 per episode at steps 20-200, 5-15 N·s, within ±0.3 rad of the \
              horizontal); a wider initial state (joints ±0.2 rad, torso ±0.5 m/s forward, \
-             ±0.2 m/s up, ±0.5 rad/s pitch)"
+             ±0.2 m/s up, ±0.5 rad/s pitch; hard: the outer 0.25 of the torso velocities, its \
+             largest component over its half-width above 0.909)"
         );
+        // With terrain on, terrain's strata are the ones used, and the init family names none.
+        config.terrain.enabled = true;
+        assert!(config.describe().ends_with("±0.5 rad/s pitch)"));
     }
 }
