@@ -217,18 +217,8 @@ pub fn scenario_stratum(config: &ScenarioConfig, scenario: &Scenario) -> Option<
     }
 }
 
-/// The threshold of [`init_stratum`]: `(1 - hard_share)^(1/k)` for the `k` velocity components
-/// with a positive half-width (1 where there are none).
-pub fn init_hard_threshold(config: &InitConfig) -> f64 {
-    let k = config.torso_velocity.iter().filter(|&&h| h > 0.0).count();
-    if k == 0 {
-        return 1.0;
-    }
-    (1.0 - config.hard_share).powf(1.0 / k as f64)
-}
-
 /// The init family's stratum of a drawn torso velocity: hard when its largest component over
-/// that component's half-width, `max_i |v_i| / h_i`, exceeds [`init_hard_threshold`]. Each
+/// that component's half-width, `max_i |v_i| / h_i`, exceeds [`InitConfig::hard_threshold`]. Each
 /// `|v_i| / h_i` is uniform on [0, 1] and independent of the others, so the largest of `k` stays
 /// below `t` with probability `t^k`: exactly `hard_share` of the scenarios are hard, those
 /// furthest from rest along some component. `None` where no component varies.
@@ -240,7 +230,7 @@ pub fn init_stratum(config: &InitConfig, velocity: [f32; 3]) -> Option<Stratum> 
         .filter(|(h, _)| **h > 0.0)
         .map(|(h, v)| (v.abs() / h) as f64)
         .reduce(f64::max)?;
-    Some(if largest > init_hard_threshold(config) {
+    Some(if largest > config.hard_threshold() {
         Stratum::Hard
     } else {
         Stratum::Easy
@@ -422,7 +412,7 @@ mod tests {
             torso_velocity: [0.5, 0.2, 0.5],
             hard_share: 0.25,
         };
-        assert!((init_hard_threshold(&init) - 0.908560).abs() < 1e-6);
+        assert!((init.hard_threshold() - 0.908560).abs() < 1e-6);
         // 0.46 / 0.5 = 0.92 on the forward component alone.
         assert_eq!(init_stratum(&init, [0.46, 0.0, 0.0]), Some(Stratum::Hard));
         // 0.9 of every half-width: near the corner, still inside.
@@ -433,7 +423,7 @@ mod tests {
         // -0.19 / 0.2 = 0.95 on the vertical one.
         assert_eq!(init_stratum(&init, [0.0, -0.19, 0.1]), Some(Stratum::Hard));
         init.torso_velocity = [0.5, 0.0, 0.5];
-        assert!((init_hard_threshold(&init) - 0.866025).abs() < 1e-6);
+        assert!((init.hard_threshold() - 0.866025).abs() < 1e-6);
         assert_eq!(init_stratum(&init, [0.44, 0.7, 0.0]), Some(Stratum::Hard));
         assert_eq!(init_stratum(&init, [0.43, 0.7, 0.0]), Some(Stratum::Easy));
         init.torso_velocity = [0.0; 3];

@@ -11,7 +11,6 @@ use serde::{Deserialize, Serialize};
 use crate::config::ranges::{float_range, int_range, out_of_range};
 use crate::config::{Config, WorldLayout};
 use crate::env::ScenarioFamilies;
-use crate::envs::locomotion::scenario::init_hard_threshold;
 use crate::error::Result;
 
 /// Which families vary from scenario to scenario, and how.
@@ -86,7 +85,7 @@ impl ScenarioConfig {
                         "; hard: the outer {} of the torso velocities, its largest component \
                          over its half-width above {:.3}",
                         i.hard_share,
-                        init_hard_threshold(i)
+                        i.hard_threshold()
                     )
                 }
             ));
@@ -299,6 +298,20 @@ pub struct InitConfig {
     /// 0..1. It changes no draw; it names the scenarios furthest from rest, for the arms that
     /// draw by stratum and the report's figures per stratum.
     pub hard_share: f64,
+}
+
+impl InitConfig {
+    /// The threshold of the family's strata: `(1 - hard_share)^(1/k)` for the `k` velocity
+    /// components with a positive half-width (1 where there are none); a scenario whose largest
+    /// `|v_i| / h_i` exceeds it is hard
+    /// ([`init_stratum`](crate::envs::locomotion::scenario::init_stratum)).
+    pub fn hard_threshold(&self) -> f64 {
+        let k = self.torso_velocity.iter().filter(|&&h| h > 0.0).count();
+        if k == 0 {
+            return 1.0;
+        }
+        (1.0 - self.hard_share).powf(1.0 / k as f64)
+    }
 }
 
 impl Default for InitConfig {
