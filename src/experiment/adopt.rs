@@ -11,6 +11,7 @@ use serde_json::Value;
 use std::path::Path;
 
 use crate::config::{Config, MuScheduleKind};
+use crate::envs::factory::EnvFactory;
 use crate::error::{Error, Result};
 use crate::experiment::jobs::{JobRecord, stage1_config};
 use crate::experiment::plan::{Plan, done_marker, is_done, seed_dir, stage1_id};
@@ -46,7 +47,17 @@ pub fn stage1_inputs(config: &Config) -> Config {
 /// same stage-1 inputs as `config`, and marks those jobs done. Seeds that `from` does not hold
 /// (or has not finished) are left to run here; a seed whose stage 1 ran with other inputs is
 /// refused with the first key that differs. Returns the seeds taken.
-pub fn adopt_stage1(from: &Path, out: &Path, config: &Config, plan: &Plan) -> Result<Vec<u64>> {
+///
+/// Both configs' `[scenario]` sections are compared as `env` reads them, every default written
+/// out, so that a key added to a family since the other experiment ran (and absent from its
+/// `config.toml`) compares at its default.
+pub fn adopt_stage1(
+    from: &Path,
+    out: &Path,
+    config: &Config,
+    plan: &Plan,
+    env: &EnvFactory,
+) -> Result<Vec<u64>> {
     let mut adopted = Vec::new();
     for &seed in &plan.seeds {
         let id = stage1_id(seed);
@@ -54,11 +65,13 @@ pub fn adopt_stage1(from: &Path, out: &Path, config: &Config, plan: &Plan) -> Re
             continue;
         }
         let theirs_dir = seed_dir(from, seed);
-        let theirs = Config::load(&theirs_dir.join("stage1").join("config.toml"))?;
+        let mut theirs = Config::load(&theirs_dir.join("stage1").join("config.toml"))?;
+        theirs.scenario = env.configure(&theirs)?.1;
         let as_json = |c: &Config| -> Value {
             serde_json::to_value(stage1_inputs(c)).expect("a config serialises")
         };
-        let ours = stage1_config(config, seed);
+        let mut ours = stage1_config(config, seed);
+        ours.scenario = env.configure(&ours)?.1;
         if let Some(key) = first_difference(&as_json(&ours), &as_json(&theirs)) {
             return Err(Error::InvalidConfig(format!(
                 "--stage1-from {}: seed {seed}'s stage 1 ran with another `{key}` than this \
@@ -109,6 +122,71 @@ fn copy_tree(from: &Path, to: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::plan::seed_dir;
+
+    /// A finished stage 1 of seed 1 in `from`, run with `config`'s stage 1 written out with
+    /// `edit` applied to its TOML.
+    fn finished_stage1(from: &Path, config: &Config, edit: impl Fn(&mut toml::Table)) {
+        let dir = seed_dir(from, 1);
+        std::fs::create_dir_all(dir.join("stage1")).unwrap();
+        let mut table: toml::Table =
+            toml::from_str(&toml::to_string(&stage1_config(config, 1)).unwrap()).unwrap();
+        edit(&mut table);
+        std::fs::write(
+            dir.join("stage1/config.toml"),
+            toml::to_string(&table).unwrap(),
+        )
+        .unwrap();
+        for file in ["coach_eval.json", "coach_eval.md"] {
+            std::fs::write(dir.join(file), "{}").unwrap();
+        }
+        std::fs::create_dir_all(from.join("jobs")).unwrap();
+        std::fs::write(done_marker(from, &stage1_id(1)), "{}").unwrap();
+    }
+
+    fn scenario_family<'a>(table: &'a mut toml::Table, family: &str) -> &'a mut toml::Table {
+        table["scenario"][family].as_table_mut().unwrap()
+    }
+
+    /// A stage 1 whose `config.toml` predates a family key (here the init family's
+    /// `hard_share`) is taken, the key compared at its default; a family key that differs is
+    /// refused by its dotted name.
+    #[test]
+    fn a_family_key_newer_than_the_other_experiment_compares_at_its_default() {
+        let mut config = Config::resolve("hopper-terrain-quick", &[]).unwrap();
+        let (env, section, _) = crate::registry::builtin("hopper")
+            .unwrap()
+            .configure(&config)
+            .unwrap();
+        // As a run directory's `config.toml` holds it: every family key written out.
+        config.scenario = section;
+        let plan = Plan {
+            seeds: vec![1],
+            arms: Vec::new(),
+            jobs: Vec::new(),
+        };
+        let root = tempfile::tempdir().unwrap();
+        let (from, out) = (root.path().join("from"), root.path().join("out"));
+        finished_stage1(&from, &config, |t| {
+            scenario_family(t, "init").remove("hard_share").unwrap();
+        });
+        std::fs::create_dir_all(out.join("jobs")).unwrap();
+        assert_eq!(
+            adopt_stage1(&from, &out, &config, &plan, &env).unwrap(),
+            vec![1]
+        );
+        assert!(is_done(&out, &stage1_id(1)));
+
+        let (from, out) = (root.path().join("from2"), root.path().join("out2"));
+        finished_stage1(&from, &config, |t| {
+            scenario_family(t, "terrain").insert("blocks".into(), toml::Value::Integer(5));
+        });
+        std::fs::create_dir_all(out.join("jobs")).unwrap();
+        let refused = adopt_stage1(&from, &out, &config, &plan, &env)
+            .unwrap_err()
+            .to_string();
+        assert!(refused.contains("`scenario.terrain.blocks`"), "{refused}");
+    }
 
     /// The keep rule, the arms and stage 2's settings do not change stage 1's inputs; the
     /// stage-1 budget, CoachNet's horizon and the prefix length do.

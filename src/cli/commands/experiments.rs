@@ -65,7 +65,7 @@ pub(crate) fn run_experiment(registry: &EnvRegistry, args: ExperimentArgs) -> Re
         );
     }
     if let Some(from) = &args.stage1_from {
-        let adopted = experiment::adopt_stage1(from, &out, &config, &plan)
+        let adopted = experiment::adopt_stage1(from, &out, &config, &plan, &env)
             .with_context(|| format!("experiment into {}", out.display()))?;
         eprintln!(
             "took the finished stage 1 of seeds {adopted:?} from {}",
