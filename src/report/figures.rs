@@ -66,6 +66,12 @@ fn interval_curve(
     }
 }
 
+/// Whether `arm` has curves in `sampler.svg` (an acceptance rate): the arms that reject after
+/// the prefix. Without one of them the plot is not written, and the report does not show it.
+pub(super) fn has_sampler_curves(arm: Arm) -> bool {
+    matches!(arm, Arm::Adv | Arm::Random | Arm::Learnability)
+}
+
 /// Writes `test_failures.svg`, `test_return.svg`, `failure_profile.svg` (when an arm has a
 /// profile), `training_return.svg` and `sampler.svg` into `dir`.
 pub(super) fn write_figures(dir: &Path, eval_episodes: usize, analysis: &Analysis) -> Result<()> {
@@ -149,7 +155,7 @@ pub(super) fn write_figures(dir: &Path, eval_episodes: usize, analysis: &Analysi
     )?;
     let mut sampler_curves: Vec<Curve> = arms
         .iter()
-        .filter(|a| matches!(a.arm, Arm::Adv | Arm::Random | Arm::Learnability))
+        .filter(|a| has_sampler_curves(a.arm))
         .map(|a| {
             curve(
                 &format!("acceptance, {}", arm_label(a.arm)),

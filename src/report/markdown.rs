@@ -6,7 +6,7 @@ use crate::coach::metrics::{CalibrationBin, WithinVersion};
 use crate::coach_eval::calibration_markdown;
 use crate::config::{Arm, Config, LabelAction};
 use crate::report::analysis::Analysis;
-use crate::report::figures::arm_label;
+use crate::report::figures::{arm_label, has_sampler_curves};
 use crate::report::intervals::{
     BOOTSTRAP_REPS, CONFIDENCE, CheckpointIntervals, Stage2Progress, cell as interval_cell,
     figure_cell as fmt,
@@ -44,6 +44,7 @@ pub(super) fn report_markdown(
         ..
     } = analysis;
     let env_name = analysis.env_name();
+    let sampler_plot = arms.iter().any(|a| has_sampler_curves(a.arm));
     let eval_episodes = config.experiment.eval_episodes;
     // report.md
     let mut md = String::new();
@@ -108,8 +109,7 @@ pub(super) fn report_markdown(
          - **Training return** (`training_return.svg`): the mean return of the accepted \
          training episodes, the band the range over seeds. Arms that reject keep the hard ones, \
          so theirs is expected to be lower.\n\
-         - **Sampler** (`sampler.svg`): the acceptance rates of the arms that reject, ADV's `mu` \
-         and its mean predicted failure probability of scored prefixes.\n\
+         {}\
          - **Failure profile** (`failure_profile.svg`, rliable's performance profile read for \
          failures): at the last checkpoint, the share of training seeds whose agent failed on at \
          most τ of its held-out episodes, for every τ; higher is better. A curve above another \
@@ -130,9 +130,19 @@ pub(super) fn report_markdown(
          H and on those that did not (the paper's Table 1), plus ROC AUC and Brier score, pooled \
          over the agent versions of each seed and within each version; then calibration.\n\n",
         100.0 * CONFIDENCE,
-        BOOTSTRAP_REPS
+        BOOTSTRAP_REPS,
+        if sampler_plot {
+            "- **Sampler** (`sampler.svg`): the acceptance rates of the arms that reject, ADV's \
+             `mu` and its mean predicted failure probability of scored prefixes.\n"
+        } else {
+            ""
+        }
     ));
-    md.push_str("![test-time failures](test_failures.svg)\n\n![test-time return](test_return.svg)\n\n![training return](training_return.svg)\n\n![sampler](sampler.svg)\n\n![failure profile](failure_profile.svg)\n\n");
+    md.push_str("![test-time failures](test_failures.svg)\n\n![test-time return](test_return.svg)\n\n![training return](training_return.svg)\n\n");
+    if sampler_plot {
+        md.push_str("![sampler](sampler.svg)\n\n");
+    }
+    md.push_str("![failure profile](failure_profile.svg)\n\n");
     md.push_str(&table1_markdown(
         runs,
         config,

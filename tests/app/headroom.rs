@@ -201,4 +201,18 @@ fn the_oracle_arm_is_compared_with_vmc_at_every_checkpoint() {
         "{simulated}"
     );
     assert!(summary["coach_in_run"]["oracle"].is_array());
+    // No arm here rejects after its prefix, so there is no sampler plot, and the report shows
+    // every plot it links to.
+    let report = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    let linked: Vec<&str> = report
+        .split("](")
+        .skip(1)
+        .filter_map(|rest| rest.split(')').next())
+        .filter(|target| target.ends_with(".svg"))
+        .collect();
+    assert!(linked.contains(&"test_failures.svg"), "{linked:?}");
+    assert!(!linked.contains(&"sampler.svg"), "{linked:?}");
+    for target in linked {
+        assert!(out.join("report").join(target).is_file(), "{target}");
+    }
 }
