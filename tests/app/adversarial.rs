@@ -4,7 +4,7 @@ use bevy::prelude::*;
 use coachnet::agent::state::{Agent, AgentMode, AgentState};
 use coachnet::app::{add_agent, add_coach, build_app};
 use coachnet::coach::predictor::Coach;
-use coachnet::coach_ecs::state::{CoachSettings, ScoreSource};
+use coachnet::coach_ecs::state::ScoreSource;
 use coachnet::config::Config;
 use coachnet::episode::{
     Episode, EpisodeEnd, EpisodeLog, EpisodeVerdict, PipelineSettings, ScenarioSource, StepCounters,
@@ -12,10 +12,10 @@ use coachnet::episode::{
 use coachnet::pipeline::plugin::CoachNetPlugin;
 use coachnet::registry::builtin;
 use coachnet::sampler::AcceptanceRule;
-use coachnet::train::{CoachSetup, RunSetup, TrainOptions, WALL_CLOCK_KEYS, run};
+use coachnet::train::{RunSetup, TrainOptions, WALL_CLOCK_KEYS, run};
 use serde_json::Value;
 
-use crate::support::{instances, read_json, temp_dir};
+use crate::support::{coach_settings, coach_setup, instances, read_json, temp_dir};
 
 fn adversarial_config(mu0: f32) -> Config {
     Config::resolve(
@@ -27,16 +27,6 @@ fn adversarial_config(mu0: f32) -> Config {
         ],
     )
     .unwrap()
-}
-
-fn coach_settings() -> CoachSettings {
-    CoachSettings {
-        age_offset: 0,
-        age_frozen: false,
-        phi_scale: 1e6,
-        collect: false,
-        finetune: None,
-    }
 }
 
 /// f = 0 with mu = 0.02: p = 0.02, so nearly every episode is rejected after its prefix, its
@@ -65,7 +55,7 @@ fn a_predictor_that_says_never_fails_rejects_nearly_everything() {
         add_coach(
             app,
             Coach::new(&config.coach, spec.observation_dim, 5, 1)?,
-            coach_settings(),
+            coach_settings(false),
             Some(ScoreSource::Constant(0.0)),
         );
         Ok(())
@@ -179,14 +169,11 @@ fn a_predictor_that_says_always_fails_matches_vmc_exactly() {
         run_dir: &adv_dir,
         options: TrainOptions::default(),
         resume: None,
-        coach: Some(CoachSetup {
-            coach: Coach::new(&adv_config.coach, 4, 5, 1).unwrap(),
-            settings: coach_settings(),
-            scores: Some(ScoreSource::Constant(1.0)),
-            collect_after_return: None,
-            stop_after_records: None,
-            train_at_end: None,
-        }),
+        coach: Some(coach_setup(
+            Coach::new(&adv_config.coach, 4, 5, 1).unwrap(),
+            coach_settings(false),
+            Some(ScoreSource::Constant(1.0)),
+        )),
         evaluate_checkpoints: None,
         telemetry: None,
     })

@@ -28,7 +28,7 @@ fn interrupt(child: Child, target: &str) -> (bool, String) {
 }
 
 /// Waits until `ready(path)` holds, failing if the child ends first or after 300 s.
-fn wait_until(path: &Path, child: &mut Child, ready: impl Fn(&Path) -> bool) {
+pub(crate) fn wait_until(path: &Path, child: &mut Child, ready: impl Fn(&Path) -> bool) {
     let start = Instant::now();
     while !ready(path) {
         assert!(
@@ -46,7 +46,7 @@ fn wait_until(path: &Path, child: &mut Child, ready: impl Fn(&Path) -> bool) {
 }
 
 /// Waits until `path` exists (or the child has ended).
-fn wait_for(path: &Path, child: &mut Child) {
+pub(crate) fn wait_for(path: &Path, child: &mut Child) {
     wait_until(path, child, Path::exists);
 }
 

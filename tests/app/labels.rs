@@ -6,29 +6,21 @@ use coachnet::agent::state::{AgentMode, AgentState};
 use coachnet::app::{add_agent, add_coach, build_app};
 use coachnet::coach::dataset::EpisodeRecord;
 use coachnet::coach::predictor::Coach;
-use coachnet::coach_ecs::state::{CoachLog, CoachResource, CoachSettings, PendingLabels};
+use coachnet::coach_ecs::state::{CoachLog, CoachResource, PendingLabels};
 use coachnet::config::Config;
 use coachnet::env::PhysicsSettings;
 use coachnet::episode::ScenarioSource;
 use coachnet::eval::evaluate;
 use coachnet::registry::builtin;
 use coachnet::train::mean_labels::label_pending;
-use coachnet::train::{CoachSetup, RunSetup, TrainOptions, WALL_CLOCK_KEYS, run};
+use coachnet::train::{RunSetup, TrainOptions, WALL_CLOCK_KEYS, run};
 use serde_json::Value;
 
+use crate::jobs::wait_for;
 use crate::support::{
-    pipeline, read_json, run_metrics, smoke_experiment_args, spawn, succeeds, temp_dir,
+    coach_settings, coach_setup, pipeline, read_json, run_metrics, smoke_experiment_args, spawn,
+    succeeds, temp_dir,
 };
-
-fn settings(collect: bool) -> CoachSettings {
-    CoachSettings {
-        age_offset: 0,
-        age_frozen: false,
-        phi_scale: 1e6,
-        collect,
-        finetune: None,
-    }
-}
 
 /// Queued records come out of the queue labelled as the full-length held-out evaluation of their
 /// seeds says (failed: terminated within `H`), whatever label they went in with, in their order,
@@ -47,7 +39,7 @@ fn a_record_is_labelled_by_the_mean_action_rollout_of_its_scenario() {
             add_coach(
                 app,
                 Coach::new(&config.coach, spec.observation_dim, 5, 1)?,
-                settings(true),
+                coach_settings(true),
                 None,
             );
             app.init_resource::<PendingLabels>();
@@ -141,24 +133,19 @@ fn labels_from_the_mean_action_leave_the_training_run_as_it_was() {
             run_dir: &dir,
             options: TrainOptions::default(),
             resume: None,
-            coach: Some(CoachSetup {
-                coach: Coach::new(&config.coach, 4, config.sampler.prefix_len, 1).unwrap(),
-                settings: settings(true),
-                scores: None,
-                collect_after_return: None,
-                stop_after_records: None,
-                train_at_end: None,
-            }),
+            coach: Some(coach_setup(
+                Coach::new(&config.coach, 4, config.sampler.prefix_len, 1).unwrap(),
+                coach_settings(true),
+                None,
+            )),
             evaluate_checkpoints: None,
             telemetry: None,
         })
         .unwrap();
-        let metrics: Vec<Value> = std::fs::read_to_string(dir.join("metrics.jsonl"))
-            .unwrap()
-            .lines()
-            .map(|l| strip(serde_json::from_str(l).unwrap()))
-            .collect();
-        (metrics, strip(read_json(&dir.join("summary.json"))))
+        (
+            run_metrics(&dir),
+            strip(read_json(&dir.join("summary.json"))),
+        )
     };
     let (sampled_metrics, mut sampled) = go("sampled");
     let (mean_metrics, mut mean) = go("mean");
@@ -196,16 +183,7 @@ fn a_killed_stage_1_with_labels_from_the_mean_action_resumes_to_the_same_store()
     let mut args = smoke_experiment_args(&killed, &mean);
     args[4] = "1";
     let mut child = spawn(&args);
-    let point = killed.join("seed-1/stage1/resume/state.cbor");
-    let start = std::time::Instant::now();
-    while !point.exists() {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "ended before its point"
-        );
-        assert!(start.elapsed().as_secs() < 300);
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for(&killed.join("seed-1/stage1/resume/state.cbor"), &mut child);
     child.kill().unwrap();
     child.wait().unwrap();
     let stderr = succeeds(&args);

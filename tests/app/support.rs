@@ -186,3 +186,32 @@ pub fn logs_named_in(stderr: &str) -> String {
         })
         .collect()
 }
+
+/// CoachNet's settings for a run from a fresh agent that does not fine-tune; `collect`: whether
+/// finished episodes are stored from the first step.
+pub fn coach_settings(collect: bool) -> coachnet::coach_ecs::state::CoachSettings {
+    coachnet::coach_ecs::state::CoachSettings {
+        age_offset: 0,
+        age_frozen: false,
+        phi_scale: 1e6,
+        collect,
+        finetune: None,
+    }
+}
+
+/// CoachNet in a training run with `settings` and `scores`, and none of stage 1's controls (no
+/// collection threshold, no record target, no training at the end).
+pub fn coach_setup(
+    coach: coachnet::coach::predictor::Coach,
+    settings: coachnet::coach_ecs::state::CoachSettings,
+    scores: Option<coachnet::coach_ecs::state::ScoreSource>,
+) -> coachnet::train::CoachSetup {
+    coachnet::train::CoachSetup {
+        coach,
+        settings,
+        scores,
+        collect_after_return: None,
+        stop_after_records: None,
+        train_at_end: None,
+    }
+}
