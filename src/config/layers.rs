@@ -219,7 +219,7 @@ fn set_free(tree: &mut toml::Value, path: &str, value: toml::Value, key: &str) -
 
 /// Keys a config may leave out (and a written config leaves out when unset), which an override
 /// may still set.
-const OPTIONAL_KEYS: &[&str] = &["env.robot"];
+const OPTIONAL_KEYS: &[&str] = &["env.robot", "env.max_episode_steps"];
 
 /// Applies one `key=value` override. The value is parsed as a TOML value, and taken as a plain
 /// string if it does not parse (so `env.name=cartpole` needs no quotes).
@@ -287,8 +287,9 @@ fn unknown_key(path: &str, level: &toml::Table) -> Error {
 mod tests {
     use super::*;
 
-    /// `env.robot`, which a written config leaves out unless it is set, loads from a file
-    /// layer (a run's `config.toml`) and from an override, and is written back.
+    /// `env.robot` and `env.max_episode_steps`, which a written config leaves out unless they
+    /// are set, load from a file layer (a run's `config.toml`) and from an override, and are
+    /// written back.
     #[test]
     fn an_optional_key_loads_from_a_file_and_from_an_override() {
         let mut config = Config::resolve("hopper", &[]).unwrap();
@@ -301,6 +302,12 @@ mod tests {
         let overridden =
             Config::from_layers(&written, &["env.robot=\"other.xml\"".into()]).unwrap();
         assert_eq!(overridden.env.robot, Some("other.xml".into()));
+        let limited = Config::from_layers(&written, &["env.max_episode_steps=300".into()]).unwrap();
+        assert_eq!(limited.env.max_episode_steps, Some(300));
+        assert_eq!(
+            Config::from_layers(&limited.to_toml(), &[]).unwrap(),
+            limited
+        );
         let refused = Config::from_layers(&written.replace("robot =", "robots ="), &[]);
         assert!(refused.unwrap_err().to_string().contains("env.robots"));
     }
@@ -409,6 +416,8 @@ mod tests {
         );
         let err = Config::resolve("smoke", &["n_envs=0".into()]).unwrap_err();
         assert!(err.to_string().contains("n_envs") && err.to_string().contains("1..=4096"));
+        let err = Config::resolve("smoke", &["env.max_episode_steps=0".into()]).unwrap_err();
+        assert!(err.to_string().contains("env.max_episode_steps"), "{err}");
         let err = Config::resolve("smoke", &["experiment.final_window=0".into()]).unwrap_err();
         assert!(err.to_string().contains("experiment.final_window"), "{err}");
         let err = Config::resolve("smoke", &["policy.activation=gelu".into()]).unwrap_err();

@@ -240,6 +240,13 @@ pub struct EnvConfig {
     /// flags) stay its own. Absent: the built-in robot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot: Option<std::path::PathBuf>,
+    /// The episode's step limit, in control steps, in place of the environment's own
+    /// ([`EnvSpec::max_episode_steps`](crate::env::EnvSpec::max_episode_steps)): Gymnasium's
+    /// `gym.make(..., max_episode_steps=n)`. An episode that reaches it is truncated, not
+    /// failed, so it also sets the horizon of the held-out failure rate. Absent: the
+    /// environment's own limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_episode_steps: Option<u32>,
 }
 
 /// Gaussian MLP actor-critic. Actor and critic are separate networks of the same shape.
@@ -389,6 +396,7 @@ impl Default for Config {
             total_steps: 100_000,
             env: EnvConfig {
                 robot: None,
+                max_episode_steps: None,
                 name: "cartpole".into(),
             },
             policy: PolicyConfig {

@@ -17,6 +17,9 @@ impl Config {
                 "a registered environment name",
             ));
         }
+        if let Some(limit) = self.env.max_episode_steps {
+            int_range("env.max_episode_steps", u64::from(limit), 1, 10_000_000)?;
+        }
         if self.policy.hidden.is_empty() || self.policy.hidden.iter().any(|&w| w == 0 || w > 8192) {
             return Err(out_of_range(
                 "policy.hidden",

@@ -4,6 +4,7 @@ use bevy::prelude::*;
 use std::sync::Arc;
 
 use crate::config::{Config, ScenarioSection};
+use crate::env::EnvSpec;
 use crate::env::environment::{Environment, ScenarioFamilies, Stratum};
 use crate::envs::plugin::EnvironmentPlugin;
 use crate::episode::ScenarioStrata;
@@ -36,6 +37,9 @@ pub struct EnvFactory {
     describe: Option<ScenarioDescriber>,
     strata: Option<StratumOf>,
     distribution: Arc<str>,
+    /// `env.max_episode_steps`: the step limit that replaces the spec's, where the config sets
+    /// one.
+    step_limit: Option<u32>,
 }
 
 impl EnvFactory {
@@ -82,6 +86,12 @@ impl EnvFactory {
     /// default written out (what a run directory's `config.toml` holds), and the scenario
     /// distribution in words.
     pub fn configure(&self, config: &Config) -> Result<Configured> {
+        let (mut factory, section, words) = self.configure_scenarios(config)?;
+        factory.step_limit = config.env.max_episode_steps;
+        Ok((factory, section, words))
+    }
+
+    fn configure_scenarios(&self, config: &Config) -> Result<Configured> {
         match &self.scenarios {
             Some(build) => {
                 let (mut factory, section, words) = build(config)?;
@@ -140,6 +150,7 @@ impl EnvFactory {
             describe: None,
             strata: None,
             distribution: OWN_RESET.into(),
+            step_limit: None,
         }
     }
 
@@ -175,10 +186,15 @@ impl EnvFactory {
         classified.then_some(hard)
     }
 
-    /// Adds the environment's plugin to `app`, and the strata of its scenarios where it has
-    /// them ([`ScenarioStrata`]).
+    /// Adds the environment's plugin to `app`, the config's step limit to the spec its plugin
+    /// inserted, and the strata of its scenarios where it has them ([`ScenarioStrata`]).
     pub fn install(&self, app: &mut App) {
         (self.install)(app);
+        if let Some(limit) = self.step_limit
+            && let Some(mut spec) = app.world_mut().get_resource_mut::<EnvSpec>()
+        {
+            spec.max_episode_steps = limit;
+        }
         if let Some(strata) = &self.strata {
             let strata = strata.clone();
             app.insert_resource(ScenarioStrata(Arc::new(move |seed| strata(seed))));

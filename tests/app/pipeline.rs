@@ -268,3 +268,51 @@ fn an_environment_must_call_itself_what_it_is_registered_as() {
         "{text}"
     );
 }
+
+/// `env.max_episode_steps` replaces the environment's step limit: each held-out episode ends
+/// at the shorter of its own length and the limit, and one cut there is truncated, not failed.
+#[test]
+fn the_configs_step_limit_truncates_episodes_at_it() {
+    use coachnet::env::PhysicsSettings;
+    use coachnet::eval::evaluate;
+    use coachnet::registry::EnvRegistry;
+    let episodes = |overrides: &[&str]| {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let config = Config::resolve("smoke", &overrides).unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let seeds: Vec<u64> = (0..24).collect();
+        evaluate(
+            &env,
+            |spec, _| AgentState::new(&config, spec, AgentMode::Evaluate),
+            &seeds,
+            4,
+            PhysicsSettings::from_config(&config.physics),
+            None,
+            None,
+        )
+        .unwrap()
+    };
+    let free = episodes(&[]);
+    let mut lengths: Vec<u32> = free.iter().map(|e| e.length).collect();
+    lengths.sort_unstable();
+    let limit = lengths[lengths.len() / 2];
+    let limited = episodes(&[&format!("env.max_episode_steps={limit}")]);
+    let (mut cut, mut kept) = (0, 0);
+    for (free, limited) in free.iter().zip(&limited) {
+        assert_eq!(free.seed, limited.seed);
+        assert_eq!(limited.length, free.length.min(limit), "seed {}", free.seed);
+        assert_eq!(
+            limited.failed(),
+            free.failed() && free.length <= limit,
+            "seed {}",
+            free.seed
+        );
+        if free.length > limit {
+            cut += 1;
+        } else {
+            kept += 1;
+        }
+    }
+    assert!(cut > 0 && kept > 0, "{cut} cut, {kept} as they were");
+    assert!(free.iter().any(|e| e.failed() && e.length > limit));
+}
