@@ -78,6 +78,7 @@ pub mod coach_retrain;
 pub mod eval;
 pub mod eval_resume;
 pub mod experiment;
+pub mod open_loop;
 pub mod policy_import;
 pub mod predictability;
 pub mod registry;

@@ -57,6 +57,10 @@ pub(crate) enum Command {
     Export(ExportArgs),
     /// Re-run evaluation episodes from their seeds and log them to Rerun.
     Replay(ReplayArgs),
+    /// Apply a step trace's recorded actions open loop, from the same scenarios, under a config
+    /// (another robot file, say), and trace what this simulator does: one action sequence under
+    /// two settings or in two simulators, step by step (`benches/parity`). Prints JSON.
+    OpenLoop(OpenLoopArgs),
     /// How much of an agent's failure within H its scenario decides: the bound on what any
     /// predictor of the prefix, CoachNet included, can rank. Prints JSON.
     Predictability(PredictabilityArgs),
@@ -332,6 +336,23 @@ pub(crate) struct EvalArgs {
     /// Write every step (seed, step, observation, action, reward, end) to this JSON-lines file.
     #[arg(long)]
     pub(crate) trace: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(crate) struct OpenLoopArgs {
+    /// The config whose environment replays the actions (a run's `config.toml`, or a preset).
+    #[command(flatten)]
+    pub(crate) source: ConfigSource,
+    /// The step trace whose actions are replayed (what `eval --trace` writes; each line's
+    /// `seed`, `step` and `action` are read).
+    #[arg(long)]
+    pub(crate) actions: PathBuf,
+    /// Where this simulator's steps go, as a step trace of the same format.
+    #[arg(long)]
+    pub(crate) trace: PathBuf,
+    /// Instances run in parallel.
+    #[arg(long, default_value_t = 10, value_parser = count::<usize>(1, MAX_INSTANCES))]
+    pub(crate) n_envs: usize,
 }
 
 #[derive(Args)]

@@ -23,8 +23,8 @@ use clap::Parser;
 use crate::cli::args::{Cli, Command, ExperimentArgs};
 use crate::cli::commands::{
     run_bench, run_coach_eval, run_coach_train, run_config, run_curves, run_eval, run_experiment,
-    run_export, run_import, run_job, run_predictability, run_replay, run_report, run_scenarios,
-    run_slurm, run_train, stoppable_evaluation,
+    run_export, run_import, run_job, run_open_loop, run_predictability, run_replay, run_report,
+    run_scenarios, run_slurm, run_train, stoppable_evaluation,
 };
 use crate::config::DEFAULT_EXPERIMENT;
 use crate::registry::EnvRegistry;
@@ -81,6 +81,7 @@ fn run(cli: Cli, registry: &EnvRegistry) -> Result<()> {
         Some(Command::Import(args)) => run_import(registry, args),
         Some(Command::Export(args)) => run_export(registry, args),
         Some(Command::Replay(args)) => stoppable_evaluation(|| run_replay(registry, args)),
+        Some(Command::OpenLoop(args)) => run_open_loop(registry, args),
         Some(Command::Predictability(args)) => {
             stoppable_evaluation(|| run_predictability(registry, args))
         }

@@ -49,6 +49,22 @@ impl StepTrace {
         })
     }
 
+    /// Opens the trace file at `path` for `n_envs` instances, appending to what it holds (a
+    /// trace written by several Apps in turn).
+    pub fn append(path: &Path, n_envs: usize) -> Result<Self> {
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(path)
+            .map_err(|e| Error::io(path, e))?;
+        Ok(StepTrace {
+            path: path.to_path_buf(),
+            writer: BufWriter::new(file),
+            in_flight: vec![None; n_envs],
+            error: None,
+        })
+    }
+
     /// Flushes the file; the first write error, if any, is returned here.
     pub fn finish(mut self) -> Result<()> {
         if let Some(error) = self.error.take() {

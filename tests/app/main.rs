@@ -12,6 +12,7 @@ mod hostile;
 mod jobs;
 mod labels;
 mod locomotion;
+mod open_loop;
 mod pipeline;
 mod scenario;
 mod support;

@@ -1,5 +1,5 @@
 //! The subcommands of one run or checkpoint: `train`, `eval`, `bench`, `replay`, `import`,
-//! `export`, `config` and `scenarios`.
+//! `export`, `open-loop`, `config` and `scenarios`.
 
 use anyhow::{Context, Result, bail};
 use std::io::Write;
@@ -8,8 +8,8 @@ use super::shared::{flush, open_rerun, refuse_a_run_file, resolve_config};
 use crate::agent::state::AgentMode;
 use crate::bench;
 use crate::cli::args::{
-    BenchArgs, ConfigArgs, EvalArgs, ExportArgs, ImportArgs, ReplayArgs, ScenariosArgs, TrainArgs,
-    check_episode_count, parse_seeds,
+    BenchArgs, ConfigArgs, EvalArgs, ExportArgs, ImportArgs, OpenLoopArgs, ReplayArgs,
+    ScenariosArgs, TrainArgs, check_episode_count, parse_seeds,
 };
 use crate::config::{PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
@@ -18,6 +18,7 @@ use crate::eval::{EvalReport, evaluate, evaluate_into};
 use crate::eval_resume::{EvalResume, evaluation_key, resume_dir};
 use crate::experiment::{self};
 use crate::interrupt;
+use crate::open_loop::{RecordedActions, replay_actions};
 use crate::policy_import::{ExternalPolicy, export_policy, import_policy};
 use crate::registry::EnvRegistry;
 use crate::replay;
@@ -314,6 +315,23 @@ fn eval_seeds(start: u64, episodes: usize) -> Result<Vec<u64>> {
             )
         })?;
     Ok((start..end).collect())
+}
+
+pub(crate) fn run_open_loop(registry: &EnvRegistry, args: OpenLoopArgs) -> Result<()> {
+    let (config, env) = args.source.resolve(registry)?;
+    refuse_a_run_file(&args.trace)?;
+    if args.trace == args.actions {
+        bail!(
+            "--trace {} is the --actions file: write the replay's trace elsewhere",
+            args.trace.display()
+        );
+    }
+    let recorded = RecordedActions::read(&args.actions)?;
+    let physics = PhysicsSettings::from_config(&config.physics);
+    let finished = replay_actions(&env, &recorded, args.n_envs, physics, &args.trace)?;
+    let report = EvalReport::from_episodes(&finished);
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
 }
 
 pub(crate) fn run_import(registry: &EnvRegistry, args: ImportArgs) -> Result<()> {

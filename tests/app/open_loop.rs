@@ -1,0 +1,137 @@
+//! Open-loop replay: a trace's actions, applied with no policy in the loop, reproduce the trace
+//! under the config it was recorded with, and a changed config changes what they do.
+
+use coachnet::agent::state::{AgentMode, AgentState};
+use coachnet::config::Config;
+use coachnet::env::PhysicsSettings;
+use coachnet::eval::evaluate;
+use coachnet::open_loop::{RecordedActions, replay_actions};
+use coachnet::registry::EnvRegistry;
+use serde_json::Value;
+use std::path::Path;
+
+use crate::support::{fails_saying, temp_dir};
+
+fn lines(path: &Path) -> Vec<Value> {
+    let mut lines: Vec<Value> = std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    lines.sort_by_key(|l| (l["seed"].as_u64().unwrap(), l["step"].as_u64().unwrap()));
+    lines
+}
+
+/// A Hopper's held-out episodes under an untrained policy (its mean actions are not zero), traced;
+/// then the trace's actions replayed open loop under the same config: the same steps, line for
+/// line, observations and rewards to the bit.
+#[test]
+fn a_traces_actions_replayed_open_loop_reproduce_the_trace() {
+    let dir = temp_dir("open-loop");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = Config::resolve("hopper", &[]).unwrap();
+    let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+    let physics = PhysicsSettings::from_config(&config.physics);
+    let recorded_path = dir.join("closed-loop.jsonl");
+    let seeds: Vec<u64> = (1_000_000..1_000_005).collect();
+    let closed = evaluate(
+        &env,
+        |spec, _| AgentState::new(&config, spec, AgentMode::Evaluate),
+        &seeds,
+        3,
+        physics,
+        None,
+        Some(&recorded_path),
+    )
+    .unwrap();
+    let recorded = RecordedActions::read(&recorded_path).unwrap();
+    assert_eq!(recorded.seeds(), seeds);
+    let lengths: Vec<usize> = recorded.0.values().map(Vec::len).collect();
+    assert!(lengths.iter().any(|&l| l != lengths[0]), "{lengths:?}");
+    let replayed_path = dir.join("open-loop.jsonl");
+    let open = replay_actions(&env, &recorded, 2, physics, &replayed_path).unwrap();
+    assert_eq!(open.len(), closed.len());
+    for (a, b) in closed.iter().zip(&open) {
+        assert_eq!((a.seed, a.length, a.end), (b.seed, b.length, b.end));
+        assert_eq!(a.episode_return, b.episode_return);
+    }
+    assert_eq!(lines(&recorded_path), lines(&replayed_path));
+    assert!(
+        lines(&recorded_path)
+            .iter()
+            .any(|l| l["action"][0].as_f64().unwrap() != 0.0)
+    );
+
+    // Under another robot (no joint damping), the same actions move the joints otherwise.
+    let robot = std::fs::read_to_string("assets/robots/hopper.toml")
+        .unwrap()
+        .replace("damping = 1.0", "damping = 0.0");
+    assert!(robot.contains("damping = 0.0"));
+    let robot_path = dir.join("hopper-undamped.toml");
+    std::fs::write(&robot_path, robot).unwrap();
+    let undamped = Config::resolve(
+        "hopper",
+        &[format!("env.robot=\"{}\"", robot_path.display())],
+    )
+    .unwrap();
+    let (_, undamped_env) = EnvRegistry::builtin().resolve(undamped).unwrap();
+    let other_path = dir.join("undamped.jsonl");
+    replay_actions(&undamped_env, &recorded, 2, physics, &other_path).unwrap();
+    let (here, there) = (lines(&recorded_path), lines(&other_path));
+    assert_eq!(here[0]["observation"], there[0]["observation"]);
+    assert_ne!(here[1]["observation"], there[1]["observation"]);
+}
+
+/// The command line replays a trace and refuses one that skips a step, naming its line, and one
+/// whose actions do not fit the environment.
+#[test]
+fn open_loop_refuses_a_broken_trace_and_one_of_another_environment() {
+    let dir = temp_dir("open-loop-cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let actions = dir.join("actions.jsonl");
+    let line = |seed: u64, step: u32, action: &str| {
+        format!(
+            "{{\"seed\":{seed},\"step\":{step},\"observation\":[],\"action\":{action},\"reward\":0,\"end\":null}}\n"
+        )
+    };
+    let three = "[0.1,-0.2,0.3]";
+    std::fs::write(
+        &actions,
+        [line(7, 0, three), line(8, 0, three), line(7, 1, three)].concat(),
+    )
+    .unwrap();
+    let trace = dir.join("out.jsonl");
+    let run = |config: &str| {
+        let args = [
+            "open-loop".to_string(),
+            "--config".into(),
+            config.into(),
+            "--actions".into(),
+            actions.display().to_string(),
+            "--trace".into(),
+            trace.display().to_string(),
+        ];
+        crate::support::coachnet(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let res = run("hopper");
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let report: Value = serde_json::from_slice(&res.stdout).unwrap();
+    assert_eq!(report["episodes"], 2);
+    let replayed = lines(&trace);
+    assert_eq!(replayed.len(), 3);
+    assert_eq!(replayed[0]["action"], serde_json::json!([0.1, -0.2, 0.3]));
+    assert_eq!(replayed[2]["end"], "Truncated");
+
+    let res = run("cartpole");
+    fails_saying(&res, &["recorded action", "1", "3"]);
+    std::fs::write(&actions, [line(7, 0, three), line(7, 2, three)].concat()).unwrap();
+    let res = run("hopper");
+    fails_saying(
+        &res,
+        &["line 2", "seed 7 at step 2 where step 1 comes next"],
+    );
+}
