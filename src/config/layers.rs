@@ -219,7 +219,12 @@ fn set_free(tree: &mut toml::Value, path: &str, value: toml::Value, key: &str) -
 
 /// Keys a config may leave out (and a written config leaves out when unset), which an override
 /// may still set.
-const OPTIONAL_KEYS: &[&str] = &["env.robot", "env.max_episode_steps"];
+const OPTIONAL_KEYS: &[&str] = &[
+    "env.robot",
+    "env.max_episode_steps",
+    "physics.solver_iterations",
+    "physics.ground_contact_frequency",
+];
 
 /// Applies one `key=value` override. The value is parsed as a TOML value, and taken as a plain
 /// string if it does not parse (so `env.name=cartpole` needs no quotes).
@@ -307,6 +312,20 @@ mod tests {
         assert_eq!(
             Config::from_layers(&limited.to_toml(), &[]).unwrap(),
             limited
+        );
+        let physics = Config::from_layers(
+            &written,
+            &[
+                "physics.solver_iterations=9".into(),
+                "physics.ground_contact_frequency=15.0".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(physics.physics.solver_iterations, Some(9));
+        assert_eq!(physics.physics.ground_contact_frequency, Some(15.0));
+        assert_eq!(
+            Config::from_layers(&physics.to_toml(), &[]).unwrap(),
+            physics
         );
         let refused = Config::from_layers(&written.replace("robot =", "robots ="), &[]);
         assert!(refused.unwrap_err().to_string().contains("env.robots"));
@@ -416,6 +435,17 @@ mod tests {
         );
         let err = Config::resolve("smoke", &["n_envs=0".into()]).unwrap_err();
         assert!(err.to_string().contains("n_envs") && err.to_string().contains("1..=4096"));
+        let err = Config::resolve("smoke", &["physics.solver_iterations=0".into()]).unwrap_err();
+        assert!(
+            err.to_string().contains("physics.solver_iterations"),
+            "{err}"
+        );
+        let err =
+            Config::resolve("smoke", &["physics.ground_contact_frequency=0".into()]).unwrap_err();
+        assert!(
+            err.to_string().contains("physics.ground_contact_frequency"),
+            "{err}"
+        );
         let err = Config::resolve("smoke", &["env.max_episode_steps=0".into()]).unwrap_err();
         assert!(err.to_string().contains("env.max_episode_steps"), "{err}");
         let err = Config::resolve("smoke", &["experiment.final_window=0".into()]).unwrap_err();

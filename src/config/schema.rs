@@ -226,6 +226,16 @@ pub struct PhysicsConfig {
     pub worlds: WorldLayout,
     /// Threads stepping separate worlds.
     pub threads: usize,
+    /// Rapier solver iterations per substep, in place of the environment's own
+    /// ([`EnvSpec::solver_iterations`](crate::env::EnvSpec::solver_iterations)). Absent: the
+    /// environment's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver_iterations: Option<usize>,
+    /// The natural frequency, Hz, of the spring that resolves contacts against fixed bodies
+    /// (the ground, scenery), in place of rapier's default: lower is a softer ground, which
+    /// sinks further under a load before it pushes back. Absent: rapier's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_contact_frequency: Option<f32>,
 }
 
 /// Which environment to build.
@@ -450,6 +460,8 @@ impl Default for Config {
             physics: PhysicsConfig {
                 worlds: WorldLayout::Separate,
                 threads: 2,
+                solver_iterations: None,
+                ground_contact_frequency: None,
             },
             coach: CoachConfig {
                 model: CoachKind::Wsp,

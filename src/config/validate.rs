@@ -20,6 +20,17 @@ impl Config {
         if let Some(limit) = self.env.max_episode_steps {
             int_range("env.max_episode_steps", u64::from(limit), 1, 10_000_000)?;
         }
+        if let Some(iterations) = self.physics.solver_iterations {
+            int_range("physics.solver_iterations", iterations as u64, 1, 100)?;
+        }
+        if let Some(frequency) = self.physics.ground_contact_frequency {
+            float_range_open_low(
+                "physics.ground_contact_frequency",
+                frequency as f64,
+                0.0,
+                10_000.0,
+            )?;
+        }
         if self.policy.hidden.is_empty() || self.policy.hidden.iter().any(|&w| w == 0 || w > 8192) {
             return Err(out_of_range(
                 "policy.hidden",

@@ -94,6 +94,12 @@ impl PhysicsSettings {
     }
 }
 
+/// The natural frequency, Hz, of contacts against fixed bodies (the ground, scenery) in place of
+/// rapier's default, where a config sets `physics.ground_contact_frequency`; the worlds take it
+/// when they are spawned.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct GroundContactFrequency(pub f32);
+
 /// The rapier context that holds an instance's bodies.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InstanceWorld(pub Entity);

@@ -371,6 +371,21 @@ impl<'a> PhysicsView<'a> {
         Ok(())
     }
 
+    /// Sets `entity`'s collider to its shape's mass and centre of mass at `density` (kg/m^3),
+    /// with the principal moments `inertia` (kg·m², along the collider's axes) in place of the
+    /// shape's ([`mass_with_inertia`]).
+    pub fn set_density_and_inertia(
+        &mut self,
+        entity: Entity,
+        density: f32,
+        inertia: Vec3,
+    ) -> Result<()> {
+        let collider = self.collider_mut(entity)?;
+        let props = mass_with_inertia(collider.shape(), density, inertia);
+        collider.set_mass_properties(props);
+        Ok(())
+    }
+
     /// The entities whose colliders touch `body`'s collider now (contact pairs with an active
     /// contact). Empty right after a reset, until the next physics step computes contacts.
     pub fn contacts(&self, body: Entity) -> impl Iterator<Item = Entity> + '_ {
@@ -394,5 +409,41 @@ impl<'a> PhysicsView<'a> {
                         self.colliders.collider_entity(other)
                     })
             })
+    }
+}
+
+/// The mass properties of `shape` at `density` (kg/m^3), with the principal moments of inertia
+/// `inertia` (kg·m², along the shape's axes) in place of the shape's own: the mass and the
+/// centre of mass stay the shape's.
+pub fn mass_with_inertia(
+    shape: &dyn bevy_rapier3d::parry::shape::Shape,
+    density: f32,
+    inertia: Vec3,
+) -> bevy_rapier3d::rapier::dynamics::MassProperties {
+    let own = shape.mass_properties(density);
+    bevy_rapier3d::rapier::dynamics::MassProperties::new(own.local_com, own.mass(), inertia)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy_rapier3d::prelude::Collider;
+
+    /// A capsule of radius 0.05 m and segment 0.4 m at 1000 kg/m^3 keeps its mass,
+    /// 1000 (pi 0.05^2 0.4 + 4/3 pi 0.05^3) = 3.6652 kg, and its centre, and takes the moments
+    /// it is given.
+    #[test]
+    fn given_moments_replace_the_shapes_and_keep_its_mass_and_centre() {
+        let capsule = Collider::capsule(Vec3::new(0.0, 0.0, 0.3), Vec3::new(0.0, 0.0, 0.7), 0.05);
+        let props = mass_with_inertia(&*capsule.raw, 1000.0, Vec3::new(0.11264, 0.11264, 0.01979));
+        assert!((props.mass() - 3.6652).abs() < 1e-4, "{}", props.mass());
+        assert!((Vec3::from(props.local_com) - Vec3::new(0.0, 0.0, 0.5)).length() < 1e-6);
+        let moments = Vec3::from(props.principal_inertia());
+        assert!(
+            (moments - Vec3::new(0.11264, 0.11264, 0.01979)).length() < 1e-6,
+            "{moments}"
+        );
+        let own = capsule.raw.mass_properties(1000.0);
+        assert!((Vec3::from(own.principal_inertia()) - moments).length() > 0.01);
     }
 }

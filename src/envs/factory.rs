@@ -4,8 +4,8 @@ use bevy::prelude::*;
 use std::sync::Arc;
 
 use crate::config::{Config, ScenarioSection};
-use crate::env::EnvSpec;
 use crate::env::environment::{Environment, ScenarioFamilies, Stratum};
+use crate::env::{EnvSpec, GroundContactFrequency};
 use crate::envs::plugin::EnvironmentPlugin;
 use crate::episode::ScenarioStrata;
 use crate::error::{Error, Result};
@@ -27,6 +27,15 @@ type StratumOf = Arc<dyn Fn(u64) -> Option<Stratum> + Send + Sync>;
 /// What a report says of the scenarios of an environment without families.
 const OWN_RESET: &str = "the environment's own reset";
 
+/// What a config sets in place of an environment's own spec and physics (`env.max_episode_steps`,
+/// `physics.solver_iterations`, `physics.ground_contact_frequency`); `None`: the environment's.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct SpecOverrides {
+    max_episode_steps: Option<u32>,
+    solver_iterations: Option<usize>,
+    ground_contact_frequency: Option<f32>,
+}
+
 /// How to add an environment's plugin to an App. Training, evaluation and replay each build
 /// their own App, so the environment is passed around as this factory.
 #[derive(Clone)]
@@ -37,9 +46,8 @@ pub struct EnvFactory {
     describe: Option<ScenarioDescriber>,
     strata: Option<StratumOf>,
     distribution: Arc<str>,
-    /// `env.max_episode_steps`: the step limit that replaces the spec's, where the config sets
-    /// one.
-    step_limit: Option<u32>,
+    /// What the config sets in place of the environment's own physics and step limit.
+    overrides: SpecOverrides,
 }
 
 impl EnvFactory {
@@ -87,7 +95,11 @@ impl EnvFactory {
     /// distribution in words.
     pub fn configure(&self, config: &Config) -> Result<Configured> {
         let (mut factory, section, words) = self.configure_scenarios(config)?;
-        factory.step_limit = config.env.max_episode_steps;
+        factory.overrides = SpecOverrides {
+            max_episode_steps: config.env.max_episode_steps,
+            solver_iterations: config.physics.solver_iterations,
+            ground_contact_frequency: config.physics.ground_contact_frequency,
+        };
         Ok((factory, section, words))
     }
 
@@ -150,7 +162,7 @@ impl EnvFactory {
             describe: None,
             strata: None,
             distribution: OWN_RESET.into(),
-            step_limit: None,
+            overrides: SpecOverrides::default(),
         }
     }
 
@@ -186,14 +198,19 @@ impl EnvFactory {
         classified.then_some(hard)
     }
 
-    /// Adds the environment's plugin to `app`, the config's step limit to the spec its plugin
-    /// inserted, and the strata of its scenarios where it has them ([`ScenarioStrata`]).
+    /// Adds the environment's plugin to `app`, what the config sets in place of the spec's own
+    /// (its step limit and solver iterations) to the spec the plugin inserted, the config's
+    /// ground contact frequency, and the strata of its scenarios where it has them
+    /// ([`ScenarioStrata`]).
     pub fn install(&self, app: &mut App) {
         (self.install)(app);
-        if let Some(limit) = self.step_limit
-            && let Some(mut spec) = app.world_mut().get_resource_mut::<EnvSpec>()
-        {
-            spec.max_episode_steps = limit;
+        let o = self.overrides;
+        if let Some(mut spec) = app.world_mut().get_resource_mut::<EnvSpec>() {
+            spec.max_episode_steps = o.max_episode_steps.unwrap_or(spec.max_episode_steps);
+            spec.solver_iterations = o.solver_iterations.unwrap_or(spec.solver_iterations);
+        }
+        if let Some(frequency) = o.ground_contact_frequency {
+            app.insert_resource(GroundContactFrequency(frequency));
         }
         if let Some(strata) = &self.strata {
             let strata = strata.clone();

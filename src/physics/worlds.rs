@@ -32,16 +32,24 @@ pub struct RapierTimers {
 }
 
 /// Spawns the physics contexts for `n` instances and returns the world of each instance.
+/// `ground_contact_frequency` (Hz) replaces the natural frequency of contacts against fixed
+/// bodies where it is given.
 pub fn spawn_worlds(
     commands: &mut Commands,
     spec: &EnvSpec,
     settings: &PhysicsSettings,
+    ground_contact_frequency: Option<f32>,
     n: usize,
 ) -> Vec<Entity> {
-    let integration_parameters = IntegrationParameters {
+    let mut integration_parameters = IntegrationParameters {
         num_solver_iterations: spec.solver_iterations,
         ..IntegrationParameters::default()
     };
+    if let Some(frequency) = ground_contact_frequency {
+        integration_parameters
+            .static_contact_softness
+            .natural_frequency = frequency;
+    }
     let configuration = RapierConfiguration {
         gravity: Vec3::from_array(spec.gravity),
         ..RapierConfiguration::new(1.0)

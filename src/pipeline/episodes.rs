@@ -3,8 +3,8 @@
 use bevy::prelude::*;
 
 use crate::env::{
-    Action, EnvInstance, EnvSpec, ForwardDistance, InstanceWorld, Observation, ResetRequest,
-    RewardTerms, StepOutcome,
+    Action, EnvInstance, EnvSpec, ForwardDistance, GroundContactFrequency, InstanceWorld,
+    Observation, ResetRequest, RewardTerms, StepOutcome,
 };
 use crate::episode::{
     ActionTape, Episode, EpisodeEnd, EpisodeLog, EpisodeStepCap, FinishedEpisode, PipelineSettings,
@@ -20,8 +20,15 @@ pub fn spawn_instances(
     spec: Res<EnvSpec>,
     mut scenarios: ResMut<ScenarioSource>,
     strata: Option<Res<ScenarioStrata>>,
+    ground: Option<Res<GroundContactFrequency>>,
 ) {
-    let worlds = spawn_worlds(&mut commands, &spec, &settings.physics, settings.n_envs);
+    let worlds = spawn_worlds(
+        &mut commands,
+        &spec,
+        &settings.physics,
+        ground.map(|g| g.0),
+        settings.n_envs,
+    );
     for (index, world) in worlds.into_iter().enumerate() {
         let (episode, reset) = match scenarios.next_seed(index, 0, strata.as_deref()) {
             Some(seed) => (Episode::start(seed, 0), ResetRequest(Some(seed))),

@@ -316,3 +316,52 @@ fn the_configs_step_limit_truncates_episodes_at_it() {
     assert!(cut > 0 && kept > 0, "{cut} cut, {kept} as they were");
     assert!(free.iter().any(|e| e.failed() && e.length > limit));
 }
+
+/// `physics.solver_iterations` and `physics.ground_contact_frequency` reach every world the App
+/// spawns, and without them the worlds keep the environment's iterations and rapier's ground.
+#[test]
+fn the_configs_physics_settings_reach_every_world() {
+    use bevy_rapier3d::plugin::context::RapierContextSimulation;
+    use coachnet::registry::EnvRegistry;
+    let worlds = |overrides: &[&str]| {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let config = Config::resolve("hopper", &overrides).unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let settings = config.physics.clone();
+        let mut app = build_app(
+            &env,
+            pipeline(3, ScenarioSource::Training { run_seed: 1 }),
+            |app, spec| {
+                add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
+                Ok(())
+            },
+        )
+        .unwrap();
+        app.update();
+        let mut query = app.world_mut().query::<&RapierContextSimulation>();
+        let found: Vec<(usize, f32)> = query
+            .iter(app.world())
+            .map(|s| {
+                let p = &s.integration_parameters;
+                (
+                    p.num_solver_iterations,
+                    p.static_contact_softness.natural_frequency,
+                )
+            })
+            .collect();
+        (settings, found)
+    };
+    let (_, plain) = worlds(&[]);
+    assert_eq!(plain.len(), 3);
+    let default_ground = bevy_rapier3d::rapier::dynamics::IntegrationParameters::default()
+        .static_contact_softness
+        .natural_frequency;
+    assert!(plain.iter().all(|&w| w == (4, default_ground)), "{plain:?}");
+    let (settings, set) = worlds(&[
+        "physics.solver_iterations=9",
+        "physics.ground_contact_frequency=15.0",
+    ]);
+    assert_eq!(settings.solver_iterations, Some(9));
+    assert_eq!(set.len(), 3);
+    assert!(set.iter().all(|&w| w == (9, 15.0)), "{set:?}");
+}

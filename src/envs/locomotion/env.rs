@@ -5,6 +5,7 @@ use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
 use crate::env::articulation::JointState;
+use crate::env::view::mass_with_inertia;
 use crate::env::{
     BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Stratum,
     Visual,
@@ -269,12 +270,21 @@ impl Environment for Locomotion {
                     )
                 }
             };
+            let density = body.density.unwrap_or(d.density);
+            let mass_properties = match body.inertia {
+                None => ColliderMassProperties::Density(density),
+                Some(inertia) => {
+                    ColliderMassProperties::MassProperties(MassProperties::from_rapier(
+                        mass_with_inertia(&*collider.raw, density, Vec3::from_array(inertia)),
+                    ))
+                }
+            };
             bodies[b] = builder.body((
                 Name::new(body.name.clone()),
                 RigidBody::Dynamic,
                 Transform::from_translation(origin),
                 collider,
-                ColliderMassProperties::Density(body.density.unwrap_or(d.density)),
+                mass_properties,
                 Friction {
                     coefficient: body.friction,
                     combine_rule: CoefficientCombineRule::Max,
@@ -518,7 +528,15 @@ impl Locomotion {
         let scales = draw.dynamics;
         for (b, body) in d.bodies.iter().enumerate() {
             let entity = robot.bodies[b];
-            physics.set_density(entity, body.density.unwrap_or(d.density) * scales.mass)?;
+            let density = body.density.unwrap_or(d.density) * scales.mass;
+            match body.inertia {
+                None => physics.set_density(entity, density)?,
+                Some(inertia) => physics.set_density_and_inertia(
+                    entity,
+                    density,
+                    Vec3::from_array(inertia) * scales.mass,
+                )?,
+            }
             physics.set_friction(entity, body.friction * scales.friction)?;
         }
         for &entity in std::iter::once(&robot.ground).chain(&robot.terrain) {

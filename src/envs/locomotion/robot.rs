@@ -38,6 +38,12 @@ pub struct BodyDescription {
     pub density: Option<f32>,
     /// Coulomb friction coefficient against the ground (combined with the ground's by maximum).
     pub friction: f32,
+    /// Principal moments of inertia about the body's centre of mass, along the world's x, y
+    /// and z axes at the nominal pose, kg·m², in place of those of its capsules: a simulator's
+    /// or a file's own figures (PyBullet's, say, which differ from the capsule formula). The
+    /// mass and the centre of mass stay the capsules'. Absent: the capsules' inertia.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<[f32; 3]>,
 }
 
 /// A hinge between two bodies.
@@ -169,6 +175,14 @@ impl RobotDescription {
             }
             if !non_negative(body.friction) {
                 return Err(format!("body `{}` has negative friction", body.name));
+            }
+            if let Some(inertia) = body.inertia
+                && !inertia.iter().all(|&i| positive(i))
+            {
+                return Err(format!(
+                    "body `{}` has inertia {inertia:?}: every principal moment must be positive",
+                    body.name
+                ));
             }
         }
         let body = |name: &str, what: &str| -> std::result::Result<(), String> {
@@ -417,6 +431,28 @@ mod tests {
         expect_error(
             &hopper_text().replacen("radius = 0.04", "radius = -0.1", 1),
             "non-positive radius",
+        );
+    }
+
+    /// A body's own principal moments load, and are refused unless every one is positive.
+    #[test]
+    fn a_bodys_own_inertia_loads_and_a_non_positive_one_is_reported() {
+        let torso = "name = \"torso\"\nfriction = 0.9\n";
+        assert!(hopper_text().contains(torso));
+        let with = |inertia: &str| {
+            hopper_text().replacen(torso, &format!("{torso}inertia = {inertia}\n"), 1)
+        };
+        let robot =
+            RobotDescription::parse(&with("[0.11264, 0.11264, 0.01979]"), "test.toml").unwrap();
+        let index = robot.body_index("torso").unwrap();
+        assert_eq!(
+            robot.bodies[index].inertia,
+            Some([0.11264, 0.11264, 0.01979])
+        );
+        assert_eq!(builtin_robot("hopper").unwrap().bodies[index].inertia, None);
+        expect_error(
+            &with("[0.1, 0.0, 0.1]"),
+            "every principal moment must be positive",
         );
     }
 

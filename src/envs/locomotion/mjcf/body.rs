@@ -252,6 +252,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             capsules,
             density: (density != DEFAULT_DENSITY).then_some(density),
             friction: friction.expect("a geom was read"),
+            inertia: None,
         });
         for child in children {
             self.body(child, &frame, Some(&name), out)?;
