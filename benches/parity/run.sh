@@ -24,17 +24,31 @@ mkdir -p "$out"
 "$coachnet" eval --checkpoint "$checkpoint" --episodes "$episodes" --trace "$out/closed-loop.jsonl" \
   >"$out/closed-loop.json"
 robot="$repo/assets/robots/hopper.toml"
-# Each setting as a robot file: the built-in Hopper with one thing set to PyBullet's value.
+# Each setting: a robot file (the built-in Hopper with one thing set to PyBullet's value) and
+# config overrides.
 sed 's/^damping = .*/damping = 0.0/' "$robot" >"$out/damping-0.toml"
 sed 's/^friction = .*/friction = 0.8/' "$robot" >"$out/friction-0.8.toml"
-sed -e 's/^damping = .*/damping = 0.0/' -e 's/^friction = .*/friction = 0.8/' "$robot" \
-  >"$out/damping-0-friction-0.8.toml"
-settings=("as built" "no joint damping" "friction 0.8 on every body" "both")
-files=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/damping-0-friction-0.8.toml")
-for k in "${!settings[@]}"; do
-  set_robot=()
-  [ -n "${files[$k]}" ] && set_robot=(--set "env.robot=\"${files[$k]}\"")
-  "$coachnet" open-loop --config hopper "${set_robot[@]}" --actions "$out/closed-loop.jsonl" \
+"$python" "$here/pybullet_inertia.py" --env hopper --robot "$robot" \
+  --out "$out/inertia-pybullet.toml" >/dev/null 2>"$out/pybullet-inertia.log" \
+  || { cat "$out/pybullet-inertia.log" >&2; exit 1; }
+sed 's/^damping = .*/damping = 0.0/' "$out/inertia-pybullet.toml" \
+  >"$out/inertia-pybullet-damping-0.toml"
+sed -e 's/^damping = .*/damping = 0.0/' -e 's/^friction = .*/friction = 0.8/' \
+  "$out/inertia-pybullet.toml" >"$out/all-pybullet.toml"
+labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body (PyBullet's)"
+  "inertia as PyBullet reports it" "5 solver iterations (PyBullet's count)"
+  "ground contact at 30 Hz (rapier: 60)" "ground contact at 120 Hz"
+  "PyBullet's inertia and damping"
+  "PyBullet's damping, friction, inertia and iteration count together")
+robots=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/inertia-pybullet.toml" "" "" ""
+  "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml")
+extras=("" "" "" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
+  "physics.ground_contact_frequency=120" "" "physics.solver_iterations=5")
+for k in "${!labels[@]}"; do
+  sets=()
+  [ -n "${robots[$k]}" ] && sets+=(--set "env.robot=\"${robots[$k]}\"")
+  [ -n "${extras[$k]}" ] && sets+=(--set "${extras[$k]}")
+  "$coachnet" open-loop --config hopper "${sets[@]}" --actions "$out/closed-loop.jsonl" \
     --trace "$out/here-$k.jsonl" >"$out/here-$k.json"
 done
 "$python" "$here/pybullet_replay.py" --env hopper --trace "$out/here-0.jsonl" \
@@ -42,7 +56,7 @@ done
   || { cat "$out/pybullet.log" >&2; exit 1; }
 echo "| setting | step 1 | step 10 | step 20 | step 50 | step 100 |"
 echo "|---|---|---|---|---|---|"
-for k in "${!settings[@]}"; do
+for k in "${!labels[@]}"; do
   "$python" "$here/divergence.py" --reference "$out/pybullet.jsonl" --trace "$out/here-$k.jsonl" \
-    --joints thigh,leg,foot --label "${settings[$k]}" --row
+    --joints thigh,leg,foot --label "${labels[$k]}" --row
 done
