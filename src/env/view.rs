@@ -437,13 +437,13 @@ mod tests {
         let capsule = Collider::capsule(Vec3::new(0.0, 0.0, 0.3), Vec3::new(0.0, 0.0, 0.7), 0.05);
         let props = mass_with_inertia(&*capsule.raw, 1000.0, Vec3::new(0.11264, 0.11264, 0.01979));
         assert!((props.mass() - 3.6652).abs() < 1e-4, "{}", props.mass());
-        assert!((Vec3::from(props.local_com) - Vec3::new(0.0, 0.0, 0.5)).length() < 1e-6);
-        let moments = Vec3::from(props.principal_inertia());
+        assert!((props.local_com - Vec3::new(0.0, 0.0, 0.5)).length() < 1e-6);
+        let moments = props.principal_inertia();
         assert!(
             (moments - Vec3::new(0.11264, 0.11264, 0.01979)).length() < 1e-6,
             "{moments}"
         );
         let own = capsule.raw.mass_properties(1000.0);
-        assert!((Vec3::from(own.principal_inertia()) - moments).length() > 0.01);
+        assert!((own.principal_inertia() - moments).length() > 0.01);
     }
 }
