@@ -2,6 +2,7 @@
 //! registers beside them.
 
 use crate::config::Config;
+use crate::config::ContactFlags::CurrentStep;
 use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
@@ -27,9 +28,11 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                         Some(path) => load_robot(path, &robot)?,
                         None => robot.clone(),
                     };
-                    Ok(Locomotion::with_scenario(robot, scenario.clone()))
+                    Ok(Locomotion::with_scenario(robot, scenario.clone())
+                        .with_contact_flags(config.env.contact_flags.unwrap_or(CurrentStep)))
                 },
-            ))
+            )
+            .reading_env_keys(&["robot", "contact_flags"]))
         }
         _ => Err(Error::UnknownEnv {
             name: name.to_string(),

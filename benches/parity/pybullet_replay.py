@@ -3,6 +3,7 @@ from the trace's own initial state, and writes PyBullet's steps as a step trace 
 format, so that `divergence.py` can set the two simulators' trajectories side by side.
 
     python pybullet_replay.py --env hopper --trace here.jsonl --out pybullet.jsonl
+    python pybullet_replay.py --env hopper --trace here.jsonl --policy policy.json --out pybullet.jsonl
 
 The initial state is read from each seed's first observation in the trace: every joint's
 position from its relative position (Roboschool's `2 (q - mid) / (hi - lo)`, with PyBullet's
@@ -11,7 +12,10 @@ the reset of coachnet's locomotion tasks with no scenario family on (the paper's
 whose first observation has a joint velocity, or a torso off its nominal pose, is refused:
 that initial state is not one PyBullet's reset can be told. Each seed's recorded actions are
 then applied in order (torque = power x gear x clip(a, -1, 1), as both simulators do), for
-as long as the recording lasts, whatever PyBullet's own rules say of the episode's end.
+as long as the recording lasts, whatever PyBullet's own rules say of the episode's end. With
+`--policy` (a coachnet policy file, `benches/zoo/pybullet_eval.py`'s input), the policy acts
+closed loop instead (its mean action, as `coachnet eval` acts) for as many steps as the
+recording has, from the same initial state: the same policy in both simulators, from one state.
 
 A line is {"seed", "step", "observation", "action", "reward", "end"}: the observation the
 action was applied on, and `end` "Terminated" where PyBullet's rules end the episode (the
@@ -26,7 +30,11 @@ import sys
 import types
 from collections import defaultdict
 
+import os
+
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "zoo"))
 
 # pybullet_envs' __init__ registers its environments with an older gym's registry API; the
 # environment classes themselves work with gym 0.26, so the package is entered without it.
@@ -85,8 +93,15 @@ def main():
     parser.add_argument("--env", required=True, choices=sorted(ENVS))
     parser.add_argument("--trace", required=True, help="a coachnet step trace (open-loop's)")
     parser.add_argument("--out", required=True)
+    parser.add_argument("--policy", help="act with this policy file closed loop instead")
     args = parser.parse_args()
     recorded = read_trace(args.trace)
+    policy = None
+    if args.policy:
+        from pybullet_eval import Policy
+
+        with open(args.policy) as f:
+            policy = Policy(json.load(f))
     env = ENVS[args.env]()
     with open(args.out, "w") as out:
         for seed in sorted(recorded):
@@ -99,7 +114,10 @@ def main():
             env.potential = env.robot.calc_potential()
             ended = False
             for row in recorded[seed]:
-                action = np.asarray(row["action"], dtype=np.float64)
+                if policy is None:
+                    action = np.asarray(row["action"], dtype=np.float64)
+                else:
+                    action = policy.act(obs, row["step"])
                 next_obs, reward, done, _ = env.step(action)
                 end = "Terminated" if done and not ended else None
                 ended = ended or done
@@ -107,7 +125,7 @@ def main():
                     "seed": seed,
                     "step": row["step"],
                     "observation": [float(x) for x in obs],
-                    "action": row["action"],
+                    "action": [float(a) for a in action],
                     "reward": float(reward),
                     "end": end,
                 }) + "\n")

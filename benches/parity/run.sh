@@ -4,7 +4,7 @@
 # and 100 steps.
 #
 #   bash benches/parity/install.sh
-#   benches/parity/run.sh <checkpoint or run dir of a hopper agent> <out dir> [episodes]
+#   benches/parity/run.sh <checkpoint or run dir of a hopper agent> <out dir> [episodes] [policy.json]
 #
 # The actions are the agent's own: `eval --trace` records them closed loop, then `open-loop`
 # replays them under the `hopper` preset (the paper's reset, so that PyBullet can be given
@@ -12,10 +12,13 @@
 # PyBullet from the as-built trace's first observations. Prints one Markdown table: per
 # setting, at each step, the median torso-pitch divergence (rad) / the mean over the joints of
 # the median joint divergence (half-ranges), with the number of seeds still running in both.
+# With a policy file (a zoo agent exported by benches/zoo/export_sb3.py), a second table gives
+# its held-out failures and mean episode length here under each setting (50 episodes).
 set -euo pipefail
 checkpoint="$1"
 out="$2"
 episodes="${3:-20}"
+policy="${4:-}"
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 python="${PARITY_VENV:-$HOME/.cache/coachnet/parity}/bin/python"
@@ -38,16 +41,24 @@ sed -e 's/^damping = .*/damping = 0.0/' -e 's/^friction = .*/friction = 0.8/' \
 labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body (PyBullet's)"
   "inertia as PyBullet reports it" "5 solver iterations (PyBullet's count)"
   "ground contact at 30 Hz (rapier: 60)" "ground contact at 120 Hz"
+  "contacts observed a step late (PyBullet's order)"
   "PyBullet's inertia and damping"
-  "PyBullet's damping, friction, inertia and iteration count together")
+  "PyBullet's damping, friction, inertia and iteration count together"
+  "all of PyBullet's, contacts a step late too")
 robots=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/inertia-pybullet.toml" "" "" ""
-  "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml")
+  "" "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml" "$out/all-pybullet.toml")
+# Config overrides of each setting, space-separated.
 extras=("" "" "" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
-  "physics.ground_contact_frequency=120" "" "physics.solver_iterations=5")
-for k in "${!labels[@]}"; do
+  "physics.ground_contact_frequency=120" "env.contact_flags=previous_step" ""
+  "physics.solver_iterations=5" "physics.solver_iterations=5 env.contact_flags=previous_step")
+settings_of() {
   sets=()
-  [ -n "${robots[$k]}" ] && sets+=(--set "env.robot=\"${robots[$k]}\"")
-  [ -n "${extras[$k]}" ] && sets+=(--set "${extras[$k]}")
+  [ -n "${robots[$1]}" ] && sets+=(--set "env.robot=\"${robots[$1]}\"")
+  for extra in ${extras[$1]}; do sets+=(--set "$extra"); done
+  return 0
+}
+for k in "${!labels[@]}"; do
+  settings_of "$k"
   "$coachnet" open-loop --config hopper "${sets[@]}" --actions "$out/closed-loop.jsonl" \
     --trace "$out/here-$k.jsonl" >"$out/here-$k.json"
 done
@@ -59,4 +70,16 @@ echo "|---|---|---|---|---|---|"
 for k in "${!labels[@]}"; do
   "$python" "$here/divergence.py" --reference "$out/pybullet.jsonl" --trace "$out/here-$k.jsonl" \
     --joints thigh,leg,foot --label "${labels[$k]}" --row
+done
+[ -z "$policy" ] && exit 0
+echo
+echo "| setting | the policy's failures, of 50 | its mean episode length |"
+echo "|---|---|---|"
+for k in "${!labels[@]}"; do
+  settings_of "$k"
+  rm -rf "$out/policy-$k"
+  "$coachnet" import "$policy" --out "$out/policy-$k" --config hopper "${sets[@]}" >/dev/null 2>&1
+  "$coachnet" eval --checkpoint "$out/policy-$k" --episodes 50 >"$out/policy-$k.json"
+  "$python" -c "import json,sys; r=json.load(open(sys.argv[1])); print('| %s | %d | %.1f |' % (sys.argv[2], r['failures'], r['mean_length']))" \
+    "$out/policy-$k.json" "${labels[$k]}"
 done

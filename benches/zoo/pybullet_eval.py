@@ -24,9 +24,10 @@ import numpy as np
 
 # pybullet_envs' __init__ registers its environments with an older gym's registry API; the
 # environment classes themselves work with gym 0.26, so the package is entered without it.
-_package = types.ModuleType("pybullet_envs")
-_package.__path__ = importlib.util.find_spec("pybullet_envs").submodule_search_locations
-sys.modules["pybullet_envs"] = _package
+if "pybullet_envs" not in sys.modules:
+    _package = types.ModuleType("pybullet_envs")
+    _package.__path__ = importlib.util.find_spec("pybullet_envs").submodule_search_locations
+    sys.modules["pybullet_envs"] = _package
 import pybullet_envs.gym_locomotion_envs as envs  # noqa: E402
 
 ENVS = {

@@ -222,6 +222,7 @@ fn set_free(tree: &mut toml::Value, path: &str, value: toml::Value, key: &str) -
 const OPTIONAL_KEYS: &[&str] = &[
     "env.robot",
     "env.max_episode_steps",
+    "env.contact_flags",
     "physics.solver_iterations",
     "physics.ground_contact_frequency",
 ];

@@ -257,6 +257,21 @@ pub struct EnvConfig {
     /// environment's own limit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_episode_steps: Option<u32>,
+    /// When the observation's contact flags are measured, for an environment that observes
+    /// contacts (the locomotion tasks' feet). Absent: [`ContactFlags::CurrentStep`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_flags: Option<ContactFlags>,
+}
+
+/// When an observation's contact flags are measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactFlags {
+    /// After the step's physics, as the rest of the observation is.
+    CurrentStep,
+    /// As the step before left them (none at a reset): Roboschool's and PyBullet's order, which
+    /// build the observation before they update the feet's contacts.
+    PreviousStep,
 }
 
 /// Gaussian MLP actor-critic. Actor and critic are separate networks of the same shape.
@@ -407,6 +422,7 @@ impl Default for Config {
             env: EnvConfig {
                 robot: None,
                 max_episode_steps: None,
+                contact_flags: None,
                 name: "cartpole".into(),
             },
             policy: PolicyConfig {

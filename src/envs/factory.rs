@@ -48,6 +48,9 @@ pub struct EnvFactory {
     distribution: Arc<str>,
     /// What the config sets in place of the environment's own physics and step limit.
     overrides: SpecOverrides,
+    /// The environment-specific `env.*` keys its environment reads (`robot`, `contact_flags`);
+    /// a config that sets another is refused.
+    env_keys: &'static [&'static str],
 }
 
 impl EnvFactory {
@@ -94,13 +97,42 @@ impl EnvFactory {
     /// default written out (what a run directory's `config.toml` holds), and the scenario
     /// distribution in words.
     pub fn configure(&self, config: &Config) -> Result<Configured> {
+        self.refuse_unread_env_keys(config)?;
         let (mut factory, section, words) = self.configure_scenarios(config)?;
+        factory.env_keys = self.env_keys;
         factory.overrides = SpecOverrides {
             max_episode_steps: config.env.max_episode_steps,
             solver_iterations: config.physics.solver_iterations,
             ground_contact_frequency: config.physics.ground_contact_frequency,
         };
         Ok((factory, section, words))
+    }
+
+    /// Declares the environment-specific `env.*` keys (`robot`, `contact_flags`) that `build`
+    /// reads; a config that sets one it does not read is refused, never ignored.
+    pub fn reading_env_keys(mut self, keys: &'static [&'static str]) -> Self {
+        self.env_keys = keys;
+        self
+    }
+
+    fn refuse_unread_env_keys(&self, config: &Config) -> Result<()> {
+        let set = [
+            ("robot", config.env.robot.is_some()),
+            ("contact_flags", config.env.contact_flags.is_some()),
+        ];
+        for (key, is_set) in set {
+            if is_set && !self.env_keys.contains(&key) {
+                return Err(Error::OutOfRange {
+                    key: format!("env.{key}"),
+                    value: "a value".into(),
+                    allowed: format!(
+                        "nothing: environment `{}` does not read it (the locomotion tasks do)",
+                        self.name
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     fn configure_scenarios(&self, config: &Config) -> Result<Configured> {
@@ -163,6 +195,7 @@ impl EnvFactory {
             strata: None,
             distribution: OWN_RESET.into(),
             overrides: SpecOverrides::default(),
+            env_keys: &[],
         }
     }
 

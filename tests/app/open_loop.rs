@@ -135,3 +135,60 @@ fn open_loop_refuses_a_broken_trace_and_one_of_another_environment() {
         &["line 2", "seed 7 at step 2 where step 1 comes next"],
     );
 }
+
+/// `env.contact_flags = "previous_step"` changes the observation's feet flags alone: under the
+/// same actions the physics is the same, every other entry is equal, and the flag at step `t` is
+/// the one the current-step observation had at `t - 1` (none at the first two observations). An
+/// environment without contact flags refuses the key, as it refuses a robot file.
+#[test]
+fn contacts_observed_a_step_late_lag_the_flags_and_nothing_else() {
+    let dir = temp_dir("contact-flags");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = Config::resolve("hopper", &[]).unwrap();
+    let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+    let physics = PhysicsSettings::from_config(&config.physics);
+    let current_path = dir.join("current.jsonl");
+    evaluate(
+        &env,
+        |spec, _| AgentState::new(&config, spec, AgentMode::Evaluate),
+        &[1_000_000, 1_000_001, 1_000_002],
+        3,
+        physics,
+        None,
+        Some(&current_path),
+    )
+    .unwrap();
+    let recorded = RecordedActions::read(&current_path).unwrap();
+    let late = Config::resolve("hopper", &["env.contact_flags=previous_step".into()]).unwrap();
+    let (_, late_env) = EnvRegistry::builtin().resolve(late).unwrap();
+    let late_path = dir.join("late.jsonl");
+    replay_actions(&late_env, &recorded, 3, physics, &late_path).unwrap();
+    let (current, late) = (lines(&current_path), lines(&late_path));
+    assert_eq!(current.len(), late.len());
+    let mut contacts_seen = 0;
+    for (k, (now, lagged)) in current.iter().zip(&late).enumerate() {
+        let (a, b) = (
+            now["observation"].as_array().unwrap(),
+            lagged["observation"].as_array().unwrap(),
+        );
+        let foot = a.len() - 1;
+        assert_eq!(a[..foot], b[..foot], "line {k}");
+        assert_eq!(now["reward"], lagged["reward"]);
+        let step = now["step"].as_u64().unwrap();
+        let expected = if step < 2 {
+            0.0
+        } else {
+            current[k - 1]["observation"][foot].as_f64().unwrap()
+        };
+        assert_eq!(b[foot].as_f64().unwrap(), expected, "line {k}");
+        contacts_seen += usize::from(a[foot].as_f64().unwrap() == 1.0);
+    }
+    assert!(contacts_seen > 0);
+
+    for key in ["env.contact_flags=previous_step", "env.robot=\"mine.xml\""] {
+        let config = Config::resolve("smoke", &[key.into()]).unwrap();
+        let err = EnvRegistry::builtin().resolve(config).err().unwrap().to_string();
+        let name = key.split('=').next().unwrap();
+        assert!(err.contains(name) && err.contains("cartpole"), "{err}");
+    }
+}

@@ -4,6 +4,7 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
+use crate::config::ContactFlags;
 use crate::env::articulation::JointState;
 use crate::env::view::mass_with_inertia;
 use crate::env::{
@@ -31,6 +32,8 @@ pub struct Locomotion {
     pub model: RobotModel,
     /// What varies from scenario to scenario beyond Roboschool's reset.
     pub scenario: ScenarioConfig,
+    /// When the observation's feet contact flags are measured.
+    pub contact_flags: ContactFlags,
 }
 
 impl Locomotion {
@@ -44,7 +47,14 @@ impl Locomotion {
         Locomotion {
             model: RobotModel::new(description),
             scenario,
+            contact_flags: ContactFlags::CurrentStep,
         }
+    }
+
+    /// The same environment observing its feet's contacts as `flags` says.
+    pub fn with_contact_flags(mut self, flags: ContactFlags) -> Self {
+        self.contact_flags = flags;
+        self
     }
 
     /// The spread of the reset's joint offsets, rad: Roboschool's unless the init family widens it.
@@ -94,6 +104,9 @@ pub struct Robot {
     pub reward_sums: [f64; 5],
     /// What the current scenario drew beyond the joint offsets.
     pub draw: ScenarioDraw,
+    /// The feet's contacts as the last observation measured them (none at a reset), for
+    /// [`ContactFlags::PreviousStep`].
+    pub last_feet_contact: Vec<bool>,
 }
 
 impl Robot {
@@ -321,6 +334,7 @@ impl Environment for Locomotion {
             step: 0,
             reward_sums: [0.0; 5],
             draw: ScenarioDraw::default(),
+            last_feet_contact: vec![false; model.feet.len()],
         }
     }
 
@@ -366,7 +380,7 @@ impl Environment for Locomotion {
         robot.potential = potential(&state);
         robot.distance = state.root.position[0];
         robot.step += 1;
-        self.write_observation(robot, &state, obs);
+        self.observe_state(robot, state, obs);
         Some(Outcome {
             reward: terms.iter().sum(),
             terminated: failed,
@@ -406,7 +420,8 @@ impl Environment for Locomotion {
         robot.step = 0;
         robot.reward_sums = [0.0; 5];
         robot.draw = draw;
-        self.write_observation(robot, &state, obs);
+        robot.last_feet_contact = vec![false; model.feet.len()];
+        self.observe_state(robot, state, obs);
         Ok(())
     }
 
@@ -492,6 +507,17 @@ impl Readouts<Robot> for Locomotion {
 }
 
 impl Locomotion {
+    /// Writes the observation of `state`, with the feet's contact flags of the step before in
+    /// place of its own under [`ContactFlags::PreviousStep`], and keeps its contacts for the
+    /// next step.
+    fn observe_state(&self, robot: &mut Robot, mut state: RobotState, obs: &mut [f32]) {
+        if self.contact_flags == ContactFlags::PreviousStep {
+            let previous = std::mem::take(&mut robot.last_feet_contact);
+            robot.last_feet_contact = std::mem::replace(&mut state.feet_contact, previous);
+        }
+        self.write_observation(robot, &state, obs);
+    }
+
     /// Roboschool's observation, then the height scan (terrain family) and the dynamics scales
     /// (dynamics family with `observe`).
     fn write_observation(&self, robot: &Robot, state: &RobotState, obs: &mut [f32]) {
