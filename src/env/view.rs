@@ -249,6 +249,31 @@ impl<'a> PhysicsView<'a> {
         )
     }
 
+    /// Sets each `(body, armature)`: the reflected rotor inertia (kg·m², or kg on a slider) of
+    /// every degree of freedom of the multibody joint attaching `body` to its parent, added to
+    /// that joint's own entry of the mass matrix.
+    pub fn set_armature(&mut self, targets: &[(Entity, f32)]) -> Result<()> {
+        for &(body, armature) in targets {
+            if !armature.is_finite() || armature < 0.0 {
+                return Err(Error::NonFinite(format!("armature {armature} of {body}")));
+            }
+            let handle = self
+                .joint_handle(body)
+                .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))?;
+            let (multibody, link_id) = self
+                .joints
+                .multibody_joints
+                .get_mut(handle)
+                .ok_or_else(|| Error::Physics(format!("{body}'s joint is not in the world")))?;
+            let link = multibody.link(link_id).expect("link of a live joint");
+            let (offset, dofs) = (link.assembly_id(), link.joint.ndofs());
+            for entry in multibody.armature_mut().rows_mut(offset, dofs).iter_mut() {
+                *entry = armature;
+            }
+        }
+        Ok(())
+    }
+
     fn body(&self, body: Entity) -> Option<&bevy_rapier3d::rapier::dynamics::RigidBody> {
         let handle = self.bodies.entity2body().get(&body)?;
         self.bodies.bodies.get(*handle)

@@ -187,8 +187,55 @@ fn contacts_observed_a_step_late_lag_the_flags_and_nothing_else() {
 
     for key in ["env.contact_flags=previous_step", "env.robot=\"mine.xml\""] {
         let config = Config::resolve("smoke", &[key.into()]).unwrap();
-        let err = EnvRegistry::builtin().resolve(config).err().unwrap().to_string();
+        let err = EnvRegistry::builtin()
+            .resolve(config)
+            .err()
+            .unwrap()
+            .to_string();
         let name = key.split('=').next().unwrap();
         assert!(err.contains(name) && err.contains("cartpole"), "{err}");
+    }
+}
+
+/// A joint's armature reaches the simulation: with a rotor inertia of 5 kg·m² on every joint,
+/// the same first action turns every joint slower after one step than without.
+#[test]
+fn an_armature_slows_every_joint_under_the_same_torques() {
+    let dir = temp_dir("armature");
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = std::fs::read_to_string("assets/robots/hopper.toml")
+        .unwrap()
+        .replace("damping = 1.0", "damping = 1.0\narmature = 5.0");
+    assert_eq!(robot.matches("armature = 5.0").count(), 3);
+    let robot_path = dir.join("hopper-armature.toml");
+    std::fs::write(&robot_path, robot).unwrap();
+    let first_step = |overrides: Vec<String>, tag: &str| {
+        let config = Config::resolve("hopper", &overrides).unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let actions = dir.join("actions.jsonl");
+        std::fs::write(
+            &actions,
+            "{\"seed\":1000000,\"step\":0,\"action\":[1.0,-1.0,1.0]}\n{\"seed\":1000000,\"step\":1,\"action\":[0.0,0.0,0.0]}\n",
+        )
+        .unwrap();
+        let recorded = RecordedActions::read(&actions).unwrap();
+        let trace = dir.join(format!("{tag}.jsonl"));
+        let physics = PhysicsSettings::from_config(&config.physics);
+        replay_actions(&env, &recorded, 1, physics, &trace).unwrap();
+        lines(&trace)[1]["observation"].as_array().unwrap().clone()
+    };
+    let plain = first_step(vec![], "plain");
+    let heavy = first_step(
+        vec![format!("env.robot=\"{}\"", robot_path.display())],
+        "armature",
+    );
+    for joint in 0..3 {
+        let velocity = |obs: &[Value]| obs[8 + 2 * joint + 1].as_f64().unwrap().abs();
+        assert!(
+            velocity(&heavy) < 0.5 * velocity(&plain),
+            "joint {joint}: {} with armature, {} without",
+            velocity(&heavy),
+            velocity(&plain)
+        );
     }
 }

@@ -198,7 +198,19 @@ pub fn place_robot(
             model.description.joints[joint.joint].damping,
         ));
     }
-    physics.set_joints(&targets)
+    physics.set_joints(&targets)?;
+    let armature: Vec<(Entity, f32)> = model
+        .actuated
+        .iter()
+        .map(|joint| {
+            (
+                robot.bodies[joint.child],
+                model.description.joints[joint.joint].armature,
+            )
+        })
+        .filter(|&(_, armature)| armature > 0.0)
+        .collect();
+    physics.set_armature(&armature)
 }
 
 impl Environment for Locomotion {

@@ -1,7 +1,7 @@
 //! Robot descriptions: planar articulated robots as serde assets (`assets/robots/*.toml`).
 //!
 //! A description lists bodies (capsules with from-to points and radii, density 1000 unless
-//! stated), hinge joints (parent, child, anchor, axis, range in degrees, damping), actuators (a
+//! stated), hinge joints (parent, child, anchor, axis, range in degrees, damping, armature), actuators (a
 //! gear coefficient per joint, scaled by the robot's `power`), contact rules (feet whose ground
 //! contact is observed, bodies whose ground contact is a failure) and termination thresholds.
 //! Coordinates are world coordinates at the nominal pose. [`RobotDescription::parse`] rejects
@@ -64,6 +64,15 @@ pub struct JointDescription {
     pub range: [f32; 2],
     /// Viscous joint damping, N·m·s/rad.
     pub damping: f32,
+    /// Reflected rotor inertia on the joint's axis, kg·m² (MuJoCo's `armature`): added to the
+    /// joint's own entry of the robot's mass matrix, so that the joint turns as if a motor's
+    /// rotor spun with it. 0: none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub armature: f32,
+}
+
+fn is_zero(value: &f32) -> bool {
+    *value == 0.0
 }
 
 /// A torque motor on a joint.
@@ -226,6 +235,9 @@ impl RobotDescription {
             }
             if !non_negative(joint.damping) {
                 return Err(format!("joint `{}` has negative damping", joint.name));
+            }
+            if !non_negative(joint.armature) {
+                return Err(format!("joint `{}` has negative armature", joint.name));
             }
         }
         for b in &self.bodies {

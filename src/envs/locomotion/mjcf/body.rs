@@ -327,15 +327,10 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         let attrs = self.attributes(node, &frame.class)?;
         self.check(
             &attrs,
-            &["type", "pos", "axis", "range", "limited", "damping"],
             &[
-                "armature",
-                "stiffness",
-                "frictionloss",
-                "springref",
-                "ref",
-                "margin",
+                "type", "pos", "axis", "range", "limited", "damping", "armature",
             ],
+            &["stiffness", "frictionloss", "springref", "ref", "margin"],
         )?;
         if let Some(kind) = attrs.get("type")
             && kind != "hinge"
@@ -361,6 +356,10 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             None => 0.0,
             Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
         };
+        let armature = match attrs.get("armature") {
+            None => 0.0,
+            Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
+        };
         let anchor = frame.origin + Vec3::from_slice(&pos);
         Ok((
             JointDescription {
@@ -371,6 +370,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 axis: [axis[0], axis[1], axis[2]],
                 range: [range[0] * to_degrees, range[1] * to_degrees],
                 damping,
+                armature,
             },
             anchor,
         ))

@@ -7,7 +7,7 @@
 //!   `autolimits`;
 //! - `<default>` classes, nested, with `class` and `childclass`;
 //! - bodies with `pos` (unrotated), each but the root on one hinge (`pos`, `axis`, `range`,
-//!   `limited`, `damping`); the root on the planar joint MuJoCo's planar robots use, a slide
+//!   `limited`, `damping`, `armature`); the root on the planar joint MuJoCo's planar robots use, a slide
 //!   along x, a slide along z and a hinge about y;
 //! - capsule geoms by `fromto`, or by `pos`, `size` (radius, half-length) and `quat` or
 //!   `axisangle`, with `density` and `friction` (its sliding coefficient);
@@ -17,7 +17,7 @@
 //! Elements that only draw or name things (`visual`, `asset`, `light`, `camera`, `site`,
 //! `sensor`, `keyframe`, `custom`, `size`, `rgba`, `material`, `group`) are ignored, and so is a
 //! `plane` geom in the world body: the ground is the environment's. Anything else that changes
-//! the physics (a joint's `armature`, a geom's `solimp` or `margin`, `option`'s `integrator`,
+//! the physics (an `armature` on the root, a geom's `solimp` or `margin`, `option`'s `integrator`,
 //! a `contact` pair, a sphere geom) is an error that names it and its line, never a silent skip.
 //!
 //! What the file cannot say comes from the environment's own robot: Roboschool's power

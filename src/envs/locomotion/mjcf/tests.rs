@@ -161,8 +161,8 @@ fn the_mjcf_robots_are_the_toml_robots() {
 }
 
 /// What changes the physics and is not read is refused by name and line: a default joint's
-/// armature (line 4), a geom's contact softness, a sphere, a contact section, the
-/// integrator.
+/// armature, which reaches the planar root's joints (line 4; a hinge's own is read), a geom's
+/// contact softness, a sphere, a contact section, the integrator.
 #[test]
 fn what_it_does_not_support_is_refused_with_its_name_and_line() {
     let armature = TWO_LINKS.replace(
@@ -175,6 +175,12 @@ fn what_it_does_not_support_is_refused_with_its_name_and_line() {
         r#"<joint damping="0.5" armature="0"/>"#,
     );
     assert!(load(&armature_zero).is_ok());
+    let knee_armature = TWO_LINKS.replace(
+        r#"<joint name="knee" axis="0 -1 0""#,
+        r#"<joint name="knee" armature="0.25" axis="0 -1 0""#,
+    );
+    assert_eq!(load(&knee_armature).unwrap().joints[0].armature, 0.25);
+    assert_eq!(load(TWO_LINKS).unwrap().joints[0].armature, 0.0);
     refused(
         &TWO_LINKS.replace(r#"density="500""#, r#"density="500" solimp="0.9 0.95""#),
         &["line 5", "<geom> solimp"],
