@@ -1,9 +1,10 @@
 //! Robot descriptions: planar articulated robots as serde assets (`assets/robots/*.toml`).
 //!
 //! A description lists bodies (capsules with from-to points and radii, density 1000 unless
-//! stated), hinge joints (parent, child, anchor, axis, range in degrees, damping, armature), actuators (a
-//! gear coefficient per joint, scaled by the robot's `power`), contact rules (feet whose ground
-//! contact is observed, bodies whose ground contact is a failure) and termination thresholds.
+//! stated, and optionally their own principal moments of inertia), hinge joints (parent, child,
+//! anchor, axis, range in degrees, damping, armature), actuators (a gear coefficient per joint,
+//! scaled by the robot's `power`), contact rules (feet whose ground contact is observed, bodies
+//! whose ground contact is a failure) and termination thresholds.
 //! Coordinates are world coordinates at the nominal pose. [`RobotDescription::parse`] rejects
 //! unknown keys and checks that the description forms one tree of known bodies with positive
 //! radii, sensible ranges and one actuator per joint at most.
