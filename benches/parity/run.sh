@@ -31,6 +31,7 @@ robot="$repo/assets/robots/hopper.toml"
 # config overrides.
 sed 's/^damping = .*/damping = 0.0/' "$robot" >"$out/damping-0.toml"
 sed 's/^friction = .*/friction = 0.8/' "$robot" >"$out/friction-0.8.toml"
+sed 's/^damping = \(.*\)/damping = \1\narmature = 1.0/' "$robot" >"$out/armature-1.toml"
 "$python" "$here/pybullet_inertia.py" --env hopper --robot "$robot" \
   --out "$out/inertia-pybullet.toml" >/dev/null 2>"$out/pybullet-inertia.log" \
   || { cat "$out/pybullet-inertia.log" >&2; exit 1; }
@@ -44,13 +45,15 @@ labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body (
   "contacts observed a step late (PyBullet's order)"
   "PyBullet's inertia and damping"
   "PyBullet's damping, friction, inertia and iteration count together"
-  "all of PyBullet's, contacts a step late too")
+  "all of PyBullet's, contacts a step late too"
+  "armature 1 on every joint (the MuJoCo file's)")
 robots=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/inertia-pybullet.toml" "" "" ""
-  "" "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml" "$out/all-pybullet.toml")
+  "" "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml" "$out/all-pybullet.toml"
+  "$out/armature-1.toml")
 # Config overrides of each setting, space-separated.
 extras=("" "" "" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
   "physics.ground_contact_frequency=120" "env.contact_flags=previous_step" ""
-  "physics.solver_iterations=5" "physics.solver_iterations=5 env.contact_flags=previous_step")
+  "physics.solver_iterations=5" "physics.solver_iterations=5 env.contact_flags=previous_step" "")
 settings_of() {
   sets=()
   [ -n "${robots[$1]}" ] && sets+=(--set "env.robot=\"${robots[$1]}\"")
