@@ -4,35 +4,51 @@
 # and 100 steps.
 #
 #   bash benches/parity/install.sh
-#   benches/parity/run.sh <checkpoint or run dir of a hopper agent> <out dir> [episodes] [policy.json]
+#   benches/parity/run.sh <env> <actions: a checkpoint, a run dir or a policy.json> <out dir> \
+#     [episodes] [policy.json]
 #
-# The actions are the agent's own: `eval --trace` records them closed loop, then `open-loop`
-# replays them under the `hopper` preset (the paper's reset, so that PyBullet can be given
-# the same initial state) with each robot file below, and `pybullet_replay.py` replays them in
-# PyBullet from the as-built trace's first observations. Prints one Markdown table: per
-# setting, at each step, the median torso-pitch divergence (rad) / the mean over the joints of
-# the median joint divergence (half-ranges), with the number of seeds still running in both.
-# With a policy file (a zoo agent exported by benches/zoo/export_sb3.py), a second table gives
-# its held-out failures and mean episode length here under each setting (50 episodes).
+# <env> is hopper, walker2d or halfcheetah. The actions are an agent's own: `eval --trace`
+# records them closed loop (a policy file, such as a zoo agent exported by
+# benches/zoo/export_sb3.py, is imported first), then `open-loop` replays them under the env's
+# preset (the paper's reset, so that PyBullet can be given the same initial state) with each
+# setting below, and `pybullet_replay.py` replays them in PyBullet from the as-built trace's
+# first observations. Prints a Markdown table: per setting, at each step, the median
+# torso-pitch divergence (rad) / the mean over the joints of the median joint divergence
+# (half-ranges), with the number of seeds still running in both. With a policy file as the
+# fifth argument, a second table gives that policy's held-out failures and mean episode length
+# here under each setting (50 episodes).
 set -euo pipefail
-checkpoint="$1"
-out="$2"
-episodes="${3:-20}"
-policy="${4:-}"
+env="$1"
+source="$2"
+out="$3"
+episodes="${4:-20}"
+policy="${5:-}"
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 python="${PARITY_VENV:-$HOME/.cache/coachnet/parity}/bin/python"
 coachnet="${COACHNET:-${CARGO_TARGET_DIR:-$repo/target}/release/coachnet}"
+case "$env" in
+  hopper) feet=1; joints=thigh,leg,foot ;;
+  walker2d) feet=2; joints=thigh,leg,foot,thigh_left,leg_left,foot_left ;;
+  halfcheetah) feet=6; joints=bthigh,bshin,bfoot,fthigh,fshin,ffoot ;;
+  *) echo "env must be hopper, walker2d or halfcheetah, not $env" >&2; exit 2 ;;
+esac
 mkdir -p "$out"
+checkpoint="$source"
+if [[ "$source" == *.json ]]; then
+  checkpoint="$out/source-checkpoint"
+  rm -rf "$checkpoint"
+  "$coachnet" import "$source" --out "$checkpoint" --config "$env" >/dev/null 2>&1
+fi
 "$coachnet" eval --checkpoint "$checkpoint" --episodes "$episodes" --trace "$out/closed-loop.jsonl" \
   >"$out/closed-loop.json"
-robot="$repo/assets/robots/hopper.toml"
-# Each setting: a robot file (the built-in Hopper with one thing set to PyBullet's value) and
+robot="$repo/assets/robots/$env.toml"
+# Each setting: a robot file (the built-in robot with one thing set to PyBullet's value) and
 # config overrides.
 sed 's/^damping = .*/damping = 0.0/' "$robot" >"$out/damping-0.toml"
 sed 's/^friction = .*/friction = 0.8/' "$robot" >"$out/friction-0.8.toml"
 sed 's/^damping = \(.*\)/damping = \1\narmature = 1.0/' "$robot" >"$out/armature-1.toml"
-"$python" "$here/pybullet_inertia.py" --env hopper --robot "$robot" \
+"$python" "$here/pybullet_inertia.py" --env "$env" --robot "$robot" \
   --out "$out/inertia-pybullet.toml" >/dev/null 2>"$out/pybullet-inertia.log" \
   || { cat "$out/pybullet-inertia.log" >&2; exit 1; }
 sed 's/^damping = .*/damping = 0.0/' "$out/inertia-pybullet.toml" \
@@ -62,17 +78,17 @@ settings_of() {
 }
 for k in "${!labels[@]}"; do
   settings_of "$k"
-  "$coachnet" open-loop --config hopper "${sets[@]}" --actions "$out/closed-loop.jsonl" \
+  "$coachnet" open-loop --config "$env" "${sets[@]}" --actions "$out/closed-loop.jsonl" \
     --trace "$out/here-$k.jsonl" >"$out/here-$k.json"
 done
-"$python" "$here/pybullet_replay.py" --env hopper --trace "$out/here-0.jsonl" \
+"$python" "$here/pybullet_replay.py" --env "$env" --trace "$out/here-0.jsonl" \
   --out "$out/pybullet.jsonl" >/dev/null 2>"$out/pybullet.log" \
   || { cat "$out/pybullet.log" >&2; exit 1; }
 echo "| setting | step 1 | step 10 | step 20 | step 50 | step 100 |"
 echo "|---|---|---|---|---|---|"
 for k in "${!labels[@]}"; do
   "$python" "$here/divergence.py" --reference "$out/pybullet.jsonl" --trace "$out/here-$k.jsonl" \
-    --joints thigh,leg,foot --label "${labels[$k]}" --row
+    --feet "$feet" --joints "$joints" --label "${labels[$k]}" --row
 done
 [ -z "$policy" ] && exit 0
 echo
@@ -81,7 +97,7 @@ echo "|---|---|---|"
 for k in "${!labels[@]}"; do
   settings_of "$k"
   rm -rf "$out/policy-$k"
-  "$coachnet" import "$policy" --out "$out/policy-$k" --config hopper "${sets[@]}" >/dev/null 2>&1
+  "$coachnet" import "$policy" --out "$out/policy-$k" --config "$env" "${sets[@]}" >/dev/null 2>&1
   "$coachnet" eval --checkpoint "$out/policy-$k" --episodes 50 >"$out/policy-$k.json"
   "$python" -c "import json,sys; r=json.load(open(sys.argv[1])); print('| %s | %d | %.1f |' % (sys.argv[2], r['failures'], r['mean_length']))" \
     "$out/policy-$k.json" "${labels[$k]}"
