@@ -3,6 +3,7 @@
 
 use crate::config::Config;
 use crate::config::ContactFlags::CurrentStep;
+use crate::config::FrictionCombine::Max;
 use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
@@ -29,10 +30,11 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                         None => robot.clone(),
                     };
                     Ok(Locomotion::with_scenario(robot, scenario.clone())
-                        .with_contact_flags(config.env.contact_flags.unwrap_or(CurrentStep)))
+                        .with_contact_flags(config.env.contact_flags.unwrap_or(CurrentStep))
+                        .with_friction_combine(config.env.friction_combine.unwrap_or(Max)))
                 },
             )
-            .reading_env_keys(&["robot", "contact_flags"]))
+            .reading_env_keys(&["robot", "contact_flags", "friction_combine"]))
         }
         _ => Err(Error::UnknownEnv {
             name: name.to_string(),

@@ -55,7 +55,7 @@ sed 's/^damping = .*/damping = 0.0/' "$out/inertia-pybullet.toml" \
   >"$out/inertia-pybullet-damping-0.toml"
 sed -e 's/^damping = .*/damping = 0.0/' -e 's/^friction = .*/friction = 0.8/' \
   "$out/inertia-pybullet.toml" >"$out/all-pybullet.toml"
-labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body (PyBullet's)"
+labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body, multiplied (PyBullet's)"
   "inertia as PyBullet reports it" "5 solver iterations (PyBullet's count)"
   "ground contact at 30 Hz (rapier: 60)" "ground contact at 120 Hz"
   "contacts observed a step late (PyBullet's order)"
@@ -67,9 +67,10 @@ robots=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/inertia-pybullet
   "" "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml" "$out/all-pybullet.toml"
   "$out/armature-1.toml")
 # Config overrides of each setting, space-separated.
-extras=("" "" "" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
+extras=("" "" "env.friction_combine=multiply" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
   "physics.ground_contact_frequency=120" "env.contact_flags=previous_step" ""
-  "physics.solver_iterations=5" "physics.solver_iterations=5 env.contact_flags=previous_step" "")
+  "physics.solver_iterations=5 env.friction_combine=multiply"
+  "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step" "")
 settings_of() {
   sets=()
   [ -n "${robots[$1]}" ] && sets+=(--set "env.robot=\"${robots[$1]}\"")

@@ -223,6 +223,7 @@ const OPTIONAL_KEYS: &[&str] = &[
     "env.robot",
     "env.max_episode_steps",
     "env.contact_flags",
+    "env.friction_combine",
     "physics.solver_iterations",
     "physics.ground_contact_frequency",
 ];

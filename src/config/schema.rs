@@ -261,6 +261,21 @@ pub struct EnvConfig {
     /// contacts (the locomotion tasks' feet). Absent: [`ContactFlags::CurrentStep`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_flags: Option<ContactFlags>,
+    /// How a body's friction coefficient and the ground's combine into the contact's, for the
+    /// locomotion tasks. Absent: [`FrictionCombine::Max`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_combine: Option<FrictionCombine>,
+}
+
+/// How two friction coefficients combine into a contact's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionCombine {
+    /// The larger of the two: MuJoCo's rule, which the robot files' values come from.
+    Max,
+    /// Their product: Bullet's rule (so PyBullet's 0.8 on a part and 0.8 on the floor give
+    /// 0.64).
+    Multiply,
 }
 
 /// When an observation's contact flags are measured.
@@ -423,6 +438,7 @@ impl Default for Config {
                 robot: None,
                 max_episode_steps: None,
                 contact_flags: None,
+                friction_combine: None,
                 name: "cartpole".into(),
             },
             policy: PolicyConfig {

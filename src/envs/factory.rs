@@ -48,7 +48,8 @@ pub struct EnvFactory {
     distribution: Arc<str>,
     /// What the config sets in place of the environment's own physics and step limit.
     overrides: SpecOverrides,
-    /// The environment-specific `env.*` keys its environment reads (`robot`, `contact_flags`);
+    /// The environment-specific `env.*` keys its environment reads (`robot`, `contact_flags`,
+    /// `friction_combine`);
     /// a config that sets another is refused.
     env_keys: &'static [&'static str],
 }
@@ -119,6 +120,7 @@ impl EnvFactory {
         let set = [
             ("robot", config.env.robot.is_some()),
             ("contact_flags", config.env.contact_flags.is_some()),
+            ("friction_combine", config.env.friction_combine.is_some()),
         ];
         for (key, is_set) in set {
             if is_set && !self.env_keys.contains(&key) {

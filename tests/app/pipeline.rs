@@ -365,3 +365,44 @@ fn the_configs_physics_settings_reach_every_world() {
     assert_eq!(set.len(), 3);
     assert!(set.iter().all(|&w| w == (9, 15.0)), "{set:?}");
 }
+
+/// `env.friction_combine = "multiply"` puts Bullet's rule on every collider with a friction (each
+/// body, the ground, the terrain), so that no pair falls back to the maximum; without it, every
+/// one keeps the maximum.
+#[test]
+fn the_friction_rule_reaches_every_collider() {
+    use bevy_rapier3d::prelude::{CoefficientCombineRule, Friction};
+    use coachnet::registry::EnvRegistry;
+    let rules = |overrides: &[&str]| {
+        let mut overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        overrides.push("scenario.terrain.enabled=true".into());
+        let config = Config::resolve("hopper-terrain", &overrides).unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let mut app = build_app(
+            &env,
+            pipeline(2, ScenarioSource::Training { run_seed: 1 }),
+            |app, spec| {
+                add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
+                Ok(())
+            },
+        )
+        .unwrap();
+        app.update();
+        let mut query = app.world_mut().query::<&Friction>();
+        query
+            .iter(app.world())
+            .map(|f| f.combine_rule)
+            .collect::<Vec<_>>()
+    };
+    let plain = rules(&[]);
+    // Two instances: 4 bodies and 6 terrain blocks each, and the ground of each world.
+    assert_eq!(plain.len(), 2 * (4 + 6 + 1), "{plain:?}");
+    assert!(plain.iter().all(|&r| r == CoefficientCombineRule::Max));
+    let multiplied = rules(&["env.friction_combine=multiply"]);
+    assert_eq!(multiplied.len(), plain.len());
+    assert!(
+        multiplied
+            .iter()
+            .all(|&r| r == CoefficientCombineRule::Multiply)
+    );
+}

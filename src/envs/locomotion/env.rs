@@ -4,7 +4,7 @@ use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
-use crate::config::ContactFlags;
+use crate::config::{ContactFlags, FrictionCombine};
 use crate::env::articulation::JointState;
 use crate::env::view::mass_with_inertia;
 use crate::env::{
@@ -34,6 +34,8 @@ pub struct Locomotion {
     pub scenario: ScenarioConfig,
     /// When the observation's feet contact flags are measured.
     pub contact_flags: ContactFlags,
+    /// How the bodies' friction and the ground's combine.
+    pub friction_combine: FrictionCombine,
 }
 
 impl Locomotion {
@@ -48,6 +50,22 @@ impl Locomotion {
             model: RobotModel::new(description),
             scenario,
             contact_flags: ContactFlags::CurrentStep,
+            friction_combine: FrictionCombine::Max,
+        }
+    }
+
+    /// The same environment combining every friction coefficient by `rule`.
+    pub fn with_friction_combine(mut self, rule: FrictionCombine) -> Self {
+        self.friction_combine = rule;
+        self
+    }
+
+    /// Rapier's rule for [`Locomotion::friction_combine`], on every body, the ground and the
+    /// terrain alike (rapier takes the higher-priority rule of a pair, so all must agree).
+    fn combine_rule(&self) -> CoefficientCombineRule {
+        match self.friction_combine {
+            FrictionCombine::Max => CoefficientCombineRule::Max,
+            FrictionCombine::Multiply => CoefficientCombineRule::Multiply,
         }
     }
 
@@ -228,6 +246,7 @@ impl Environment for Locomotion {
     /// below it. With the terrain family, the instance's own blocks, parked until the first
     /// reset places them.
     fn spawn(&self, builder: &mut InstanceBuilder<'_, '_, '_>) -> Robot {
+        let combine_rule = self.combine_rule();
         let model = &self.model;
         let d = &model.description;
         let ground = builder.scenery(|| {
@@ -237,7 +256,7 @@ impl Environment for Locomotion {
                 Collider::cuboid(2000.0, 20.0, 0.5),
                 Friction {
                     coefficient: GROUND_FRICTION,
-                    combine_rule: CoefficientCombineRule::Max,
+                    combine_rule,
                 },
             )
         });
@@ -312,7 +331,7 @@ impl Environment for Locomotion {
                 mass_properties,
                 Friction {
                     coefficient: body.friction,
-                    combine_rule: CoefficientCombineRule::Max,
+                    combine_rule,
                 },
                 Sleeping::disabled(),
                 joint,
@@ -331,7 +350,7 @@ impl Environment for Locomotion {
                     Collider::cuboid(0.5, BLOCK_HALF_WIDTH, 0.5),
                     Friction {
                         coefficient: GROUND_FRICTION,
-                        combine_rule: CoefficientCombineRule::Max,
+                        combine_rule,
                     },
                 ))
             })
