@@ -185,7 +185,7 @@ impl EnvFactory {
     }
 
     /// A factory that adds clones of `plugin`: an environment written against the raw ECS
-    /// contract. The plugin's [`EnvSpec`](crate::env::EnvSpec) must carry the same `name`.
+    /// contract. The plugin's [`EnvSpec`] must carry the same `name`.
     pub fn new<P: Plugin + Clone>(name: impl Into<String>, plugin: P) -> Self {
         EnvFactory {
             name: name.into(),
