@@ -239,3 +239,68 @@ fn an_armature_slows_every_joint_under_the_same_torques() {
         );
     }
 }
+
+/// With `scenario.push.observe`, the observation's last three entries show the coming push: the
+/// steps until it over 100 and its impulse over 10 N·s, counting down to the step it acts in,
+/// then zeros; without it the observation is three entries shorter.
+#[test]
+fn a_push_observed_ahead_counts_down_to_the_step_it_acts_in() {
+    let dir = temp_dir("push-observed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let actions = dir.join("actions.jsonl");
+    let lines_in: String = (0..10)
+        .map(|t| format!("{{\"seed\":1000000,\"step\":{t},\"action\":[0.0,0.0,0.0]}}\n"))
+        .collect();
+    std::fs::write(&actions, lines_in).unwrap();
+    let recorded = RecordedActions::read(&actions).unwrap();
+    let run = |observe: bool| {
+        let config = Config::resolve(
+            "hopper",
+            &[
+                "scenario.push.enabled=true".into(),
+                format!("scenario.push.observe={observe}"),
+                "scenario.push.count=[1,1]".into(),
+                "scenario.push.step=[6,6]".into(),
+                "scenario.push.impulse=[5.0,5.0]".into(),
+                "scenario.push.max_elevation=0.0".into(),
+            ],
+        )
+        .unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let trace = dir.join(format!("observe-{observe}.jsonl"));
+        let physics = PhysicsSettings::from_config(&config.physics);
+        replay_actions(&env, &recorded, 1, physics, &trace).unwrap();
+        lines(&trace)
+    };
+    let observed = run(true);
+    let blind = run(false);
+    assert!(observed.len() >= 8, "{} steps", observed.len());
+    for (line, plain) in observed.iter().zip(&blind) {
+        let obs: Vec<f64> = line["observation"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(obs.len(), 15 + 3);
+        assert_eq!(plain["observation"].as_array().unwrap().len(), 15);
+        assert_eq!(
+            line["observation"].as_array().unwrap()[..15],
+            plain["observation"].as_array().unwrap()[..]
+        );
+        let t = line["step"].as_u64().unwrap();
+        let push = &obs[15..];
+        if t <= 6 {
+            assert!(
+                (push[0] - (6 - t) as f64 / 100.0).abs() < 1e-6,
+                "step {t}: {push:?}"
+            );
+            assert!(
+                (push[1].abs() - 0.5).abs() < 1e-6 && push[2].abs() < 1e-6,
+                "{push:?}"
+            );
+        } else {
+            assert_eq!(push, [0.0, 0.0, 0.0], "step {t}");
+        }
+    }
+}

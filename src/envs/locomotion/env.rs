@@ -18,7 +18,7 @@ use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, R
 use crate::envs::locomotion::robot::RobotDescription;
 use crate::envs::locomotion::scenario::{
     BLOCK_HALF_WIDTH, ScenarioDraw, ScenarioRecord, draw_scenario, extra_observation_dim,
-    height_scan, scenario_stratum,
+    height_scan, next_push_observation, scenario_stratum,
 };
 use crate::envs::locomotion::scenario_config::ScenarioConfig;
 use crate::envs::systems::with_instance;
@@ -549,8 +549,8 @@ impl Locomotion {
         self.write_observation(robot, &state, obs);
     }
 
-    /// Roboschool's observation, then the height scan (terrain family) and the dynamics scales
-    /// (dynamics family with `observe`).
+    /// Roboschool's observation, then the height scan (terrain family), the dynamics scales
+    /// (dynamics family with `observe`) and the next push (push family with `observe`).
     fn write_observation(&self, robot: &Robot, state: &RobotState, obs: &mut [f32]) {
         let base = observation(&self.model, state);
         obs[..base.len()].copy_from_slice(&base);
@@ -569,6 +569,9 @@ impl Locomotion {
         if self.scenario.dynamics.enabled && self.scenario.dynamics.observe {
             let d = robot.draw.dynamics;
             extra.extend_from_slice(&[d.mass, d.friction, d.strength]);
+        }
+        if self.scenario.push.enabled && self.scenario.push.observe {
+            extra.extend_from_slice(&next_push_observation(&robot.draw.pushes, robot.step));
         }
         obs[base.len()..].copy_from_slice(&extra);
     }

@@ -293,12 +293,60 @@ pub fn extra_observation_dim(config: &ScenarioConfig) -> usize {
     } else {
         0
     };
-    scan + dynamics
+    let push = if config.push.enabled && config.push.observe {
+        PUSH_OBSERVATION.len()
+    } else {
+        0
+    };
+    scan + dynamics + push
+}
+
+/// What the observation shows of the next push with `push.observe`, by entry.
+pub const PUSH_OBSERVATION: [&str; 3] = [
+    "control steps until the next push / 100",
+    "its forward impulse / 10 N·s",
+    "its vertical impulse / 10 N·s",
+];
+
+/// The observation's entries for the next push due at or after control step `step`
+/// ([`PUSH_OBSERVATION`]); zeros once no push is left. `pushes` are in the order of their steps.
+pub fn next_push_observation(pushes: &[Push], step: u32) -> [f32; 3] {
+    pushes
+        .iter()
+        .find(|p| p.step >= step)
+        .map_or([0.0; 3], |p| {
+            [
+                (p.step - step) as f32 / 100.0,
+                p.impulse.x / 10.0,
+                p.impulse.z / 10.0,
+            ]
+        })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The next push's entries count down to its step, give its impulse in tenths of N·s, move
+    /// on to the second push after the first, and are zero once none is left.
+    #[test]
+    fn the_next_push_is_observed_until_it_acts() {
+        let pushes = [
+            Push {
+                step: 10,
+                impulse: Vec3::new(5.0, 0.0, -1.0),
+            },
+            Push {
+                step: 30,
+                impulse: Vec3::new(-8.0, 0.0, 2.0),
+            },
+        ];
+        assert_eq!(next_push_observation(&pushes, 0), [0.1, 0.5, -0.1]);
+        assert_eq!(next_push_observation(&pushes, 10), [0.0, 0.5, -0.1]);
+        assert_eq!(next_push_observation(&pushes, 11), [0.19, -0.8, 0.2]);
+        assert_eq!(next_push_observation(&pushes, 31), [0.0; 3]);
+        assert_eq!(next_push_observation(&[], 0), [0.0; 3]);
+    }
 
     fn block(start: f32, length: f32, height: f32) -> Block {
         Block {
@@ -378,6 +426,7 @@ mod tests {
             step: [10, 50],
             impulse: [2.0, 8.0],
             max_elevation: 0.4,
+            observe: false,
         };
         let mut counts = [0usize; 4];
         let (mut forward, mut total) = (0, 0);

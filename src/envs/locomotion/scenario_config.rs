@@ -64,11 +64,16 @@ impl ScenarioConfig {
         let p = &self.push;
         if p.enabled {
             parts.push(format!(
-                "pushes ({} per episode at steps {}, {} N·s, within ±{} rad of the horizontal)",
+                "pushes ({} per episode at steps {}, {} N·s, within ±{} rad of the horizontal{})",
                 span([p.count[0] as f32, p.count[1] as f32]),
                 span([p.step[0] as f32, p.step[1] as f32]),
                 span(p.impulse),
-                p.max_elevation
+                p.max_elevation,
+                if p.observe {
+                    "; the next one observed ahead"
+                } else {
+                    ""
+                }
             ));
         }
         let i = &self.init;
@@ -267,6 +272,11 @@ pub struct PushConfig {
     pub impulse: [f32; 2],
     /// Largest angle of a push above or below the horizontal, rad.
     pub max_elevation: f32,
+    /// Whether the observation shows the next push coming: three entries after the others,
+    /// the control steps until it divided by 100, and its impulse's forward and vertical parts
+    /// divided by 10 N·s (all zero once no push is left), so that a prefix can see a push the
+    /// episode has not yet met.
+    pub observe: bool,
 }
 
 impl Default for PushConfig {
@@ -277,6 +287,7 @@ impl Default for PushConfig {
             step: [20, 200],
             impulse: [5.0, 15.0],
             max_elevation: 0.3,
+            observe: false,
         }
     }
 }
