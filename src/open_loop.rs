@@ -89,7 +89,10 @@ impl RecordedActions {
             steps.push(parsed.action);
         }
         if actions.is_empty() {
-            return Err(bad(0, "no steps".into()));
+            return Err(Error::InvalidConfig(format!(
+                "{} holds no steps; an action trace is what `coachnet eval --trace` writes",
+                path.display()
+            )));
         }
         Ok(RecordedActions(actions))
     }

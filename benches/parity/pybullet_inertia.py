@@ -11,21 +11,13 @@ Needs pybullet and gym 0.26 (`bash benches/parity/install.sh`).
 """
 
 import argparse
-import importlib.util
+import os
 import re
 import sys
-import types
 
-_package = types.ModuleType("pybullet_envs")
-_package.__path__ = importlib.util.find_spec("pybullet_envs").submodule_search_locations
-sys.modules["pybullet_envs"] = _package
-import pybullet_envs.gym_locomotion_envs as envs  # noqa: E402
-
-ENVS = {
-    "hopper": envs.HopperBulletEnv,
-    "walker2d": envs.Walker2DBulletEnv,
-    "halfcheetah": envs.HalfCheetahBulletEnv,
-}
+# The PyBullet environments are benches/zoo/pybullet_eval.py's.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "zoo"))
+from pybullet_eval import ENVS  # noqa: E402
 
 
 def main():

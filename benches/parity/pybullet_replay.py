@@ -24,30 +24,17 @@ pybullet_envs): `bash benches/parity/install.sh`.
 """
 
 import argparse
-import importlib.util
 import json
-import sys
-import types
-from collections import defaultdict
-
 import os
+import sys
+from collections import defaultdict
 
 import numpy as np
 
+# The PyBullet environments and the policy reader are benches/zoo/pybullet_eval.py's.
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "zoo"))
+from pybullet_eval import ENVS, Policy  # noqa: E402
 
-# pybullet_envs' __init__ registers its environments with an older gym's registry API; the
-# environment classes themselves work with gym 0.26, so the package is entered without it.
-_package = types.ModuleType("pybullet_envs")
-_package.__path__ = importlib.util.find_spec("pybullet_envs").submodule_search_locations
-sys.modules["pybullet_envs"] = _package
-import pybullet_envs.gym_locomotion_envs as envs  # noqa: E402
-
-ENVS = {
-    "hopper": envs.HopperBulletEnv,
-    "walker2d": envs.Walker2DBulletEnv,
-    "halfcheetah": envs.HalfCheetahBulletEnv,
-}
 # Observation layout of Roboschool's walkers: 8 torso entries, then (relative position,
 # 0.1 x velocity) per joint, then the feet's contact flags.
 TORSO = 8
@@ -98,8 +85,6 @@ def main():
     recorded = read_trace(args.trace)
     policy = None
     if args.policy:
-        from pybullet_eval import Policy
-
         with open(args.policy) as f:
             policy = Policy(json.load(f))
     env = ENVS[args.env]()

@@ -317,27 +317,35 @@ fn the_configs_step_limit_truncates_episodes_at_it() {
     assert!(free.iter().any(|e| e.failed() && e.length > limit));
 }
 
+/// A training App of `preset` with `overrides`, resolved as a run resolves them, with `n_envs`
+/// instances, after its first update (its worlds and bodies spawned).
+fn started_app(preset: &str, overrides: &[&str], n_envs: usize) -> (Config, App) {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let config = Config::resolve(preset, &overrides).unwrap();
+    let (config, env) = coachnet::registry::EnvRegistry::builtin()
+        .resolve(config)
+        .unwrap();
+    let mut app = build_app(
+        &env,
+        pipeline(n_envs, ScenarioSource::Training { run_seed: 1 }),
+        |app, spec| {
+            add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
+            Ok(())
+        },
+    )
+    .unwrap();
+    app.update();
+    (config, app)
+}
+
 /// `physics.solver_iterations` and `physics.ground_contact_frequency` reach every world the App
 /// spawns, and without them the worlds keep the environment's iterations and rapier's ground.
 #[test]
 fn the_configs_physics_settings_reach_every_world() {
     use bevy_rapier3d::plugin::context::RapierContextSimulation;
-    use coachnet::registry::EnvRegistry;
     let worlds = |overrides: &[&str]| {
-        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-        let config = Config::resolve("hopper", &overrides).unwrap();
-        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let (config, mut app) = started_app("hopper", overrides, 3);
         let settings = config.physics.clone();
-        let mut app = build_app(
-            &env,
-            pipeline(3, ScenarioSource::Training { run_seed: 1 }),
-            |app, spec| {
-                add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
-                Ok(())
-            },
-        )
-        .unwrap();
-        app.update();
         let mut query = app.world_mut().query::<&RapierContextSimulation>();
         let found: Vec<(usize, f32)> = query
             .iter(app.world())
@@ -372,22 +380,8 @@ fn the_configs_physics_settings_reach_every_world() {
 #[test]
 fn the_friction_rule_reaches_every_collider() {
     use bevy_rapier3d::prelude::{CoefficientCombineRule, Friction};
-    use coachnet::registry::EnvRegistry;
     let rules = |overrides: &[&str]| {
-        let mut overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-        overrides.push("scenario.terrain.enabled=true".into());
-        let config = Config::resolve("hopper-terrain", &overrides).unwrap();
-        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
-        let mut app = build_app(
-            &env,
-            pipeline(2, ScenarioSource::Training { run_seed: 1 }),
-            |app, spec| {
-                add_agent(app, AgentState::new(&config, spec, AgentMode::Train)?);
-                Ok(())
-            },
-        )
-        .unwrap();
-        app.update();
+        let (_, mut app) = started_app("hopper-terrain", overrides, 2);
         let mut query = app.world_mut().query::<&Friction>();
         query
             .iter(app.world())
