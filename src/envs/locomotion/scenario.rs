@@ -125,15 +125,38 @@ fn vec3_as_array<S: serde::Serializer>(v: &Vec3, serializer: S) -> Result<S::Ok,
     v.to_array().serialize(serializer)
 }
 
+/// A scenario's pushes and, where the family declares strata, whether it drew the hard sizes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PushPlan {
+    /// Whether the scenario is hard; `None` without `hard_impulse`.
+    pub hard: Option<bool>,
+    /// The pushes, in the order of their steps.
+    pub pushes: Vec<Push>,
+}
+
 /// Draws a scenario's pushes, in the order of their steps.
 pub fn draw_pushes(config: &PushConfig, scenario: &Scenario) -> Vec<Push> {
+    draw_push_plan(config, scenario).pushes
+}
+
+/// Draws a scenario's pushes and its stratum. With `hard_impulse` set, the stratum is the
+/// stream's first draw (hard with probability `hard_share`) and picks the range every size comes
+/// from; without it the stream is drawn as it always was.
+pub fn draw_push_plan(config: &PushConfig, scenario: &Scenario) -> PushPlan {
     let mut rng = scenario.family(PUSH_STREAM);
+    let hard = config
+        .hard_impulse
+        .map(|_| rng.random_bool(config.hard_share));
+    let sizes = match (hard, config.hard_impulse) {
+        (Some(true), Some(hard_sizes)) => hard_sizes,
+        _ => config.impulse,
+    };
     let [lo, hi] = config.count;
     let count = rng.random_range(lo..=hi);
     let mut pushes: Vec<Push> = (0..count)
         .map(|_| {
             let step = rng.random_range(config.step[0]..=config.step[1]);
-            let size = uniform(&mut rng, config.impulse);
+            let size = uniform(&mut rng, sizes);
             let forward = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             let elevation = uniform(&mut rng, [-config.max_elevation, config.max_elevation]);
             Push {
@@ -147,7 +170,7 @@ pub fn draw_pushes(config: &PushConfig, scenario: &Scenario) -> Vec<Push> {
         })
         .collect();
     pushes.sort_by_key(|p| p.step);
-    pushes
+    PushPlan { hard, pushes }
 }
 
 /// Draws the torso's initial planar velocity `[forward m/s, up m/s, pitch rad/s]`.
@@ -201,15 +224,15 @@ pub struct ScenarioDraw {
 }
 
 /// The stratum of a scenario: hard or easy by its terrain's draw where the terrain family is
-/// on, else by its initial torso velocity where the init family is on ([`init_stratum`]);
-/// `None` while neither is.
+/// on, else by its pushes' draw where the push family declares strata ([`draw_push_plan`]),
+/// else by its initial torso velocity where the init family is on ([`init_stratum`]); `None`
+/// while none is.
 pub fn scenario_stratum(config: &ScenarioConfig, scenario: &Scenario) -> Option<Stratum> {
+    let stratum = |hard: bool| if hard { Stratum::Hard } else { Stratum::Easy };
     if config.terrain.enabled {
-        Some(if draw_terrain(&config.terrain, scenario).hard {
-            Stratum::Hard
-        } else {
-            Stratum::Easy
-        })
+        Some(stratum(draw_terrain(&config.terrain, scenario).hard))
+    } else if config.push.has_strata() {
+        draw_push_plan(&config.push, scenario).hard.map(stratum)
     } else if config.init.enabled {
         init_stratum(&config.init, draw_torso_velocity(&config.init, scenario))
     } else {
@@ -426,7 +449,7 @@ mod tests {
             step: [10, 50],
             impulse: [2.0, 8.0],
             max_elevation: 0.4,
-            observe: false,
+            ..PushConfig::default()
         };
         let mut counts = [0usize; 4];
         let (mut forward, mut total) = (0, 0);
@@ -449,6 +472,54 @@ mod tests {
         assert!(counts.iter().all(|&c| c > 150), "{counts:?}");
         let share = forward as f64 / total as f64;
         assert!((0.43..=0.57).contains(&share), "{share}");
+    }
+
+    /// With `hard_impulse`, the hard stratum holds its share, a hard scenario's pushes take the
+    /// hard sizes and an easy one's the others, and the stratum is the push draw's own.
+    #[test]
+    fn push_strata_hold_their_share_and_pick_the_sizes() {
+        let mut config = ScenarioConfig {
+            push: PushConfig {
+                enabled: true,
+                count: [1, 2],
+                step: [10, 50],
+                impulse: [0.5, 2.0],
+                max_elevation: 0.0,
+                hard_impulse: Some([10.0, 14.0]),
+                hard_share: 0.15,
+                ..PushConfig::default()
+            },
+            ..ScenarioConfig::default()
+        };
+        let n = 4000;
+        let mut hard = 0;
+        for seed in 0..n {
+            let scenario = Scenario::new(seed);
+            let plan = draw_push_plan(&config.push, &scenario);
+            let is_hard = plan
+                .hard
+                .expect("a family with hard_impulse declares strata");
+            let want = if is_hard { [10.0, 14.0] } else { [0.5, 2.0] };
+            for p in &plan.pushes {
+                let size = p.impulse.length();
+                assert!((want[0] - 1e-4..=want[1] + 1e-4).contains(&size), "{size}");
+            }
+            let stratum = scenario_stratum(&config, &scenario);
+            assert_eq!(
+                stratum,
+                Some(if is_hard {
+                    Stratum::Hard
+                } else {
+                    Stratum::Easy
+                })
+            );
+            hard += is_hard as u64;
+        }
+        // 4000 draws at 0.15: mean 600, sd 22.6; five sd either side.
+        assert!((487..=713).contains(&hard), "{hard} hard of {n}");
+        config.push.hard_impulse = None;
+        assert_eq!(scenario_stratum(&config, &Scenario::new(3)), None);
+        assert_eq!(draw_push_plan(&config.push, &Scenario::new(3)).hard, None);
     }
 
     /// By hand: with three varying components and a hard share of 0.25 the threshold is

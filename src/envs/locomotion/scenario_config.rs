@@ -63,11 +63,19 @@ impl ScenarioConfig {
         }
         let p = &self.push;
         if p.enabled {
+            let sizes = match p.hard_impulse {
+                Some(hard) => format!(
+                    "hard with probability {}: {} N·s, else {} N·s",
+                    p.hard_share,
+                    span(hard),
+                    span(p.impulse)
+                ),
+                None => format!("{} N·s", span(p.impulse)),
+            };
             parts.push(format!(
-                "pushes ({} per episode at steps {}, {} N·s, within ±{} rad of the horizontal{})",
+                "pushes ({} per episode at steps {}, {sizes}, within ±{} rad of the horizontal{})",
                 span([p.count[0] as f32, p.count[1] as f32]),
                 span([p.step[0] as f32, p.step[1] as f32]),
-                span(p.impulse),
                 p.max_elevation,
                 if p.observe {
                     "; the next one observed ahead"
@@ -83,7 +91,7 @@ impl ScenarioConfig {
                 "a wider initial state (joints ±{} rad, torso ±{vx} m/s forward, ±{vz} m/s up, \
                  ±{w} rad/s pitch{})",
                 i.joint_spread,
-                if t.enabled {
+                if t.enabled || p.has_strata() {
                     String::new()
                 } else {
                     format!(
@@ -154,6 +162,10 @@ impl ScenarioConfig {
             ));
         }
         range_within("scenario.push.impulse", p.impulse, 0.0, 10_000.0)?;
+        if let Some(hard) = p.hard_impulse {
+            range_within("scenario.push.hard_impulse", hard, 0.0, 10_000.0)?;
+        }
+        float_range("scenario.push.hard_share", p.hard_share, 0.0, 1.0)?;
         float_range(
             "scenario.push.max_elevation",
             p.max_elevation as f64,
@@ -259,6 +271,11 @@ impl Default for TerrainConfig {
 /// `impulse / control_dt` over its substeps), of a size drawn from `impulse` (N·s), forward or
 /// backward with equal probability, at an elevation above the horizontal drawn from
 /// `±max_elevation` (rad), in the robot's plane of motion.
+///
+/// With `hard_impulse` set the family declares strata, as terrain does: a scenario is hard with
+/// probability `hard_share`, and its pushes' sizes are then drawn from `hard_impulse` instead of
+/// `impulse`. Rare strong pushes among common weak ones make a hard stratum that a prefix sees
+/// coming when `observe` is on.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct PushConfig {
@@ -277,6 +294,19 @@ pub struct PushConfig {
     /// divided by 10 N·s (all zero once no push is left), so that a prefix can see a push the
     /// episode has not yet met.
     pub observe: bool,
+    /// Size of each impulse in a hard scenario, N·s; unset, the family has no strata and every
+    /// size comes from `impulse`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hard_impulse: Option<[f32; 2]>,
+    /// Probability that a scenario is hard, 0..1 (read only with `hard_impulse`).
+    pub hard_share: f64,
+}
+
+impl PushConfig {
+    /// Whether the family is on and declares strata (`hard_impulse` set).
+    pub fn has_strata(&self) -> bool {
+        self.enabled && self.hard_impulse.is_some()
+    }
 }
 
 impl Default for PushConfig {
@@ -288,6 +318,8 @@ impl Default for PushConfig {
             impulse: [5.0, 15.0],
             max_elevation: 0.3,
             observe: false,
+            hard_impulse: None,
+            hard_share: 0.2,
         }
     }
 }
@@ -436,5 +468,11 @@ mod tests {
         // With terrain on, terrain's strata are the ones used, and the init family names none.
         config.terrain.enabled = true;
         assert!(config.describe().ends_with("±0.5 rad/s pitch)"));
+        config.push.hard_impulse = Some([10.0, 14.0]);
+        config.push.hard_share = 0.15;
+        assert!(config.describe().contains(
+            "pushes (1 per episode at steps 20-200, hard with probability 0.15: 10-14 N·s, else \
+             5-15 N·s, within"
+        ));
     }
 }
