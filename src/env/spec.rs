@@ -138,10 +138,23 @@ pub enum BodyShape {
         /// Radius, m.
         radius: f32,
     },
-    /// A box with half sizes, centred on the body's origin.
+    /// A box.
     Cuboid {
-        /// Half extents, m.
+        /// Centre, m.
+        center: Vec3,
+        /// Half extents along the box's own axes, m.
         half_size: Vec3,
+        /// Orientation of the box's axes.
+        rotation: Quat,
+    },
+    /// A cylinder with flat ends between two points.
+    Cylinder {
+        /// Centre of one end, m.
+        from: Vec3,
+        /// Centre of the other, m.
+        to: Vec3,
+        /// Radius, m.
+        radius: f32,
     },
     /// A ball.
     Sphere {

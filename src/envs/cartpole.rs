@@ -234,7 +234,9 @@ impl Readouts<CartPoleBodies> for CartPole {
                     parts.cart,
                     "cart".into(),
                     vec![BodyShape::Cuboid {
+                        center: Vec3::ZERO,
                         half_size: Vec3::new(0.25, 0.12, 0.08),
+                        rotation: Quat::IDENTITY,
                     }],
                 ),
                 (

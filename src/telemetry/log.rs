@@ -380,7 +380,7 @@ fn log_marks(
 fn log_shapes(rec: &RecordingStream, path: &str, shapes: &[BodyShape]) {
     let (mut lengths, mut radii, mut centers, mut rotations) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut boxes = Vec::new();
+    let (mut boxes, mut cylinders) = (Vec::new(), Vec::new());
     let (mut sphere_centers, mut sphere_radii) = (Vec::new(), Vec::new());
     for shape in shapes {
         match shape {
@@ -392,11 +392,24 @@ fn log_shapes(rec: &RecordingStream, path: &str, shapes: &[BodyShape]) {
                 lengths.push(length);
                 radii.push(*radius);
                 centers.push(to_rr(*from));
-                rotations.push(rerun::Quaternion::from_xyzw([
-                    rotation.x, rotation.y, rotation.z, rotation.w,
-                ]));
+                rotations.push(to_quaternion(rotation));
             }
-            BodyShape::Cuboid { half_size } => boxes.push(to_rr(*half_size)),
+            BodyShape::Cuboid {
+                center,
+                half_size,
+                rotation,
+            } => boxes.push((to_rr(*center), to_rr(*half_size), to_quaternion(*rotation))),
+            BodyShape::Cylinder { from, to, radius } => {
+                let axis = *to - *from;
+                // Rerun's cylinders are centred on their translation, along +z.
+                let rotation = Quat::from_rotation_arc(Vec3::Z, axis.normalize_or(Vec3::Z));
+                cylinders.push((
+                    to_rr((*from + *to) / 2.0),
+                    axis.length(),
+                    *radius,
+                    to_quaternion(rotation),
+                ));
+            }
             BodyShape::Sphere { center, radius } => {
                 sphere_centers.push(to_rr(*center));
                 sphere_radii.push(*radius);
@@ -420,13 +433,39 @@ fn log_shapes(rec: &RecordingStream, path: &str, shapes: &[BodyShape]) {
         );
     }
     if !boxes.is_empty() {
-        let centers = vec![[0.0f32; 3]; boxes.len()];
+        let (centers, half_sizes, rotations): (Vec<_>, Vec<_>, Vec<_>) =
+            boxes
+                .into_iter()
+                .fold(Default::default(), |mut out, (c, h, r)| {
+                    out.0.push(c);
+                    out.1.push(h);
+                    out.2.push(r);
+                    out
+                });
         let _ = rec.log_static(
             path.to_string() + "/box",
-            &rerun::Boxes3D::from_centers_and_half_sizes(centers, boxes)
+            &rerun::Boxes3D::from_centers_and_half_sizes(centers, half_sizes)
+                .with_quaternions(rotations)
                 .with_colors([rerun::Color::from_rgb(120, 120, 130)]),
         );
     }
+    if !cylinders.is_empty() {
+        let centers: Vec<_> = cylinders.iter().map(|c| c.0).collect();
+        let lengths: Vec<_> = cylinders.iter().map(|c| c.1).collect();
+        let radii: Vec<_> = cylinders.iter().map(|c| c.2).collect();
+        let rotations: Vec<_> = cylinders.iter().map(|c| c.3).collect();
+        let _ = rec.log_static(
+            path.to_string() + "/cylinder",
+            &rerun::Cylinders3D::from_lengths_and_radii(lengths, radii)
+                .with_centers(centers)
+                .with_quaternions(rotations)
+                .with_colors([rerun::Color::from_rgb(205, 150, 90)]),
+        );
+    }
+}
+
+fn to_quaternion(rotation: Quat) -> rerun::Quaternion {
+    rerun::Quaternion::from_xyzw([rotation.x, rotation.y, rotation.z, rotation.w])
 }
 
 /// Logs one `metrics.jsonl` line as scalars, at its `global_step` plus `step_offset` (the

@@ -240,6 +240,70 @@ fn an_armature_slows_every_joint_under_the_same_torques() {
     }
 }
 
+/// A joint's stiffness reaches the simulation: springs of 100 N·m/rad towards -20 degrees on
+/// every joint hold each joint nearer that angle after 15 steps without torque than the robot
+/// without springs, and all three together at most 0.7 times as far.
+#[test]
+fn a_stiff_joint_is_pulled_towards_its_spring_reference() {
+    let dir = temp_dir("stiffness");
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = std::fs::read_to_string("assets/robots/hopper.toml")
+        .unwrap()
+        .replace(
+            "damping = 1.0",
+            "damping = 1.0\nstiffness = 100.0\nspring_reference = -20.0",
+        );
+    assert_eq!(robot.matches("stiffness = 100.0").count(), 3);
+    let robot_path = dir.join("hopper-springs.toml");
+    std::fs::write(&robot_path, robot).unwrap();
+    let actions = dir.join("actions.jsonl");
+    let zero: String = (0..15)
+        .map(|t| format!("{{\"seed\":1000000,\"step\":{t},\"action\":[0.0,0.0,0.0]}}\n"))
+        .collect();
+    std::fs::write(&actions, zero).unwrap();
+    let recorded = RecordedActions::read(&actions).unwrap();
+    let last_step = |overrides: Vec<String>, tag: &str| {
+        let config = Config::resolve("hopper", &overrides).unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let trace = dir.join(format!("{tag}.jsonl"));
+        let physics = PhysicsSettings::from_config(&config.physics);
+        replay_actions(&env, &recorded, 1, physics, &trace).unwrap();
+        let steps = lines(&trace);
+        assert_eq!(
+            steps.len(),
+            15,
+            "{tag}: the episode runs every recorded step"
+        );
+        steps[14]["observation"].as_array().unwrap().clone()
+    };
+    let plain = last_step(vec![], "plain");
+    let stiff = last_step(
+        vec![format!("env.robot=\"{}\"", robot_path.display())],
+        "springs",
+    );
+    // The observation's joint positions are scaled to [-1, 1] over each range (degrees).
+    let (mut with_springs, mut without) = (0.0, 0.0);
+    for (joint, [lower, upper]) in [[-150.0, 0.0], [-150.0, 0.0], [-45.0, 45.0]]
+        .into_iter()
+        .enumerate()
+    {
+        let target = 2.0 * (-20.0 - 0.5 * (lower + upper)) / (upper - lower);
+        let off = |obs: &[Value]| (obs[8 + 2 * joint].as_f64().unwrap() - target).abs();
+        assert!(
+            off(&stiff) < off(&plain),
+            "joint {joint}: {} from the reference with springs, {} without",
+            off(&stiff),
+            off(&plain)
+        );
+        with_springs += off(&stiff);
+        without += off(&plain);
+    }
+    assert!(
+        with_springs < 0.7 * without,
+        "{with_springs} from the references with springs, {without} without"
+    );
+}
+
 /// With `scenario.push.observe`, the observation's last three entries show the coming push: the
 /// steps until it over 100 and its impulse over 10 N·s, counting down to the step it acts in,
 /// then zeros; without it the observation is three entries shorter.

@@ -8,8 +8,7 @@ use crate::config::{ContactFlags, FrictionCombine};
 use crate::env::articulation::JointState;
 use crate::env::view::mass_with_inertia;
 use crate::env::{
-    BodyShape, EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Stratum,
-    Visual,
+    EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Stratum, Visual,
 };
 use crate::envs::locomotion::measure::{
     REWARD_TERM_NAMES, RobotState, is_failure, observation, potential, reset_pose, reward_terms,
@@ -21,6 +20,7 @@ use crate::envs::locomotion::scenario::{
     height_scan, next_push_observation, scenario_stratum,
 };
 use crate::envs::locomotion::scenario_config::ScenarioConfig;
+use crate::envs::locomotion::shapes::{body_collider, body_visual};
 use crate::envs::systems::with_instance;
 use crate::error::{Error, Result};
 use crate::seed::Scenario;
@@ -270,26 +270,7 @@ impl Environment for Locomotion {
         for &b in &model.order {
             let body = &d.bodies[b];
             let origin = model.body_origin[b];
-            let shapes: Vec<(Vec3, Quat, Collider)> = body
-                .capsules
-                .iter()
-                .map(|c| {
-                    (
-                        Vec3::ZERO,
-                        Quat::IDENTITY,
-                        Collider::capsule(
-                            Vec3::from_array(c.from) - origin,
-                            Vec3::from_array(c.to) - origin,
-                            c.radius,
-                        ),
-                    )
-                })
-                .collect();
-            let collider = if shapes.len() == 1 {
-                shapes.into_iter().next().expect("one shape").2
-            } else {
-                Collider::compound(shapes)
-            };
+            let collider = body_collider(body, origin);
             let joint = match model.parent_joint[b] {
                 None => MultibodyJoint::new(
                     anchor,
@@ -374,20 +355,34 @@ impl Environment for Locomotion {
     /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
     /// family). A push due at this step adds `impulse / control_dt` on the torso, which rapier
     /// keeps over every substep of the step: the impulse, spread over one control period.
+    /// A joint with stiffness adds its spring's torque, `-stiffness * (q - reference)` from the
+    /// angle at the start of the step, held like the motors' over the step's substeps (an
+    /// explicit spring, as MuJoCo's, at the control period; rapier 0.35's multibody motors
+    /// leave out the softness that would make one of them a spring).
     fn actuate(&self, robot: &Robot, action: &[f32], physics: &mut PhysicsView<'_>) {
         let strength = robot.draw.dynamics.strength;
         for push in robot.draw.pushes.iter().filter(|p| p.step == robot.step) {
             physics.add_force(robot.bodies[self.model.root], push.impulse / CONTROL_DT);
         }
+        let torque =
+            |physics: &mut PhysicsView<'_>, parent: usize, child: usize, axis: Vec3, tau: f32| {
+                let (parent, child) = (robot.bodies[parent], robot.bodies[child]);
+                let axis = physics
+                    .rotation(parent)
+                    .map_or(axis, |rotation| rotation * axis);
+                physics.add_torque(child, axis * tau);
+                physics.add_torque(parent, -axis * tau);
+            };
         for (k, joint) in self.model.actuated.iter().enumerate() {
             let tau = joint.max_torque * strength * action[k].clamp(-1.0, 1.0);
-            let parent = robot.bodies[joint.parent];
-            let child = robot.bodies[joint.child];
-            let axis = physics
-                .rotation(parent)
-                .map_or(joint.axis, |rotation| rotation * joint.axis);
-            physics.add_torque(child, axis * tau);
-            physics.add_torque(parent, -axis * tau);
+            torque(physics, joint.parent, joint.child, joint.axis, tau);
+        }
+        for spring in &self.model.springs {
+            let Some(angle) = physics.joint(robot.bodies[spring.child]) else {
+                continue;
+            };
+            let tau = -spring.stiffness * (angle.position[0] - spring.reference);
+            torque(physics, spring.parent, spring.child, spring.axis, tau);
         }
     }
 
@@ -507,16 +502,7 @@ impl Readouts<Robot> for Locomotion {
                 .order
                 .iter()
                 .map(|&b| {
-                    let origin = model.body_origin[b];
-                    let shapes = d.bodies[b]
-                        .capsules
-                        .iter()
-                        .map(|c| BodyShape::Capsule {
-                            from: Vec3::from_array(c.from) - origin,
-                            to: Vec3::from_array(c.to) - origin,
-                            radius: c.radius,
-                        })
-                        .collect();
+                    let shapes = body_visual(&d.bodies[b], model.body_origin[b]);
                     (robot.bodies[b], d.bodies[b].name.clone(), shapes)
                 })
                 .collect(),

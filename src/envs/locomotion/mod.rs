@@ -51,3 +51,4 @@ pub mod robot;
 pub mod robot_file;
 pub mod scenario;
 pub mod scenario_config;
+pub mod shapes;

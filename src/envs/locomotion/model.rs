@@ -51,6 +51,21 @@ pub struct ActuatedJoint {
     pub upper: f32,
 }
 
+/// A joint with a spring (MuJoCo's `stiffness`), derived from the description.
+#[derive(Debug, Clone)]
+pub struct JointSpring {
+    /// Child body index.
+    pub child: usize,
+    /// Parent body index.
+    pub parent: usize,
+    /// Hinge axis (unit, world frame at the nominal pose).
+    pub axis: Vec3,
+    /// Stiffness, N·m/rad.
+    pub stiffness: f32,
+    /// The angle the spring pulls towards, rad.
+    pub reference: f32,
+}
+
 /// A robot description with the quantities the systems need, inserted as a resource.
 #[derive(Debug, Clone)]
 pub struct RobotModel {
@@ -65,6 +80,8 @@ pub struct RobotModel {
     pub parent_joint: Vec<Option<usize>>,
     /// Actuated joints in action (and observation) order.
     pub actuated: Vec<ActuatedJoint>,
+    /// The joints with a spring, in the description's order.
+    pub springs: Vec<JointSpring>,
     /// Body indices of the feet, in observation order.
     pub feet: Vec<usize>,
     /// Body indices whose ground contact is a failure.
@@ -102,12 +119,23 @@ impl RobotModel {
                 }
             })
             .collect();
+        let springs = (d.joints.iter())
+            .filter(|joint| joint.stiffness > 0.0)
+            .map(|joint| JointSpring {
+                child: d.body_index(&joint.child).expect("validated"),
+                parent: d.body_index(&joint.parent).expect("validated"),
+                axis: Vec3::from_array(joint.axis).normalize(),
+                stiffness: joint.stiffness,
+                reference: joint.spring_reference.to_radians(),
+            })
+            .collect();
         let index = |name: &String| d.body_index(name).expect("validated contact body");
         RobotModel {
             order: d.topological_bodies(),
             body_origin,
             parent_joint,
             actuated,
+            springs,
             feet: d.contacts.feet.iter().map(index).collect(),
             fail_on_ground: d.contacts.fail_on_ground.iter().map(index).collect(),
             root,
@@ -115,16 +143,20 @@ impl RobotModel {
         }
     }
 
-    /// The environment spec for this robot.
+    /// The environment spec for this robot: Roboschool's timing and gravity, with the robot
+    /// file's gravity where it names one, and at least [`substeps_for`] its timestep.
     pub fn spec(&self) -> EnvSpec {
+        let d = &self.description;
         EnvSpec {
-            name: self.description.name.clone(),
-            observation_dim: self.description.observation_dim(),
+            name: d.name.clone(),
+            observation_dim: d.observation_dim(),
             action_dim: self.actuated.len(),
             control_dt: CONTROL_DT,
-            substeps: SUBSTEPS,
+            substeps: d.timestep.map_or(SUBSTEPS, |step| {
+                substeps_for(CONTROL_DT, step).max(SUBSTEPS)
+            }),
             max_episode_steps: MAX_STEPS,
-            gravity: [0.0, 0.0, -GRAVITY],
+            gravity: d.gravity.unwrap_or([0.0, 0.0, -GRAVITY]),
             solver_iterations: 4,
         }
     }
@@ -132,5 +164,44 @@ impl RobotModel {
     /// Height of the torso reference point at the nominal pose.
     pub fn initial_z(&self) -> f32 {
         self.description.root_origin[2]
+    }
+}
+
+/// The fewest substeps that split `control_dt` into steps no longer than `timestep` (both s),
+/// allowing for the rounding of the division.
+pub fn substeps_for(control_dt: f32, timestep: f32) -> usize {
+    ((control_dt / timestep) * (1.0 - 1e-5)).ceil().max(1.0) as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// By hand: 0.0165 s in steps of at most 0.002 s needs 9 (8.25 rounds up); in steps of
+    /// 0.004125 s exactly 4, though the division gives 4.0000005 in f32; 0.05 s needs 1.
+    #[test]
+    fn substeps_cover_the_control_period_in_steps_no_longer_than_the_timestep() {
+        assert_eq!(substeps_for(0.0165, 0.002), 9);
+        assert_eq!(substeps_for(0.0165, 0.004125), 4);
+        assert_eq!(substeps_for(0.0165, 0.05), 1);
+    }
+
+    /// A robot file's timestep and gravity reach the spec; without them it is Roboschool's.
+    #[test]
+    fn a_robots_timestep_and_gravity_reach_the_spec() {
+        let mut robot = crate::envs::locomotion::robot::builtin_robot("hopper").unwrap();
+        let plain = RobotModel::new(robot.clone()).spec();
+        assert_eq!((plain.substeps, plain.gravity), (4, [0.0, 0.0, -9.8]));
+        robot.timestep = Some(0.002);
+        robot.gravity = Some([0.0, 0.0, -1.62]);
+        let own = RobotModel::new(robot.clone()).spec();
+        assert_eq!((own.substeps, own.gravity), (9, [0.0, 0.0, -1.62]));
+        assert_eq!(own.control_dt, plain.control_dt);
+        robot.timestep = Some(0.01);
+        assert_eq!(
+            RobotModel::new(robot).spec().substeps,
+            4,
+            "never fewer than Roboschool's"
+        );
     }
 }

@@ -1,8 +1,9 @@
 //! Robot descriptions: planar articulated robots as serde assets (`assets/robots/*.toml`).
 //!
-//! A description lists bodies (capsules with from-to points and radii, density 1000 unless
-//! stated, and optionally their own principal moments of inertia), hinge joints (parent, child,
-//! anchor, axis, range in degrees, damping, armature), actuators (a gear coefficient per joint,
+//! A description lists bodies (capsules with from-to points and radii, spheres, cylinders and
+//! boxes, density 1000 unless stated, and optionally their own principal moments of inertia),
+//! hinge joints (parent, child, anchor, axis, range in degrees, damping, armature, stiffness),
+//! actuators (a gear coefficient per joint,
 //! scaled by the robot's `power`), contact rules (feet whose ground contact is observed, bodies
 //! whose ground contact is a failure) and termination thresholds.
 //! Coordinates are world coordinates at the nominal pose. [`RobotDescription::parse`] rejects
@@ -26,14 +27,63 @@ pub struct Capsule {
     pub radius: f32,
 }
 
-/// A rigid body made of capsules.
+/// A ball, in world coordinates at the nominal pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sphere {
+    /// Centre, m.
+    pub center: [f32; 3],
+    /// Radius, m.
+    pub radius: f32,
+}
+
+/// A solid cylinder between two points (flat ends), in world coordinates at the nominal pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cylinder {
+    /// Centre of one end face, m.
+    pub from: [f32; 3],
+    /// Centre of the other, m.
+    pub to: [f32; 3],
+    /// Radius, m.
+    pub radius: f32,
+}
+
+/// A box, in world coordinates at the nominal pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cuboid {
+    /// Centre, m.
+    pub center: [f32; 3],
+    /// Half extents along the box's own axes, m.
+    pub half_size: [f32; 3],
+    /// Orientation of the box's axes in the world, a unit quaternion `[x, y, z, w]`.
+    #[serde(default = "identity_rotation")]
+    pub rotation: [f32; 4],
+}
+
+fn identity_rotation() -> [f32; 4] {
+    [0.0, 0.0, 0.0, 1.0]
+}
+
+/// A rigid body made of capsules, and of spheres, cylinders and boxes where a file has them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BodyDescription {
     /// Unique name.
     pub name: String,
-    /// Its capsules (at least one).
+    /// Its capsules.
+    #[serde(default)]
     pub capsules: Vec<Capsule>,
+    /// Its spheres.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub spheres: Vec<Sphere>,
+    /// Its cylinders.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cylinders: Vec<Cylinder>,
+    /// Its boxes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub boxes: Vec<Cuboid>,
     /// Density in kg/m^3; the robot's `density` if absent.
     #[serde(default)]
     pub density: Option<f32>,
@@ -70,6 +120,13 @@ pub struct JointDescription {
     /// rotor spun with it. 0: none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub armature: f32,
+    /// Joint stiffness, N·m/rad (MuJoCo's `stiffness`): a spring pulling the joint towards
+    /// `spring_reference`, its torque set at each control step from the joint's angle. 0: none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stiffness: f32,
+    /// The angle the spring pulls towards, degrees (MuJoCo's `springref`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub spring_reference: f32,
 }
 
 fn is_zero(value: &f32) -> bool {
@@ -130,6 +187,16 @@ pub struct RobotDescription {
     pub joints: Vec<JointDescription>,
     /// Actuators, in action order.
     pub actuators: Vec<ActuatorDescription>,
+    /// Gravity, m/s², world frame (an MJCF file's `option gravity`); absent: the
+    /// environment's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<[f32; 3]>,
+    /// The longest physics substep, s (an MJCF file's `option timestep`): the control period
+    /// is split into at least as many substeps as this needs, so the integration step never
+    /// exceeds it while the control period stays the environment's. Absent: the environment's
+    /// substeps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestep: Option<f32>,
 }
 
 impl RobotDescription {
@@ -164,14 +231,43 @@ impl RobotDescription {
             if !names.insert(body.name.as_str()) {
                 return Err(format!("body `{}` is defined twice", body.name));
             }
-            if body.capsules.is_empty() {
-                return Err(format!("body `{}` has no capsules", body.name));
+            if body.shape_count() == 0 {
+                return Err(format!(
+                    "body `{}` has no shape (capsules, spheres, cylinders or boxes)",
+                    body.name
+                ));
             }
-            for capsule in &body.capsules {
-                if !positive(capsule.radius) {
+            let radii = (body.capsules.iter().map(|c| ("capsule", c.radius)))
+                .chain(body.spheres.iter().map(|s| ("sphere", s.radius)))
+                .chain(body.cylinders.iter().map(|c| ("cylinder", c.radius)));
+            for (kind, radius) in radii {
+                if !positive(radius) {
                     return Err(format!(
-                        "body `{}` has a capsule with non-positive radius {}",
-                        body.name, capsule.radius
+                        "body `{}` has a {kind} with non-positive radius {radius}",
+                        body.name
+                    ));
+                }
+            }
+            for cylinder in &body.cylinders {
+                if !positive(distance(cylinder.from, cylinder.to)) {
+                    return Err(format!(
+                        "body `{}` has a cylinder of zero length",
+                        body.name
+                    ));
+                }
+            }
+            for cuboid in &body.boxes {
+                if !cuboid.half_size.iter().all(|&h| positive(h)) {
+                    return Err(format!(
+                        "body `{}` has a box with half sizes {:?}: each must be positive",
+                        body.name, cuboid.half_size
+                    ));
+                }
+                let norm = cuboid.rotation.iter().map(|v| v * v).sum::<f32>().sqrt();
+                if !(norm - 1.0).abs().lt(&1e-3) {
+                    return Err(format!(
+                        "body `{}` has a box rotation {:?} that is not a unit quaternion",
+                        body.name, cuboid.rotation
                     ));
                 }
             }
@@ -240,6 +336,13 @@ impl RobotDescription {
             if !non_negative(joint.armature) {
                 return Err(format!("joint `{}` has negative armature", joint.name));
             }
+            if !non_negative(joint.stiffness) || !joint.spring_reference.is_finite() {
+                return Err(format!(
+                    "joint `{}` has stiffness {} and spring reference {}: the stiffness must be \
+                     0 or more",
+                    joint.name, joint.stiffness, joint.spring_reference
+                ));
+            }
         }
         for b in &self.bodies {
             if b.name == self.root {
@@ -287,6 +390,16 @@ impl RobotDescription {
         if !positive(self.termination.max_abs_pitch) {
             return Err("termination.max_abs_pitch must be positive".into());
         }
+        if let Some(g) = self.gravity
+            && !g.iter().all(|x| x.is_finite())
+        {
+            return Err(format!("gravity {g:?} is not finite"));
+        }
+        if let Some(step) = self.timestep
+            && !(positive(step) && step <= 1.0)
+        {
+            return Err(format!("timestep {step} must lie in (0, 1] s"));
+        }
         Ok(())
     }
 
@@ -321,20 +434,33 @@ impl RobotDescription {
         8 + 2 * self.actuators.len() + self.contacts.feet.len()
     }
 
-    /// Mass of a capsule body from its density, kg (cylinder plus two hemispheres per capsule).
+    /// Mass of a body from its density and its shapes' volumes, kg: a capsule is a cylinder
+    /// and two hemispheres. Overlapping shapes count twice, as in MuJoCo and rapier.
     pub fn body_mass(&self, index: usize) -> f32 {
         let body = &self.bodies[index];
-        let density = body.density.unwrap_or(self.density);
-        body.capsules
+        body.density.unwrap_or(self.density) * body.volume()
+    }
+}
+
+impl BodyDescription {
+    /// How many shapes the body has, of every kind.
+    pub fn shape_count(&self) -> usize {
+        self.capsules.len() + self.spheres.len() + self.cylinders.len() + self.boxes.len()
+    }
+
+    /// The sum of its shapes' volumes, m³.
+    pub fn volume(&self) -> f32 {
+        use std::f32::consts::PI;
+        let ball = |r: f32| 4.0 / 3.0 * PI * r.powi(3);
+        let capsules = self
+            .capsules
             .iter()
-            .map(|c| {
-                let len = distance(c.from, c.to);
-                let r = c.radius;
-                density
-                    * (std::f32::consts::PI * r * r * len
-                        + 4.0 / 3.0 * std::f32::consts::PI * r * r * r)
-            })
-            .sum()
+            .map(|c| PI * c.radius * c.radius * distance(c.from, c.to) + ball(c.radius));
+        let spheres = self.spheres.iter().map(|s| ball(s.radius));
+        let cylinders =
+            (self.cylinders.iter()).map(|c| PI * c.radius * c.radius * distance(c.from, c.to));
+        let boxes = (self.boxes.iter()).map(|b| 8.0 * b.half_size.iter().product::<f32>());
+        capsules.chain(spheres).chain(cylinders).chain(boxes).sum()
     }
 }
 

@@ -8,8 +8,16 @@ use super::read::{
     ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Outcome, Reader, numbers, single,
 };
 use crate::envs::locomotion::robot::{
-    ActuatorDescription, BodyDescription, Capsule, JointDescription,
+    ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, Sphere,
 };
+
+/// One geom, in world coordinates at the nominal pose.
+enum Geom {
+    Capsule(Capsule),
+    Sphere(Sphere),
+    Cylinder(Cylinder),
+    Box(Cuboid),
+}
 
 /// Density of a geom that names none, kg/m^3 (MuJoCo's).
 pub(super) const DEFAULT_DENSITY: f32 = 1000.0;
@@ -224,11 +232,25 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         if geoms.is_empty() {
             return Err(self.reader.at(node, format!("body `{name}` has no geom")));
         }
-        let mut capsules = Vec::new();
+        let mut description = BodyDescription {
+            name: name.clone(),
+            capsules: Vec::new(),
+            spheres: Vec::new(),
+            cylinders: Vec::new(),
+            boxes: Vec::new(),
+            density: None,
+            friction: 0.0,
+            inertia: None,
+        };
         let (mut density, mut friction) = (None, None);
         for geom in geoms {
-            let (capsule, d, f) = self.capsule(geom, &frame)?;
-            capsules.push(capsule);
+            let (shape, d, f) = self.geom(geom, &frame)?;
+            match shape {
+                Geom::Capsule(c) => description.capsules.push(c),
+                Geom::Sphere(s) => description.spheres.push(s),
+                Geom::Cylinder(c) => description.cylinders.push(c),
+                Geom::Box(b) => description.boxes.push(b),
+            }
             for (seen, now, what) in [(&mut density, d, "density"), (&mut friction, f, "friction")]
             {
                 match *seen {
@@ -247,13 +269,9 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             }
         }
         let density = density.expect("a geom was read");
-        out.bodies.push(BodyDescription {
-            name: name.clone(),
-            capsules,
-            density: (density != DEFAULT_DENSITY).then_some(density),
-            friction: friction.expect("a geom was read"),
-            inertia: None,
-        });
+        description.density = (density != DEFAULT_DENSITY).then_some(density);
+        description.friction = friction.expect("a geom was read");
+        out.bodies.push(description);
         for child in children {
             self.body(child, &frame, Some(&name), out)?;
         }
@@ -328,9 +346,17 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         self.check(
             &attrs,
             &[
-                "type", "pos", "axis", "range", "limited", "damping", "armature",
+                "type",
+                "pos",
+                "axis",
+                "range",
+                "limited",
+                "damping",
+                "armature",
+                "stiffness",
+                "springref",
             ],
-            &["stiffness", "frictionloss", "springref", "ref", "margin"],
+            &["frictionloss", "ref", "margin"],
         )?;
         if let Some(kind) = attrs.get("type")
             && kind != "hinge"
@@ -352,14 +378,12 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         }
         let range = self.vector(&attrs, "range", 2, &[0.0, 0.0])?;
         let to_degrees = self.compiler.angle_unit.to_degrees();
-        let damping = match attrs.get("damping") {
-            None => 0.0,
-            Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
+        let number = |key: &str| match attrs.get(key) {
+            None => Ok(0.0),
+            Some(text) => single(&text).map_err(|e| self.reader.at(node, e)),
         };
-        let armature = match attrs.get("armature") {
-            None => 0.0,
-            Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
-        };
+        let (damping, armature) = (number("damping")?, number("armature")?);
+        let (stiffness, spring_reference) = (number("stiffness")?, number("springref")?);
         let anchor = frame.origin + Vec3::from_slice(&pos);
         Ok((
             JointDescription {
@@ -371,13 +395,17 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 range: [range[0] * to_degrees, range[1] * to_degrees],
                 damping,
                 armature,
+                stiffness,
+                spring_reference: spring_reference * to_degrees,
             },
             anchor,
         ))
     }
 
-    /// A capsule geom in world coordinates, with its density and sliding friction.
-    fn capsule(&self, node: Node, frame: &Frame) -> Outcome<(Capsule, f32, f32)> {
+    /// A geom in world coordinates, with its density and sliding friction: a capsule or a
+    /// cylinder by `fromto` or by `pos`, `size` (radius, half-length) and orientation; a
+    /// sphere by `pos` and `size` (radius); a box by `pos`, `size` (half sizes) and orientation.
+    fn geom(&self, node: Node, frame: &Frame) -> Outcome<(Geom, f32, f32)> {
         let attrs = self.attributes(node, &frame.class)?;
         self.check(
             &attrs,
@@ -397,10 +425,19 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             &["margin", "gap"],
         )?;
         let kind = attrs.get("type").unwrap_or_else(|| "sphere".into());
-        if kind != "capsule" {
+        if !["capsule", "cylinder", "sphere", "box"].contains(&kind.as_str()) {
             return Err(self.reader.at(
                 node,
-                format!("a `{kind}` geom is not supported: the robot builder takes capsules"),
+                format!(
+                    "a `{kind}` geom is not supported: the robot builder takes capsules, \
+                     cylinders, spheres and boxes"
+                ),
+            ));
+        }
+        if attrs.get("fromto").is_some() && (kind == "sphere" || kind == "box") {
+            return Err(self.reader.at(
+                node,
+                format!("fromto on a `{kind}` geom is not supported: give pos and size"),
             ));
         }
         if let Some(condim) = attrs.get("condim")
@@ -418,8 +455,28 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             Some(text) => numbers(&text).map_err(|e| self.reader.at(node, e))?,
             None => return Err(self.reader.at(node, "has no size")),
         };
+        let needed = match kind.as_str() {
+            "box" => 3,
+            _ => 1,
+        };
+        if size.len() < needed {
+            return Err(self.reader.at(
+                node,
+                format!(
+                    "a `{kind}` geom needs {needed} size number(s), got {}",
+                    size.len()
+                ),
+            ));
+        }
+        let center =
+            || -> Outcome<Vec3> {
+                Ok(frame.origin
+                    + Vec3::from_slice(&self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?))
+            };
         let radius = size[0];
-        let (from, to) = if let Some(text) = attrs.get("fromto") {
+        let (from, to) = if kind == "sphere" || kind == "box" {
+            (Vec3::ZERO, Vec3::ZERO)
+        } else if let Some(text) = attrs.get("fromto") {
             let v = numbers(&text).map_err(|e| self.reader.at(node, e))?;
             if v.len() != 6 {
                 return Err(self
@@ -434,11 +491,10 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             let Some(&half) = size.get(1) else {
                 return Err(self.reader.at(
                     node,
-                    "a capsule without fromto needs size=\"radius half-length\"",
+                    format!("a {kind} without fromto needs size=\"radius half-length\""),
                 ));
             };
-            let pos = frame.origin
-                + Vec3::from_slice(&self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?);
+            let pos = center()?;
             let rotation = self.rotation(&attrs)?;
             let axis = rotation * Vec3::Z * half;
             (pos - axis, pos + axis)
@@ -454,15 +510,28 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 .first()
                 .ok_or_else(|| self.reader.at(node, "friction is empty"))?,
         };
-        Ok((
-            Capsule {
+        let geom = match kind.as_str() {
+            "capsule" => Geom::Capsule(Capsule {
                 from: from.to_array(),
                 to: to.to_array(),
                 radius,
-            },
-            density,
-            friction,
-        ))
+            }),
+            "cylinder" => Geom::Cylinder(Cylinder {
+                from: from.to_array(),
+                to: to.to_array(),
+                radius,
+            }),
+            "sphere" => Geom::Sphere(Sphere {
+                center: center()?.to_array(),
+                radius,
+            }),
+            _ => Geom::Box(Cuboid {
+                center: center()?.to_array(),
+                half_size: [size[0], size[1], size[2]],
+                rotation: self.rotation(&attrs)?.to_array(),
+            }),
+        };
+        Ok((geom, density, friction))
     }
 
     /// A geom's orientation from `quat` (w, x, y, z) or `axisangle` (x, y, z, angle).

@@ -9,8 +9,12 @@
 //! - bodies with `pos` (unrotated), each but the root on one hinge (`pos`, `axis`, `range`,
 //!   `limited`, `damping`, `armature`); the root on the planar joint MuJoCo's planar robots use, a slide
 //!   along x, a slide along z and a hinge about y;
-//! - capsule geoms by `fromto`, or by `pos`, `size` (radius, half-length) and `quat` or
-//!   `axisangle`, with `density` and `friction` (its sliding coefficient);
+//! - `<compiler settotalmass>` (every density scaled by one factor) and `<option>`'s `gravity`
+//!   and `timestep` (the longest physics substep);
+//! - capsule and cylinder geoms by `fromto`, or by `pos`, `size` (radius, half-length) and
+//!   `quat` or `axisangle`; sphere geoms by `pos` and radius; box geoms by `pos`, half sizes
+//!   and orientation; each with `density` and `friction` (its sliding coefficient);
+//! - a hinge's `stiffness` and `springref`, as a spring on the joint;
 //! - `<motor>` and plain `<general>` actuators with `gear` and a `ctrlrange` of `[-1, 1]` (the
 //!   environment clips actions to it).
 //!
@@ -18,7 +22,7 @@
 //! `sensor`, `keyframe`, `custom`, `size`, `rgba`, `material`, `group`) are ignored, and so is a
 //! `plane` geom in the world body: the ground is the environment's. Anything else that changes
 //! the physics (an `armature` on the root, a geom's `solimp` or `margin`, `option`'s `integrator`,
-//! a `contact` pair, a sphere geom) is an error that names it and its line, never a silent skip.
+//! a `contact` pair, an `ellipsoid` or `mesh` geom) is an error that names it and its line, never a silent skip.
 //!
 //! What the file cannot say comes from the environment's own robot: Roboschool's power
 //! factor, termination thresholds and contact rules (see [`robot_from_mjcf`]).
@@ -29,7 +33,7 @@ use std::collections::HashMap;
 use crate::envs::locomotion::robot::RobotDescription;
 use crate::error::{Error, Result};
 use body::{Built, Context, DEFAULT_DENSITY};
-use read::{ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Outcome, Reader};
+use read::{ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Options, Outcome, Reader};
 
 mod body;
 mod read;
@@ -62,16 +66,15 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
     if root.tag_name().name() != "mujoco" {
         return Err(reader.at(root, "is not <mujoco>: not an MJCF file"));
     }
-    let mut compiler = Compiler {
-        angle_unit: std::f32::consts::PI / 180.0,
-    };
+    let mut compiler = Compiler::default();
+    let mut options = Options::default();
     let mut classes: HashMap<String, ClassDefaults> = HashMap::new();
     let mut worldbody = None;
     let mut actuators = Vec::new();
     for child in root.children().filter(Node::is_element) {
         match child.tag_name().name() {
             "compiler" => compiler = reader.compiler(child)?,
-            "option" => reader.option(child)?,
+            "option" => options = reader.option(child)?,
             "default" => reader.defaults(child, &ClassDefaults::new(), &mut classes)?,
             "worldbody" => worldbody = Some(child),
             "actuator" => actuators.push(child),
@@ -88,6 +91,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
     classes.entry(MAIN_CLASS.to_string()).or_default();
     let worldbody =
         worldbody.ok_or_else(|| format!("line {}: no <worldbody>", reader.line(root)))?;
+    let total_mass = compiler.total_mass;
     let ctx = Context {
         reader,
         compiler,
@@ -126,7 +130,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
             out.actuators.push(ctx.actuator(motor)?);
         }
     }
-    Ok(RobotDescription {
+    let mut robot = RobotDescription {
         name: rules.name.clone(),
         density: DEFAULT_DENSITY,
         power: rules.power,
@@ -137,5 +141,22 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
         bodies: out.bodies,
         joints: out.joints,
         actuators: out.actuators,
-    })
+        gravity: options.gravity,
+        timestep: options.timestep,
+    };
+    if let Some(total) = total_mass {
+        set_total_mass(&mut robot, total);
+    }
+    Ok(robot)
+}
+
+/// Scales every body's density by one factor so that the robot weighs `total` kg (MuJoCo's
+/// `settotalmass`, which scales masses and inertias alike).
+fn set_total_mass(robot: &mut RobotDescription, total: f32) {
+    let mass: f32 = (0..robot.bodies.len()).map(|b| robot.body_mass(b)).sum();
+    let scale = total / mass;
+    let default = robot.density;
+    for body in &mut robot.bodies {
+        body.density = Some(body.density.unwrap_or(default) * scale);
+    }
 }

@@ -29,6 +29,26 @@ pub(super) struct Reader<'a, 'input> {
 pub(super) struct Compiler {
     /// Radians per unit of the file's angles.
     pub(super) angle_unit: f32,
+    /// The robot's total mass, kg (`settotalmass`): every density is scaled to give it.
+    pub(super) total_mass: Option<f32>,
+}
+
+impl Default for Compiler {
+    fn default() -> Self {
+        Compiler {
+            angle_unit: std::f32::consts::PI / 180.0,
+            total_mass: None,
+        }
+    }
+}
+
+/// What `<option>` sets.
+#[derive(Default)]
+pub(super) struct Options {
+    /// Gravity, m/s², where it is not MuJoCo's default.
+    pub(super) gravity: Option<[f32; 3]>,
+    /// The physics step, s.
+    pub(super) timestep: Option<f32>,
 }
 
 impl<'a, 'input> Reader<'a, 'input> {
@@ -45,9 +65,7 @@ impl<'a, 'input> Reader<'a, 'input> {
     }
 
     pub(super) fn compiler(&self, node: Node) -> Outcome<Compiler> {
-        let mut compiler = Compiler {
-            angle_unit: std::f32::consts::PI / 180.0,
-        };
+        let mut compiler = Compiler::default();
         for attr in node.attributes() {
             let value = attr.value();
             match attr.name() {
@@ -63,6 +81,11 @@ impl<'a, 'input> Reader<'a, 'input> {
                     }
                 }
                 "inertiafromgeom" if value == "true" || value == "auto" => {}
+                "settotalmass" => {
+                    let mass = single(value).map_err(|e| self.at(node, e))?;
+                    // MuJoCo ignores a non-positive total mass.
+                    compiler.total_mass = (mass > 0.0).then_some(mass);
+                }
                 "coordinate" if value == "local" => {}
                 "autolimits" | "meshdir" | "texturedir" | "assetdir" => {}
                 name => {
@@ -76,28 +99,44 @@ impl<'a, 'input> Reader<'a, 'input> {
         Ok(compiler)
     }
 
-    pub(super) fn option(&self, node: Node) -> Outcome<()> {
+    /// Reads `<option>`: `gravity` (MuJoCo's default, 9.81 down, is read as the environment's
+    /// 9.8, the value Roboschool's rules were written for; any other value is the robot's) and
+    /// `timestep` (the longest physics substep, the control period staying the environment's).
+    pub(super) fn option(&self, node: Node) -> Outcome<Options> {
+        let mut options = Options::default();
         for attr in node.attributes() {
             let value = attr.value();
             match attr.name() {
                 "gravity" => {
                     let g = numbers(value).map_err(|e| self.at(node, e))?;
-                    let expected = [0.0, 0.0, -9.81];
-                    if g.len() != 3 || g.iter().zip(expected).any(|(a, b)| (a - b).abs() > 0.011) {
-                        return Err(self.at(
-                            node,
-                            format!("gravity=\"{value}\" is not supported: the environment's gravity is 9.8 m/s^2 down"),
-                        ));
+                    let [x, y, z] = g[..] else {
+                        return Err(self.at(node, format!("gravity=\"{value}\" needs 3 numbers")));
+                    };
+                    let mujoco_default = [0.0, 0.0, -9.81];
+                    if g.iter()
+                        .zip(mujoco_default)
+                        .any(|(a, b)| (a - b).abs() > 0.011)
+                    {
+                        options.gravity = Some([x, y, z]);
                     }
+                }
+                "timestep" => {
+                    let step = single(value).map_err(|e| self.at(node, e))?;
+                    if !(step.is_finite() && step > 0.0 && step <= 1.0) {
+                        return Err(
+                            self.at(node, format!("timestep=\"{value}\" must lie in (0, 1] s"))
+                        );
+                    }
+                    options.timestep = Some(step);
                 }
                 "integrator" if value == "Euler" => {}
                 name => {
                     return Err(self.at(
                         node,
                         format!(
-                            "{name}=\"{value}\" is not supported: the environment sets the \
-                             physics step (0.0165 s of control in 4 substeps) and rapier's \
-                             integrator; remove the attribute to run the robot under them"
+                            "{name}=\"{value}\" is not supported: rapier integrates with its own \
+                             semi-implicit Euler scheme; remove the attribute to run the robot \
+                             under it"
                         ),
                     ));
                 }
@@ -106,7 +145,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         if let Some(child) = node.children().find(Node::is_element) {
             return Err(self.at(child, "inside <option> is not supported"));
         }
-        Ok(())
+        Ok(options)
     }
 
     /// Reads a `<default>` element (class `main` unless named) over its parent's `inherited`

@@ -188,9 +188,16 @@ fn what_it_does_not_support_is_refused_with_its_name_and_line() {
     refused(
         &TWO_LINKS.replace(
             r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
-            r#"<geom type="sphere" size="0.04"/>"#,
+            r#"<geom type="ellipsoid" size="0.04 0.04 0.1"/>"#,
         ),
-        &["line 15", "`sphere` geom"],
+        &["line 15", "`ellipsoid` geom"],
+    );
+    refused(
+        &TWO_LINKS.replace(
+            r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+            r#"<geom type="box" size="0.04 0.25"/>"#,
+        ),
+        &["line 15", "3 size number(s)"],
     );
     refused(
         &TWO_LINKS.replace(
@@ -209,4 +216,79 @@ fn what_it_does_not_support_is_refused_with_its_name_and_line() {
     );
     refused("<robot/>", &["not an MJCF file"]);
     refused("<mujoco", &["not XML"]);
+}
+
+/// The other geoms by hand: the foot as a sphere at its own centre, a box turned 90 degrees
+/// about y, and a cylinder by `fromto`, each weighing its volume at density 500.
+#[test]
+fn sphere_box_and_cylinder_geoms_by_hand() {
+    let text = TWO_LINKS.replace(
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+        r#"<geom type="sphere" pos="0 0 -0.25" size="0.1"/>
+    <geom type="box" pos="0 0 -0.5" size="0.1 0.2 0.3" axisangle="0 1 0 1.5707963"/>
+    <geom type="cylinder" fromto="0 0 -0.5 0 0 -0.9" size="0.05"/>"#,
+    );
+    let robot = load(&text).unwrap();
+    let foot = &robot.bodies[1];
+    assert!(foot.capsules.is_empty());
+    assert_eq!(foot.spheres[0].center, [0.2, 0.0, 0.75]);
+    assert_eq!(foot.spheres[0].radius, 0.1);
+    let cuboid = &foot.boxes[0];
+    assert_eq!(cuboid.center, [0.2, 0.0, 0.5]);
+    assert_eq!(cuboid.half_size, [0.1, 0.2, 0.3]);
+    let rotation = bevy::math::Quat::from_array(cuboid.rotation);
+    assert!((rotation * Vec3::X - Vec3::NEG_Z).length() < 1e-6);
+    let near =
+        |a: [f32; 3], b: [f32; 3]| (Vec3::from_array(a) - Vec3::from_array(b)).length() < 1e-6;
+    assert!(near(foot.cylinders[0].from, [0.2, 0.0, 0.5]));
+    assert!(near(foot.cylinders[0].to, [0.2, 0.0, 0.1]));
+    use std::f32::consts::PI;
+    let volume = 4.0 / 3.0 * PI * 0.001 + 8.0 * 0.1 * 0.2 * 0.3 + PI * 0.05 * 0.05 * 0.4;
+    assert!((robot.body_mass(1) - 500.0 * volume).abs() < 1e-3);
+    refused(
+        &TWO_LINKS.replace(
+            r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+            r#"<geom type="sphere" fromto="0 0 0 0 0 -0.5" size="0.1"/>"#,
+        ),
+        &["line 15", "fromto on a `sphere` geom"],
+    );
+}
+
+/// A hinge's stiffness and spring reference (radians here) are read; `settotalmass` scales
+/// every density by one factor; `option` gives the robot its gravity and its longest substep,
+/// and MuJoCo's default gravity stays the environment's.
+#[test]
+fn stiffness_total_mass_gravity_and_timestep_by_hand() {
+    let stiff = TWO_LINKS.replace(
+        r#"<joint name="knee" axis="0 -1 0""#,
+        r#"<joint name="knee" stiffness="30" springref="0.1" axis="0 -1 0""#,
+    );
+    let knee = &load(&stiff).unwrap().joints[0];
+    assert_eq!(knee.stiffness, 30.0);
+    assert!((knee.spring_reference - 0.1f32.to_degrees()).abs() < 1e-4);
+    let plain = load(TWO_LINKS).unwrap();
+    let mass = |r: &RobotDescription| (0..r.bodies.len()).map(|b| r.body_mass(b)).sum::<f32>();
+    let heavy = load(&TWO_LINKS.replace(
+        r#"<compiler angle="radian"/>"#,
+        r#"<compiler angle="radian" settotalmass="20"/>"#,
+    ))
+    .unwrap();
+    assert!((mass(&heavy) - 20.0).abs() < 1e-4, "{}", mass(&heavy));
+    let ratio = |r: &RobotDescription| r.body_mass(0) / r.body_mass(1);
+    assert!((ratio(&heavy) - ratio(&plain)).abs() < 1e-5);
+    assert_eq!((plain.gravity, plain.timestep), (None, None));
+    let moon = load(&TWO_LINKS.replace(
+        "<default>",
+        "<option gravity=\"0 0 -1.62\" timestep=\"0.002\"/>\n  <default>",
+    ))
+    .unwrap();
+    assert_eq!(moon.gravity, Some([0.0, 0.0, -1.62]));
+    assert_eq!(moon.timestep, Some(0.002));
+    let earth =
+        load(&TWO_LINKS.replace("<default>", "<option gravity=\"0 0 -9.81\"/>\n  <default>"));
+    assert_eq!(earth.unwrap().gravity, None);
+    refused(
+        &TWO_LINKS.replace("<default>", "<option timestep=\"0\"/>\n  <default>"),
+        &["line 3", "timestep=\"0\""],
+    );
 }
