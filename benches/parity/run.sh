@@ -55,6 +55,19 @@ sed 's/^damping = .*/damping = 0.0/' "$out/inertia-pybullet.toml" \
   >"$out/inertia-pybullet-damping-0.toml"
 sed -e 's/^damping = .*/damping = 0.0/' -e 's/^friction = .*/friction = 0.8/' \
   "$out/inertia-pybullet.toml" >"$out/all-pybullet.toml"
+"$python" "$here/pybullet_inertia.py" --env "$env" --robot "$robot" --mass --ranges \
+  --out "$out/bodies-pybullet.toml" >/dev/null 2>>"$out/pybullet-inertia.log" \
+  || { cat "$out/pybullet-inertia.log" >&2; exit 1; }
+sed -e 's/^damping = .*/damping = 0.0/' -e 's/^friction = .*/friction = 0.8/' \
+  "$out/bodies-pybullet.toml" >"$out/all-bodies-pybullet.toml"
+# PyBullet leaves the HalfCheetah's front foot past its upper limit (-0.3 rad, its reset ~0):
+# the same robot with that one range unenforced.
+"$python" - "$out/all-bodies-pybullet.toml" "$out/all-bodies-pybullet-ffoot-free.toml" <<'EOF'
+import re, sys
+text = open(sys.argv[1]).read()
+text = re.sub(r'(\[\[joints\]\]\nname = "ffoot"\n)', r'\1limited = false\n', text)
+open(sys.argv[2], "w").write(text)
+EOF
 labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body, multiplied (PyBullet's)"
   "inertia as PyBullet reports it" "5 solver iterations (PyBullet's count)"
   "ground contact at 30 Hz (rapier: 60)" "ground contact at 120 Hz"
@@ -62,15 +75,21 @@ labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body, 
   "PyBullet's inertia and damping"
   "PyBullet's damping, friction, inertia and iteration count together"
   "all of PyBullet's, contacts a step late too"
-  "armature 1 on every joint (the MuJoCo file's)")
+  "armature 1 on every joint (the MuJoCo file's)"
+  "PyBullet's masses, centres of mass, inertias and joint ranges"
+  "all of PyBullet's, with its masses, centres and ranges"
+  "all of PyBullet's, its masses, centres and ranges, the front foot's range unenforced")
 robots=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/inertia-pybullet.toml" "" "" ""
   "" "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml" "$out/all-pybullet.toml"
-  "$out/armature-1.toml")
+  "$out/armature-1.toml" "$out/bodies-pybullet.toml" "$out/all-bodies-pybullet.toml"
+  "$out/all-bodies-pybullet-ffoot-free.toml")
 # Config overrides of each setting, space-separated.
 extras=("" "" "env.friction_combine=multiply" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
   "physics.ground_contact_frequency=120" "env.contact_flags=previous_step" ""
   "physics.solver_iterations=5 env.friction_combine=multiply"
-  "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step" "")
+  "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step" ""
+  "" "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step"
+  "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step")
 settings_of() {
   sets=()
   [ -n "${robots[$1]}" ] && sets+=(--set "env.robot=\"${robots[$1]}\"")

@@ -396,17 +396,16 @@ impl<'a> PhysicsView<'a> {
         Ok(())
     }
 
-    /// Sets `entity`'s collider to its shape's mass and centre of mass at `density` (kg/m^3),
-    /// with the principal moments `inertia` (kg·m², along the collider's axes) in place of the
-    /// shape's ([`mass_with_inertia`]).
-    pub fn set_density_and_inertia(
+    /// Sets `entity`'s collider to its shape's mass properties at `density` (kg/m^3), with
+    /// `overrides` in place of the shape's ([`overridden_mass_properties`]).
+    pub fn set_mass_properties(
         &mut self,
         entity: Entity,
         density: f32,
-        inertia: Vec3,
+        overrides: MassOverrides,
     ) -> Result<()> {
         let collider = self.collider_mut(entity)?;
-        let props = mass_with_inertia(collider.shape(), density, inertia);
+        let props = overridden_mass_properties(collider.shape(), density, overrides);
         collider.set_mass_properties(props);
         Ok(())
     }
@@ -437,16 +436,44 @@ impl<'a> PhysicsView<'a> {
     }
 }
 
-/// The mass properties of `shape` at `density` (kg/m^3), with the principal moments of inertia
-/// `inertia` (kg·m², along the shape's axes) in place of the shape's own: the mass and the
-/// centre of mass stay the shape's.
-pub fn mass_with_inertia(
+/// A body's own mass figures, each in place of its shape's where given: what a simulator or a
+/// file reports for a link whose mass is not its geometry's (PyBullet's, say).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MassOverrides {
+    /// Mass, kg.
+    pub mass: Option<f32>,
+    /// Centre of mass in the collider's frame, m.
+    pub center: Option<Vec3>,
+    /// Principal moments of inertia about the centre of mass, along the collider's axes, kg·m².
+    pub inertia: Option<Vec3>,
+}
+
+/// The mass properties of `shape` at `density` (kg/m^3) with `overrides` in place of the
+/// shape's own: a mass alone scales the shape's moments with it, a centre alone moves the
+/// shape's moments there unchanged, and given moments lie along the collider's axes.
+pub fn overridden_mass_properties(
     shape: &dyn bevy_rapier3d::parry::shape::Shape,
     density: f32,
-    inertia: Vec3,
+    overrides: MassOverrides,
 ) -> bevy_rapier3d::rapier::dynamics::MassProperties {
+    use bevy_rapier3d::rapier::dynamics::MassProperties;
     let own = shape.mass_properties(density);
-    bevy_rapier3d::rapier::dynamics::MassProperties::new(own.local_com, own.mass(), inertia)
+    let mass = overrides.mass.unwrap_or(own.mass());
+    let scale = if own.mass() > 0.0 {
+        mass / own.mass()
+    } else {
+        1.0
+    };
+    let center = overrides.center.unwrap_or(own.local_com);
+    match overrides.inertia {
+        Some(inertia) => MassProperties::new(center, mass, inertia),
+        None => MassProperties::with_principal_inertia_frame(
+            center,
+            mass,
+            own.principal_inertia() * scale,
+            own.principal_inertia_local_frame,
+        ),
+    }
 }
 
 #[cfg(test)]
@@ -456,19 +483,37 @@ mod tests {
 
     /// A capsule of radius 0.05 m and segment 0.4 m at 1000 kg/m^3 keeps its mass,
     /// 1000 (pi 0.05^2 0.4 + 4/3 pi 0.05^3) = 3.6652 kg, and its centre, and takes the moments
-    /// it is given.
+    /// it is given; a mass of 10 kg alone scales its own moments by 10 / 3.6652, and a centre
+    /// alone moves them unchanged.
     #[test]
-    fn given_moments_replace_the_shapes_and_keep_its_mass_and_centre() {
+    fn given_figures_replace_the_shapes_and_keep_the_rest() {
         let capsule = Collider::capsule(Vec3::new(0.0, 0.0, 0.3), Vec3::new(0.0, 0.0, 0.7), 0.05);
-        let props = mass_with_inertia(&*capsule.raw, 1000.0, Vec3::new(0.11264, 0.11264, 0.01979));
+        let given = |overrides| overridden_mass_properties(&*capsule.raw, 1000.0, overrides);
+        let inertia = Vec3::new(0.11264, 0.11264, 0.01979);
+        let props = given(MassOverrides {
+            inertia: Some(inertia),
+            ..MassOverrides::default()
+        });
         assert!((props.mass() - 3.6652).abs() < 1e-4, "{}", props.mass());
         assert!((props.local_com - Vec3::new(0.0, 0.0, 0.5)).length() < 1e-6);
         let moments = props.principal_inertia();
-        assert!(
-            (moments - Vec3::new(0.11264, 0.11264, 0.01979)).length() < 1e-6,
-            "{moments}"
-        );
+        assert!((moments - inertia).length() < 1e-6, "{moments}");
         let own = capsule.raw.mass_properties(1000.0);
         assert!((own.principal_inertia() - moments).length() > 0.01);
+        let heavy = given(MassOverrides {
+            mass: Some(10.0),
+            ..MassOverrides::default()
+        });
+        assert_eq!(heavy.mass(), 10.0);
+        let scaled = own.principal_inertia() * (10.0 / own.mass());
+        assert!((heavy.principal_inertia() - scaled).length() < 1e-5);
+        assert!((heavy.local_com - own.local_com).length() < 1e-6);
+        let moved = given(MassOverrides {
+            center: Some(Vec3::ZERO),
+            ..MassOverrides::default()
+        });
+        assert_eq!(moved.local_com, Vec3::ZERO);
+        assert!((moved.principal_inertia() - own.principal_inertia()).length() < 1e-6);
+        assert!((moved.mass() - own.mass()).abs() < 1e-6);
     }
 }

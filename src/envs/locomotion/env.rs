@@ -6,7 +6,7 @@ use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
 use crate::config::{ContactFlags, FrictionCombine};
 use crate::env::articulation::JointState;
-use crate::env::view::mass_with_inertia;
+use crate::env::view::{MassOverrides, overridden_mass_properties};
 use crate::env::{
     EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Stratum, Visual,
 };
@@ -285,24 +285,25 @@ impl Environment for Locomotion {
                     let joint = &d.joints[j];
                     let parent = d.body_index(&joint.parent).expect("validated");
                     let anchor_point = Vec3::from_array(joint.anchor);
-                    MultibodyJoint::new(
-                        bodies[parent],
+                    let mut hinge =
                         RevoluteJointBuilder::new(Vec3::from_array(joint.axis).normalize())
                             .local_anchor1(anchor_point - model.body_origin[parent])
-                            .local_anchor2(anchor_point - origin)
-                            .limits([joint.range[0].to_radians(), joint.range[1].to_radians()])
-                            .into(),
-                    )
+                            .local_anchor2(anchor_point - origin);
+                    if joint.limited {
+                        hinge = hinge
+                            .limits([joint.range[0].to_radians(), joint.range[1].to_radians()]);
+                    }
+                    MultibodyJoint::new(bodies[parent], hinge.into())
                 }
             };
             let density = body.density.unwrap_or(d.density);
-            let mass_properties = match body.inertia {
-                None => ColliderMassProperties::Density(density),
-                Some(inertia) => {
-                    ColliderMassProperties::MassProperties(MassProperties::from_rapier(
-                        mass_with_inertia(&*collider.raw, density, Vec3::from_array(inertia)),
-                    ))
-                }
+            let overrides = body.mass_overrides(origin);
+            let mass_properties = if overrides == MassOverrides::default() {
+                ColliderMassProperties::Density(density)
+            } else {
+                ColliderMassProperties::MassProperties(MassProperties::from_rapier(
+                    overridden_mass_properties(&*collider.raw, density, overrides),
+                ))
             };
             bodies[b] = builder.body((
                 Name::new(body.name.clone()),
@@ -575,13 +576,16 @@ impl Locomotion {
         for (b, body) in d.bodies.iter().enumerate() {
             let entity = robot.bodies[b];
             let density = body.density.unwrap_or(d.density) * scales.mass;
-            match body.inertia {
-                None => physics.set_density(entity, density)?,
-                Some(inertia) => physics.set_density_and_inertia(
-                    entity,
-                    density,
-                    Vec3::from_array(inertia) * scales.mass,
-                )?,
+            let overrides = body.mass_overrides(self.model.body_origin[b]);
+            if overrides == MassOverrides::default() {
+                physics.set_density(entity, density)?;
+            } else {
+                let scaled = MassOverrides {
+                    mass: overrides.mass.map(|m| m * scales.mass),
+                    inertia: overrides.inertia.map(|i| i * scales.mass),
+                    ..overrides
+                };
+                physics.set_mass_properties(entity, density, scaled)?;
             }
             physics.set_friction(entity, body.friction * scales.friction)?;
         }

@@ -139,13 +139,20 @@ pub fn reward_terms(
 }
 
 /// The reset pose of a scenario: per actuated joint, a uniform offset in `±spread` rad clipped
-/// to its range (Roboschool's spread is
+/// to its range where the range is enforced (Roboschool's spread is
 /// [`RESET_NOISE`](crate::envs::locomotion::model::RESET_NOISE), 0.1 rad).
 pub fn reset_pose(model: &RobotModel, scenario: &mut Scenario, spread: f32) -> Vec<f32> {
     model
         .actuated
         .iter()
-        .map(|j| scenario.uniform(-spread, spread).clamp(j.lower, j.upper))
+        .map(|j| {
+            let q = scenario.uniform(-spread, spread);
+            if j.limited {
+                q.clamp(j.lower, j.upper)
+            } else {
+                q
+            }
+        })
         .collect()
 }
 
@@ -171,6 +178,30 @@ mod tests {
         for (q, j) in a.iter().zip(&model.actuated) {
             assert!(q.abs() <= RESET_NOISE && *q >= j.lower && *q <= j.upper);
         }
+    }
+
+    /// A range the reset pose falls outside of clips it where the range is enforced, and
+    /// leaves it where it is not (PyBullet's HalfCheetah's front foot starts past its range).
+    #[test]
+    fn only_an_enforced_range_clips_the_reset_pose() {
+        let mut robot = builtin_robot("hopper").unwrap();
+        robot.joints[2].range = [10.0, 45.0];
+        // Every draw lies within ±0.1 rad, below the range's 10 degrees (0.1745 rad).
+        let seed = 5;
+        let clipped = reset_pose(
+            &RobotModel::new(robot.clone()),
+            &mut Scenario::new(seed),
+            0.1,
+        );
+        assert_eq!(clipped[2], 10f32.to_radians());
+        robot.joints[2].limited = false;
+        let free = reset_pose(&RobotModel::new(robot), &mut Scenario::new(seed), 0.1);
+        assert!(
+            free[2] < 10f32.to_radians() && free[2].abs() <= 0.1,
+            "{}",
+            free[2]
+        );
+        assert_eq!(clipped[..2], free[..2]);
     }
 
     /// Every index of the Hopper observation against a hand-built state.

@@ -49,6 +49,8 @@ pub struct ActuatedJoint {
     pub lower: f32,
     /// Range, rad.
     pub upper: f32,
+    /// Whether the simulation enforces the range.
+    pub limited: bool,
 }
 
 /// A joint with a spring (MuJoCo's `stiffness`), derived from the description.
@@ -116,6 +118,7 @@ impl RobotModel {
                     max_torque: d.power * a.gear,
                     lower: joint.range[0].to_radians(),
                     upper: joint.range[1].to_radians(),
+                    limited: joint.limited,
                 }
             })
             .collect();

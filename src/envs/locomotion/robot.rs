@@ -95,6 +95,25 @@ pub struct BodyDescription {
     /// mass and the centre of mass stay the capsules'. Absent: the capsules' inertia.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inertia: Option<[f32; 3]>,
+    /// Mass, kg, in place of its shapes' (their moments scale with it unless `inertia` is
+    /// given): a file's `<inertial mass>`, or a simulator's figure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f32>,
+    /// Centre of mass, world coordinates at the nominal pose, m, in place of its shapes'.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center_of_mass: Option<[f32; 3]>,
+}
+
+impl BodyDescription {
+    /// The body's own mass figures, for a body whose frame's origin is `origin` (world
+    /// coordinates at the nominal pose).
+    pub fn mass_overrides(&self, origin: bevy::math::Vec3) -> crate::env::view::MassOverrides {
+        crate::env::view::MassOverrides {
+            mass: self.mass,
+            center: (self.center_of_mass).map(|c| bevy::math::Vec3::from_array(c) - origin),
+            inertia: self.inertia.map(bevy::math::Vec3::from_array),
+        }
+    }
 }
 
 /// A hinge between two bodies.
@@ -111,8 +130,13 @@ pub struct JointDescription {
     pub anchor: [f32; 3],
     /// Hinge axis (world frame); the joint angle is positive by the right-hand rule about it.
     pub axis: [f32; 3],
-    /// Angle range `[lower, upper]` in degrees; the nominal pose is angle 0.
+    /// Angle range `[lower, upper]` in degrees; the nominal pose is angle 0, which the range
+    /// need not hold (a reset clips the joint into it).
     pub range: [f32; 2],
+    /// Whether the range is enforced (MuJoCo's `limited`). Unlimited, the range only scales the
+    /// joint's observed position, and a reset does not clip the joint into it.
+    #[serde(default = "enforced", skip_serializing_if = "is_enforced")]
+    pub limited: bool,
     /// Viscous joint damping, N·m·s/rad.
     pub damping: f32,
     /// Reflected rotor inertia on the joint's axis, kg·m² (MuJoCo's `armature`): added to the
@@ -127,6 +151,14 @@ pub struct JointDescription {
     /// The angle the spring pulls towards, degrees (MuJoCo's `springref`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub spring_reference: f32,
+}
+
+fn enforced() -> bool {
+    true
+}
+
+fn is_enforced(limited: &bool) -> bool {
+    *limited
 }
 
 fn is_zero(value: &f32) -> bool {
@@ -282,6 +314,22 @@ impl RobotDescription {
             if !non_negative(body.friction) {
                 return Err(format!("body `{}` has negative friction", body.name));
             }
+            if let Some(mass) = body.mass
+                && !positive(mass)
+            {
+                return Err(format!(
+                    "body `{}` has mass {mass}: it must be positive",
+                    body.name
+                ));
+            }
+            if let Some(center) = body.center_of_mass
+                && !center.iter().all(|c| c.is_finite())
+            {
+                return Err(format!(
+                    "body `{}` has a centre of mass {center:?}",
+                    body.name
+                ));
+            }
             if let Some(inertia) = body.inertia
                 && !inertia.iter().all(|&i| positive(i))
             {
@@ -320,9 +368,9 @@ impl RobotDescription {
                 return Err(format!("body `{}` is the child of two joints", joint.child));
             }
             let [lo, hi] = joint.range;
-            if !positive(hi - lo) || lo > 0.0 || hi < 0.0 {
+            if !positive(hi - lo) {
                 return Err(format!(
-                    "joint `{}` range [{lo}, {hi}] must satisfy lower < upper and contain 0 (the nominal pose)",
+                    "joint `{}` range [{lo}, {hi}] must satisfy lower < upper",
                     joint.name
                 ));
             }
@@ -434,11 +482,13 @@ impl RobotDescription {
         8 + 2 * self.actuators.len() + self.contacts.feet.len()
     }
 
-    /// Mass of a body from its density and its shapes' volumes, kg: a capsule is a cylinder
-    /// and two hemispheres. Overlapping shapes count twice, as in MuJoCo and rapier.
+    /// Mass of a body, kg: its own `mass`, else its density times its shapes' volumes (a
+    /// capsule is a cylinder and two hemispheres; overlapping shapes count twice, as in MuJoCo
+    /// and rapier).
     pub fn body_mass(&self, index: usize) -> f32 {
         let body = &self.bodies[index];
-        body.density.unwrap_or(self.density) * body.volume()
+        body.mass
+            .unwrap_or_else(|| body.density.unwrap_or(self.density) * body.volume())
     }
 }
 
@@ -593,6 +643,17 @@ mod tests {
             &with("[0.1, 0.0, 0.1]"),
             "every principal moment must be positive",
         );
+        let heavy = hopper_text().replacen(torso, &format!("{torso}mass = 10.0\n"), 1);
+        let robot = RobotDescription::parse(&heavy, "test.toml").unwrap();
+        assert_eq!(
+            robot.body_mass(index),
+            10.0,
+            "its own mass, not its capsules'"
+        );
+        expect_error(
+            &hopper_text().replacen(torso, &format!("{torso}mass = -1.0\n"), 1),
+            "mass -1: it must be positive",
+        );
     }
 
     #[test]
@@ -611,8 +672,17 @@ mod tests {
             "connects body `foot` to itself",
         );
         expect_error(
-            &hopper_text().replacen("range = [-45.0, 45.0]", "range = [10.0, 45.0]", 1),
-            "contain 0",
+            &hopper_text().replacen("range = [-45.0, 45.0]", "range = [45.0, 10.0]", 1),
+            "lower < upper",
+        );
+        // A range may leave out the nominal pose (PyBullet's HalfCheetah front foot's does):
+        // a reset then starts the joint at the range's nearer end.
+        assert!(
+            RobotDescription::parse(
+                &hopper_text().replacen("range = [-45.0, 45.0]", "range = [10.0, 45.0]", 1),
+                "test.toml"
+            )
+            .is_ok()
         );
         expect_error(
             &hopper_text().replacen("joint = \"foot_joint\"", "joint = \"ankle\"", 1),

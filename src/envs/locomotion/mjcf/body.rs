@@ -241,6 +241,8 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             density: None,
             friction: 0.0,
             inertia: None,
+            mass: None,
+            center_of_mass: None,
         };
         let (mut density, mut friction) = (None, None);
         for geom in geoms {
@@ -369,11 +371,14 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         let name = self.name(node)?;
         let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
         let axis = self.vector(&attrs, "axis", 3, &[0.0, 0.0, 1.0])?;
-        let limited = attrs.get("limited");
-        if limited.as_deref() == Some("false") || attrs.get("range").is_none() {
+        let limited = attrs.get("limited").as_deref() != Some("false");
+        if attrs.get("range").is_none() {
             return Err(self.reader.at(
                 node,
-                format!("joint `{name}` has no range: every hinge below the root is limited"),
+                format!(
+                    "joint `{name}` has no range: every hinge below the root needs one, which \
+                     scales its observed position (with limited=\"false\" it is not enforced)"
+                ),
             ));
         }
         let range = self.vector(&attrs, "range", 2, &[0.0, 0.0])?;
@@ -393,6 +398,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 anchor: anchor.to_array(),
                 axis: [axis[0], axis[1], axis[2]],
                 range: [range[0] * to_degrees, range[1] * to_degrees],
+                limited,
                 damping,
                 armature,
                 stiffness,

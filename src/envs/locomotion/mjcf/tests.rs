@@ -265,7 +265,21 @@ fn stiffness_total_mass_gravity_and_timestep_by_hand() {
     );
     let knee = &load(&stiff).unwrap().joints[0];
     assert_eq!(knee.stiffness, 30.0);
+    assert!(
+        knee.limited,
+        "a hinge is limited unless the file says otherwise"
+    );
     assert!((knee.spring_reference - 0.1f32.to_degrees()).abs() < 1e-4);
+    let free = TWO_LINKS.replace(
+        r#"<joint name="knee""#,
+        r#"<joint name="knee" limited="false""#,
+    );
+    let knee = &load(&free).unwrap().joints[0];
+    assert!(!knee.limited);
+    assert!(
+        (knee.range[1] - 0.5f32.to_degrees()).abs() < 1e-4,
+        "the range still scales it"
+    );
     let plain = load(TWO_LINKS).unwrap();
     let mass = |r: &RobotDescription| (0..r.bodies.len()).map(|b| r.body_mass(b)).sum::<f32>();
     let heavy = load(&TWO_LINKS.replace(
