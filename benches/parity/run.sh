@@ -90,6 +90,10 @@ extras=("" "" "env.friction_combine=multiply" "" "physics.solver_iterations=5" "
   "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step" ""
   "" "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step"
   "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step")
+# The last row is the HalfCheetah's alone.
+if [ "$env" != halfcheetah ]; then
+  unset 'labels[14]' 'robots[14]' 'extras[14]'
+fi
 settings_of() {
   sets=()
   [ -n "${robots[$1]}" ] && sets+=(--set "env.robot=\"${robots[$1]}\"")
