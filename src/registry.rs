@@ -8,24 +8,34 @@ use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
 use crate::envs::locomotion::robot::builtin_robot;
-use crate::envs::locomotion::robot_file::load_robot;
+use crate::envs::locomotion::robot_file::{builtin_ant, load_robot, with_leaf_feet};
 use crate::envs::locomotion::scenario_config::ScenarioConfig;
 use crate::error::{Error, Result};
 
 /// Names of the environments built into the crate.
-pub const BUILTIN_ENVS: &[&str] = &["cartpole", "hopper", "walker2d", "halfcheetah"];
+pub const BUILTIN_ENVS: &[&str] = &["cartpole", "hopper", "walker2d", "halfcheetah", "ant"];
 
 /// The environment built into the crate under `name`.
 pub fn builtin(name: &str) -> Result<EnvFactory> {
     match name {
         "cartpole" => Ok(EnvFactory::environment(CartPole::default())),
-        "hopper" | "walker2d" | "halfcheetah" => {
-            let robot = builtin_robot(name)?;
+        "hopper" | "walker2d" | "halfcheetah" | "ant" => {
+            let robot = match name {
+                "ant" => builtin_ant()?,
+                _ => builtin_robot(name)?,
+            };
             let default = Locomotion::with_scenario(robot.clone(), ScenarioConfig::default());
             Ok(EnvFactory::with_config(
                 default,
                 move |config: &Config, scenario: &ScenarioConfig| {
                     let robot = match &config.env.robot {
+                        Some(path) if robot.name == "ant" => {
+                            // The feet are the file's own leaf bodies, not the built-in's names.
+                            let mut rules = robot.clone();
+                            rules.contacts.feet.clear();
+                            let file = path.display().to_string();
+                            with_leaf_feet(load_robot(path, &rules)?, &file)?
+                        }
                         Some(path) => load_robot(path, &robot)?,
                         None => robot.clone(),
                     };

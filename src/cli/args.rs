@@ -266,6 +266,10 @@ pub(crate) struct BenchArgs {
     /// Environment name: step it with random actions through every stage.
     #[arg(long)]
     pub(crate) env: Option<String>,
+    /// With `--env`: a robot file of your own (MJCF `.xml` or TOML) in place of the
+    /// environment's robot, under its rules, as `--set env.robot=<file>` gives a run.
+    #[arg(long, requires = "env", conflicts_with = "config")]
+    pub(crate) robot: Option<PathBuf>,
     /// A preset name or TOML file: train it from scratch for `--steps`, end to end, as
     /// `coachnet train` does (its instances, threads and learner are the config's).
     #[arg(long, conflicts_with_all = ["n_envs", "worlds", "threads", "profile"])]

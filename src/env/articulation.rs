@@ -95,6 +95,31 @@ pub fn write_articulation(
     sets: ContextSetsMut<'_>,
     targets: &[(MultibodyJointHandle, JointState, f32)],
 ) -> Result<()> {
+    write_rooted_articulation(sets, None, targets)
+}
+
+/// The pose and velocity a free-floating multibody's root (a dynamic root body, with no joint
+/// to the world) is given, in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeRoot {
+    /// Position of the root body's frame, m.
+    pub translation: bevy::math::Vec3,
+    /// Orientation of the root body's frame.
+    pub rotation: bevy::math::Quat,
+    /// Linear velocity, m/s.
+    pub linear_velocity: bevy::math::Vec3,
+    /// Angular velocity, rad/s.
+    pub angular_velocity: bevy::math::Vec3,
+}
+
+/// [`write_articulation`], and where `root` is given, the multibody's free-floating root put
+/// at that pose and velocity (its six degrees of freedom rebuilt from zero, as the joints').
+/// An error if the multibody's root is not free.
+pub fn write_rooted_articulation(
+    sets: ContextSetsMut<'_>,
+    root: Option<FreeRoot>,
+    targets: &[(MultibodyJointHandle, JointState, f32)],
+) -> Result<()> {
     let Some((first, _, _)) = targets.first() else {
         return Ok(());
     };
@@ -152,6 +177,31 @@ pub fn write_articulation(
         .multibody_joints
         .get_mut(*first)
         .expect("checked above");
+    if let Some(root) = root {
+        let link = multibody.root_mut();
+        if link.joint.ndofs() != 6 {
+            return Err(Error::InvalidConfig(
+                "write_rooted_articulation: the multibody's root is not free".into(),
+            ));
+        }
+        let state = [
+            root.translation,
+            root.rotation.to_scaled_axis(),
+            root.linear_velocity,
+            root.angular_velocity,
+        ];
+        if !state.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite("free root reset target".into()));
+        }
+        // A free joint's pose is its coordinates then its rotation: rebuilt at the identity,
+        // one displacement puts it at the target.
+        link.joint = MultibodyJoint::new(link.joint.data, link.joint.kinematic);
+        let offset = link.assembly_id();
+        displacement[offset..offset + 3].copy_from_slice(&state[0].to_array());
+        displacement[offset + 3..offset + 6].copy_from_slice(&state[1].to_array());
+        velocity[offset..offset + 3].copy_from_slice(&state[2].to_array());
+        velocity[offset + 3..offset + 6].copy_from_slice(&state[3].to_array());
+    }
     multibody.apply_displacements(&displacement);
     multibody
         .generalized_velocity_mut()
@@ -159,6 +209,14 @@ pub fn write_articulation(
     multibody.damping_mut().copy_from_slice(&damping);
     multibody.forward_kinematics(&sets.bodies.bodies, false);
     multibody.update_rigid_bodies(&mut sets.bodies.bodies, true);
+    if let Some(root) = root {
+        // The link poses follow the coordinates, the root body's velocity does not until a step.
+        let handle = multibody.root().rigid_body_handle();
+        if let Some(body) = sets.bodies.bodies.get_mut(handle) {
+            body.set_linvel(root.linear_velocity, false);
+            body.set_angvel(root.angular_velocity, false);
+        }
+    }
     sets.bodies
         .propagate_modified_body_positions_to_colliders(sets.colliders);
     Ok(())

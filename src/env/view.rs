@@ -11,7 +11,9 @@ use bevy_rapier3d::plugin::context::{
 use bevy_rapier3d::prelude::{ActiveHooks, CollisionGroups, Group};
 use bevy_rapier3d::rapier::prelude::MultibodyJointHandle;
 
-use crate::env::articulation::{ContextSetsMut, JointState, read_joint, write_articulation};
+use crate::env::articulation::{
+    ContextSetsMut, FreeRoot, JointState, read_joint, write_articulation, write_rooted_articulation,
+};
 use crate::error::{Error, Result};
 
 /// Collision group of an instance's bodies: they collide with scenery only, never with each
@@ -231,14 +233,7 @@ impl<'a> PhysicsView<'a> {
     /// `body` its coordinates, velocities and per-DoF damping; the multibody's other joints
     /// keep their coordinates and get zero velocity. Link poses and colliders follow.
     pub fn set_joints(&mut self, targets: &[(Entity, JointState, f32)]) -> Result<()> {
-        let handles = targets
-            .iter()
-            .map(|&(body, state, damping)| {
-                self.joint_handle(body)
-                    .map(|handle| (handle, state, damping))
-                    .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let handles = self.joint_targets(targets)?;
         write_articulation(
             ContextSetsMut {
                 bodies: self.bodies,
@@ -247,6 +242,74 @@ impl<'a> PhysicsView<'a> {
             },
             &handles,
         )
+    }
+
+    /// [`set_joints`](Self::set_joints) for a robot whose root body floats free (no joint to
+    /// the world): the root is put at `root` too ([`write_rooted_articulation`]).
+    pub fn set_free_root_and_joints(
+        &mut self,
+        root: FreeRoot,
+        targets: &[(Entity, JointState, f32)],
+    ) -> Result<()> {
+        let handles = self.joint_targets(targets)?;
+        write_rooted_articulation(
+            ContextSetsMut {
+                bodies: self.bodies,
+                joints: self.joints,
+                colliders: self.colliders,
+            },
+            Some(root),
+            &handles,
+        )
+    }
+
+    fn joint_targets(
+        &self,
+        targets: &[(Entity, JointState, f32)],
+    ) -> Result<Vec<(MultibodyJointHandle, JointState, f32)>> {
+        targets
+            .iter()
+            .map(|&(body, state, damping)| {
+                self.joint_handle(body)
+                    .map(|handle| (handle, state, damping))
+                    .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))
+            })
+            .collect()
+    }
+
+    /// Sets each `(body, stiffness, rest)`: a spring on the one degree of freedom of the
+    /// multibody joint attaching `body` to its parent, `-stiffness * (q - rest)` (N·m/rad and
+    /// rad, or N/m and m on a slider), which rapier integrates implicitly. A reset that
+    /// rebuilds the joint ([`set_joints`](Self::set_joints)) clears it, so set it after.
+    pub fn set_joint_springs(&mut self, targets: &[(Entity, f32, f32)]) -> Result<()> {
+        for &(body, stiffness, rest) in targets {
+            if !(stiffness.is_finite() && stiffness >= 0.0 && rest.is_finite()) {
+                return Err(Error::NonFinite(format!(
+                    "spring {stiffness} towards {rest} of {body}"
+                )));
+            }
+            let handle = self
+                .joint_handle(body)
+                .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))?;
+            let (multibody, link_id) = self
+                .joints
+                .multibody_joints
+                .get_mut(handle)
+                .ok_or_else(|| Error::Physics(format!("{body}'s joint is not in the world")))?;
+            let joint = &mut multibody
+                .link_mut(link_id)
+                .expect("link of a live joint")
+                .joint;
+            if joint.ndofs() != 1 {
+                return Err(Error::Physics(format!(
+                    "{body}'s joint has {} degrees of freedom: a spring takes one",
+                    joint.ndofs()
+                )));
+            }
+            let axis = (!joint.data.locked_axes.bits()).trailing_zeros() as usize;
+            joint.set_spring(axis, stiffness, rest);
+        }
+        Ok(())
     }
 
     /// Sets each `(body, armature)`: the reflected rotor inertia (kg·m², or kg on a slider) of
@@ -407,6 +470,16 @@ impl<'a> PhysicsView<'a> {
         let collider = self.collider_mut(entity)?;
         let props = overridden_mass_properties(collider.shape(), density, overrides);
         collider.set_mass_properties(props);
+        Ok(())
+    }
+
+    /// Sets `entity`'s collider's contact skin, m: contacts hold it this far off what it
+    /// touches (MuJoCo's geom `margin`).
+    pub fn set_contact_skin(&mut self, entity: Entity, skin: f32) -> Result<()> {
+        if !(skin.is_finite() && skin >= 0.0) {
+            return Err(Error::NonFinite(format!("contact skin {skin} of {entity}")));
+        }
+        self.collider_mut(entity)?.set_contact_skin(skin);
         Ok(())
     }
 

@@ -1,6 +1,6 @@
 //! The `coachnet` binary: config errors come before anything is written; eval prints JSON.
 
-use crate::support::{coachnet, read_json, temp_dir};
+use crate::support::{coachnet, fails_saying, read_json, temp_dir};
 
 /// Fails with the command's stderr unless it exited with status 0.
 fn assert_succeeded(res: &std::process::Output) {
@@ -501,4 +501,40 @@ fn scenarios_prints_each_seeds_draws_as_a_json_line() {
         !res.status.success() && stderr.contains("cartpole") && stderr.contains("locomotion"),
         "{stderr}"
     );
+}
+
+/// `bench --env ant --robot <file>` steps a user's MJCF file (Gymnasium's `ant.xml`, a free
+/// torso on eight hinges) under random actions and reports it; a file it cannot read is an
+/// error that names the file and what to fix, and `--robot` needs `--env`.
+#[test]
+fn bench_runs_a_robot_file_of_ones_own() {
+    let res = coachnet(&[
+        "bench",
+        "--env",
+        "ant",
+        "--robot",
+        "assets/robots/ant.xml",
+        "--n-envs",
+        "2",
+        "--steps",
+        "400",
+        "--json",
+    ]);
+    assert_succeeded(&res);
+    let report: serde_json::Value = serde_json::from_slice(&res.stdout).unwrap();
+    assert_eq!(report["env"], "ant");
+    assert_eq!(report["env_steps"], 400);
+    assert!(report["env_steps_per_second"].as_f64().unwrap() > 0.0);
+    let dir = temp_dir("bench-robot");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.xml");
+    let text = std::fs::read_to_string("assets/robots/ant.xml")
+        .unwrap()
+        .replacen("type=\"sphere\"", "type=\"ellipsoid\"", 1);
+    std::fs::write(&bad, text).unwrap();
+    let path = bad.display().to_string();
+    let res = coachnet(&["bench", "--env", "ant", "--robot", &path, "--steps", "10"]);
+    fails_saying(&res, &["bad.xml", "`ellipsoid` geom"]);
+    let res = coachnet(&["bench", "--robot", &path]);
+    fails_saying(&res, &["--env"]);
 }

@@ -1,4 +1,5 @@
-//! Hopper, Walker2D and HalfCheetah: falling, joint limits, finiteness, determinism, layout.
+//! Hopper, Walker2D, HalfCheetah and the free-rooted Ant: falling, joint limits, finiteness,
+//! determinism, layout.
 
 use bevy::ecs::system::RunSystemOnce;
 use bevy::prelude::*;
@@ -29,6 +30,9 @@ fn model(app: &App) -> RobotModel {
 }
 
 const ROBOTS: [&str; 3] = ["hopper", "walker2d", "halfcheetah"];
+
+/// The planar robots and the Ant, whose torso floats free.
+const ALL_ROBOTS: [&str; 4] = ["hopper", "walker2d", "halfcheetah", "ant"];
 
 fn app(robot: &str, n_envs: usize, seed: u64, layout: WorldLayout) -> App {
     app_on_threads(robot, n_envs, seed, layout, 2)
@@ -198,7 +202,7 @@ fn with_zero_action_every_robot_falls_and_fails() {
 /// constraints are soft, so a little penetration is allowed: 0.05 rad), and nothing non-finite.
 #[test]
 fn random_actions_respect_joint_limits_and_stay_finite() {
-    for robot in ROBOTS {
+    for robot in ALL_ROBOTS {
         let mut app = app(robot, 8, 2, WorldLayout::Separate);
         let entities = instances(&mut app);
         let model = model(&app);
@@ -360,7 +364,7 @@ fn trajectory_on_threads(
 
 #[test]
 fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
-    for robot in ROBOTS {
+    for robot in ALL_ROBOTS {
         assert_eq!(
             trajectory(robot, WorldLayout::Separate, 3),
             trajectory(robot, WorldLayout::Separate, 3),
@@ -497,4 +501,40 @@ fn robots_in_a_shared_world_do_not_interact() {
         out
     }
     assert_eq!(first_instance(1), first_instance(8));
+}
+
+/// The Ant (Gymnasium's `ant.xml`, a free torso) under zero torque: every reset puts the torso
+/// back at its nominal pose at rest (the first observation's height offset, velocities, roll
+/// and pitch all 0), and it settles on its four feet above its failure height, 0.26 m, and
+/// stays there without failing.
+#[test]
+fn the_ant_resets_at_rest_and_stands_on_its_four_feet() {
+    let mut app = app("ant", 2, 4, WorldLayout::Separate);
+    let entities = instances(&mut app);
+    for &e in &entities {
+        let obs = &app.world().get::<Observation>(e).unwrap().0;
+        assert_eq!(obs.len(), 28);
+        assert_eq!(obs[0], 0.0, "height offset at the reset");
+        assert!(obs[3..8].iter().all(|v| v.abs() < 1e-6), "{:?}", &obs[3..8]);
+    }
+    for _ in 0..60 {
+        for &e in &entities {
+            app.world_mut().get_mut::<Action>(e).unwrap().0 = vec![0.0; 8];
+        }
+        app.update();
+        for &e in &entities {
+            assert!(!app.world().get::<StepOutcome>(e).unwrap().terminated);
+        }
+    }
+    for &e in &entities {
+        let obs = &app.world().get::<Observation>(e).unwrap().0;
+        assert_eq!(obs[24..], [1.0; 4], "four feet on the ground");
+        let torso_z = 0.75 + obs[0];
+        assert!((0.26..0.6).contains(&torso_z), "torso at {torso_z} m");
+        assert!(
+            obs[6].abs() < 0.05 && obs[7].abs() < 0.05,
+            "level: {:?}",
+            &obs[6..8]
+        );
+    }
 }

@@ -11,7 +11,7 @@ use crate::cli::args::{
     BenchArgs, ConfigArgs, EvalArgs, ExportArgs, ImportArgs, OpenLoopArgs, ReplayArgs,
     ScenariosArgs, TrainArgs, check_episode_count, parse_seeds,
 };
-use crate::config::{PRESETS, WorldLayout};
+use crate::config::{Config, PRESETS, WorldLayout};
 use crate::env::PhysicsSettings;
 use crate::error::Error;
 use crate::eval::{EvalReport, evaluate, evaluate_into};
@@ -53,7 +53,18 @@ pub(crate) fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
              --set ...` to time a training run"
         );
     }
-    let env = registry.get(name)?;
+    let env = match &args.robot {
+        None => registry.get(name)?,
+        Some(path) => {
+            let mut config = Config::default();
+            config.env.name = name.clone();
+            config.env.robot = Some(path.clone());
+            registry
+                .resolve(config)
+                .with_context(|| format!("the robot file {}", path.display()))?
+                .1
+        }
+    };
     let layout = WorldLayout::parse(&args.worlds).with_context(|| {
         format!(
             "--worlds must be `separate` or `shared`, not `{}`",

@@ -5,16 +5,17 @@ use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::JointAxesMask;
 
 use crate::config::{ContactFlags, FrictionCombine};
-use crate::env::articulation::JointState;
+use crate::env::articulation::{FreeRoot, JointState};
 use crate::env::view::{MassOverrides, overridden_mass_properties};
 use crate::env::{
     EnvSpec, Environment, InstanceBuilder, Outcome, PhysicsView, Readouts, Stratum, Visual,
 };
 use crate::envs::locomotion::measure::{
-    REWARD_TERM_NAMES, RobotState, is_failure, observation, potential, reset_pose, reward_terms,
+    FreeRootState, REWARD_TERM_NAMES, RobotState, is_failure, observation, potential, reset_pose,
+    reward_terms,
 };
 use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, RobotModel};
-use crate::envs::locomotion::robot::RobotDescription;
+use crate::envs::locomotion::robot::{RobotDescription, RootJoint};
 use crate::envs::locomotion::scenario::{
     BLOCK_HALF_WIDTH, ScenarioDraw, ScenarioRecord, draw_scenario, extra_observation_dim,
     height_scan, next_push_observation, scenario_stratum,
@@ -137,7 +138,13 @@ impl Robot {
 /// Reads the state of one robot; contacts are those the view reports (none right after a
 /// reset). `None` before rapier has built the robot.
 pub fn measure(model: &RobotModel, robot: &Robot, physics: &PhysicsView<'_>) -> Option<RobotState> {
-    let root = physics.joint(robot.bodies[model.root])?;
+    let (root, free_root) = match model.description.root_joint {
+        RootJoint::Planar => (physics.joint(robot.bodies[model.root])?, None),
+        RootJoint::Free => {
+            let (root, free) = free_root_state(model, physics, robot.bodies[model.root])?;
+            (root, Some(free))
+        }
+    };
     let mut joint_positions = Vec::with_capacity(model.actuated.len());
     let mut joint_speeds = Vec::with_capacity(model.actuated.len());
     for joint in &model.actuated {
@@ -174,6 +181,7 @@ pub fn measure(model: &RobotModel, robot: &Robot, physics: &PhysicsView<'_>) -> 
     let forbidden_contact = model.fail_on_ground.iter().any(|&b| touches(b).0);
     Some(RobotState {
         root,
+        free_root,
         joint_positions,
         joint_speeds,
         parts_xy: [sum[0] / n, sum[1] / n],
@@ -181,6 +189,34 @@ pub fn measure(model: &RobotModel, robot: &Robot, physics: &PhysicsView<'_>) -> 
         bad_foot_contacts,
         forbidden_contact,
     })
+}
+
+/// A free root's state from its body: `[x, z, pitch]` offsets from the nominal pose and their
+/// rates in the planar part, roll, yaw and the world velocity beside it. Angles are
+/// Roboschool's `body_rpy`, the rotation `Rz(yaw) Ry(pitch) Rx(roll)`.
+fn free_root_state(
+    model: &RobotModel,
+    physics: &PhysicsView<'_>,
+    body: Entity,
+) -> Option<(JointState, FreeRootState)> {
+    let origin = Vec3::from_array(model.description.root_origin);
+    let position = physics.translation(body)? - origin;
+    let (yaw, pitch, roll) = physics.rotation(body)?.to_euler(EulerRot::ZYX);
+    let velocity = physics.linear_velocity(body)?;
+    let spin = physics.angular_velocity(body)?;
+    let root = JointState {
+        dofs: 3,
+        position: [position.x, position.z, pitch],
+        velocity: [velocity.x, velocity.z, spin.y],
+    };
+    Some((
+        root,
+        FreeRootState {
+            roll,
+            yaw,
+            velocity: velocity.to_array(),
+        },
+    ))
 }
 
 /// Puts one robot in the pose `joint_positions` (actuated joints) with the root at its nominal
@@ -216,7 +252,28 @@ pub fn place_robot(
             model.description.joints[joint.joint].damping,
         ));
     }
-    physics.set_joints(&targets)?;
+    match model.description.root_joint {
+        RootJoint::Planar => physics.set_joints(&targets)?,
+        RootJoint::Free => {
+            let [forward, up, pitch] = root_velocity;
+            let root = FreeRoot {
+                translation: Vec3::from_array(model.description.root_origin),
+                rotation: Quat::IDENTITY,
+                linear_velocity: Vec3::new(forward, 0.0, up),
+                angular_velocity: Vec3::new(0.0, pitch, 0.0),
+            };
+            physics.set_free_root_and_joints(root, &targets[1..])?
+        }
+    }
+    for (b, body) in model.description.bodies.iter().enumerate() {
+        if body.contact_skin > 0.0 {
+            physics.set_contact_skin(robot.bodies[b], body.contact_skin)?;
+        }
+    }
+    let springs: Vec<(Entity, f32, f32)> = (model.springs.iter())
+        .map(|s| (robot.bodies[s.child], s.stiffness, s.reference))
+        .collect();
+    physics.set_joint_springs(&springs)?;
     let armature: Vec<(Entity, f32)> = model
         .actuated
         .iter()
@@ -271,8 +328,10 @@ impl Environment for Locomotion {
             let body = &d.bodies[b];
             let origin = model.body_origin[b];
             let collider = body_collider(body, origin);
+            // A free root has no joint: it is the root of its multibody, floating.
             let joint = match model.parent_joint[b] {
-                None => MultibodyJoint::new(
+                None if d.root_joint == RootJoint::Free => None,
+                None => Some(MultibodyJoint::new(
                     anchor,
                     TypedJoint::GenericJoint(
                         GenericJointBuilder::new(
@@ -280,7 +339,7 @@ impl Environment for Locomotion {
                         )
                         .build(),
                     ),
-                ),
+                )),
                 Some(j) => {
                     let joint = &d.joints[j];
                     let parent = d.body_index(&joint.parent).expect("validated");
@@ -293,7 +352,7 @@ impl Environment for Locomotion {
                         hinge = hinge
                             .limits([joint.range[0].to_radians(), joint.range[1].to_radians()]);
                     }
-                    MultibodyJoint::new(bodies[parent], hinge.into())
+                    Some(MultibodyJoint::new(bodies[parent], hinge.into()))
                 }
             };
             let density = body.density.unwrap_or(d.density);
@@ -305,7 +364,7 @@ impl Environment for Locomotion {
                     overridden_mass_properties(&*collider.raw, density, overrides),
                 ))
             };
-            bodies[b] = builder.body((
+            let parts = (
                 Name::new(body.name.clone()),
                 RigidBody::Dynamic,
                 Transform::from_translation(origin),
@@ -316,8 +375,11 @@ impl Environment for Locomotion {
                     combine_rule,
                 },
                 Sleeping::disabled(),
-                joint,
-            ));
+            );
+            bodies[b] = match joint {
+                Some(joint) => builder.body((parts, joint)),
+                None => builder.body(parts),
+            };
         }
         let blocks = if self.scenario.terrain.enabled {
             self.scenario.terrain.blocks
@@ -356,34 +418,20 @@ impl Environment for Locomotion {
     /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
     /// family). A push due at this step adds `impulse / control_dt` on the torso, which rapier
     /// keeps over every substep of the step: the impulse, spread over one control period.
-    /// A joint with stiffness adds its spring's torque, `-stiffness * (q - reference)` from the
-    /// angle at the start of the step, held like the motors' over the step's substeps (an
-    /// explicit spring, as MuJoCo's, at the control period; rapier 0.35's multibody motors
-    /// leave out the softness that would make one of them a spring).
     fn actuate(&self, robot: &Robot, action: &[f32], physics: &mut PhysicsView<'_>) {
         let strength = robot.draw.dynamics.strength;
         for push in robot.draw.pushes.iter().filter(|p| p.step == robot.step) {
             physics.add_force(robot.bodies[self.model.root], push.impulse / CONTROL_DT);
         }
-        let torque =
-            |physics: &mut PhysicsView<'_>, parent: usize, child: usize, axis: Vec3, tau: f32| {
-                let (parent, child) = (robot.bodies[parent], robot.bodies[child]);
-                let axis = physics
-                    .rotation(parent)
-                    .map_or(axis, |rotation| rotation * axis);
-                physics.add_torque(child, axis * tau);
-                physics.add_torque(parent, -axis * tau);
-            };
         for (k, joint) in self.model.actuated.iter().enumerate() {
             let tau = joint.max_torque * strength * action[k].clamp(-1.0, 1.0);
-            torque(physics, joint.parent, joint.child, joint.axis, tau);
-        }
-        for spring in &self.model.springs {
-            let Some(angle) = physics.joint(robot.bodies[spring.child]) else {
-                continue;
-            };
-            let tau = -spring.stiffness * (angle.position[0] - spring.reference);
-            torque(physics, spring.parent, spring.child, spring.axis, tau);
+            let parent = robot.bodies[joint.parent];
+            let child = robot.bodies[joint.child];
+            let axis = physics
+                .rotation(parent)
+                .map_or(joint.axis, |rotation| rotation * joint.axis);
+            physics.add_torque(child, axis * tau);
+            physics.add_torque(parent, -axis * tau);
         }
     }
 

@@ -8,11 +8,25 @@ use crate::envs::locomotion::model::{
 };
 use crate::seed::Scenario;
 
+/// What a free root adds to the planar part of its state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeRootState {
+    /// Roll, rad (about x, Roboschool's `body_rpy[0]`).
+    pub roll: f32,
+    /// Yaw, rad (about z).
+    pub yaw: f32,
+    /// The root body's linear velocity in the world frame, m/s.
+    pub velocity: [f32; 3],
+}
+
 /// The measured state of one robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotState {
-    /// Root joint: `[x, z, pitch]` offsets from the nominal pose and their velocities.
+    /// Root joint: `[x, z, pitch]` offsets from the nominal pose and their velocities (a free
+    /// root's position, height and pitch, and their rates, read the same way).
     pub root: JointState,
+    /// A free root's roll, yaw and world velocity; `None` for a planar root.
+    pub free_root: Option<FreeRootState>,
     /// Actuated joint positions, rad.
     pub joint_positions: Vec<f32>,
     /// Actuated joint speeds, rad/s.
@@ -41,6 +55,9 @@ impl RobotState {
                 .chain(&self.joint_speeds)
                 .all(|v| v.is_finite())
             && self.parts_xy.iter().all(|v| v.is_finite())
+            && self.free_root.is_none_or(|f| {
+                f.roll.is_finite() && f.yaw.is_finite() && f.velocity.iter().all(|v| v.is_finite())
+            })
     }
 }
 
@@ -56,16 +73,35 @@ pub fn observation(model: &RobotModel, state: &RobotState) -> Vec<f32> {
     let [vx, vz, _] = state.root.velocity;
     let angle_to_target = (-state.parts_xy[1]).atan2(TARGET_DISTANCE - state.parts_xy[0]);
     let mut obs = Vec::with_capacity(model.description.observation_dim());
-    obs.extend_from_slice(&[
-        z,
-        angle_to_target.sin(),
-        angle_to_target.cos(),
-        0.3 * vx,
-        0.0,
-        0.3 * vz,
-        0.0,
-        pitch,
-    ]);
+    match &state.free_root {
+        None => obs.extend_from_slice(&[
+            z,
+            angle_to_target.sin(),
+            angle_to_target.cos(),
+            0.3 * vx,
+            0.0,
+            0.3 * vz,
+            0.0,
+            pitch,
+        ]),
+        // Roboschool's `calc_state` in full: the angle to the target and the velocity in the
+        // frame turned by the yaw.
+        Some(free) => {
+            let angle = angle_to_target - free.yaw;
+            let (sin_yaw, cos_yaw) = free.yaw.sin_cos();
+            let [wx, wy, wz] = free.velocity;
+            obs.extend_from_slice(&[
+                z,
+                angle.sin(),
+                angle.cos(),
+                0.3 * (cos_yaw * wx + sin_yaw * wy),
+                0.3 * (-sin_yaw * wx + cos_yaw * wy),
+                0.3 * wz,
+                free.roll,
+                pitch,
+            ]);
+        }
+    }
     for (k, joint) in model.actuated.iter().enumerate() {
         obs.push(scaled_position(
             state.joint_positions[k],
@@ -204,11 +240,49 @@ mod tests {
         assert_eq!(clipped[..2], free[..2]);
     }
 
+    /// A free root's first eight entries by hand: yawed a quarter turn to the left, moving
+    /// along +x at 1 m/s and up at 0.5, rolled 0.1 and pitched 0.2 rad, at the origin: the
+    /// target (along +x) lies a quarter turn to the right, and the forward motion is sideways
+    /// to the right in the robot's frame.
+    #[test]
+    fn a_free_roots_observation_by_hand() {
+        let mut robot = builtin_robot("hopper").unwrap();
+        robot.root_joint = crate::envs::locomotion::robot::RootJoint::Free;
+        let model = RobotModel::new(robot);
+        let state = RobotState {
+            free_root: Some(FreeRootState {
+                roll: 0.1,
+                yaw: std::f32::consts::FRAC_PI_2,
+                velocity: [1.0, 0.0, 0.5],
+            }),
+            root: JointState {
+                dofs: 3,
+                position: [0.0, -0.2, 0.2],
+                velocity: [1.0, 0.5, 0.0],
+            },
+            joint_positions: vec![0.0; 3],
+            joint_speeds: vec![0.0; 3],
+            parts_xy: [0.0, 0.0],
+            feet_contact: vec![false],
+            bad_foot_contacts: 0,
+            forbidden_contact: false,
+        };
+        let obs = observation(&model, &state);
+        let expected = [-0.2, -1.0, 0.0, 0.0, -0.3, 0.15, 0.1, 0.2];
+        for (k, (got, want)) in obs.iter().zip(expected).enumerate() {
+            assert!(
+                (got - want).abs() < 1e-6,
+                "entry {k}: {got}, by hand {want}"
+            );
+        }
+    }
+
     /// Every index of the Hopper observation against a hand-built state.
     #[test]
     fn hopper_observation_layout_by_hand() {
         let model = RobotModel::new(builtin_robot("hopper").unwrap());
         let state = RobotState {
+            free_root: None,
             root: JointState {
                 dofs: 3,
                 position: [0.4, -0.15, 0.2],
@@ -259,6 +333,7 @@ mod tests {
     fn failure_thresholds_follow_roboschool() {
         let model = RobotModel::new(builtin_robot("hopper").unwrap());
         let mut state = RobotState {
+            free_root: None,
             root: JointState {
                 dofs: 3,
                 ..JointState::default()
@@ -296,6 +371,7 @@ mod tests {
     fn electricity_and_stall_costs_by_hand() {
         let model = RobotModel::new(builtin_robot("hopper").unwrap());
         let state = RobotState {
+            free_root: None,
             root: JointState {
                 dofs: 3,
                 ..JointState::default()

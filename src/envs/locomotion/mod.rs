@@ -1,9 +1,10 @@
-//! Roboschool-style planar locomotion: Hopper, Walker2D and HalfCheetah from their robot
-//! descriptions, as [`Environment`](crate::env::Environment)s.
+//! Roboschool-style locomotion: Hopper, Walker2D and HalfCheetah (planar) and the Ant (free in
+//! space) from their robot descriptions, as [`Environment`](crate::env::Environment)s.
 //!
-//! Each robot is a rapier multibody: a fixed anchor per instance, a planar root joint (slide x,
-//! slide z, hinge y; linear y and angular x, z locked) to the torso, and limited hinges down the
-//! limb chains. Robot bodies collide only with the ground.
+//! Each robot is a rapier multibody: for a planar robot, a fixed anchor per instance and a
+//! planar root joint (slide x, slide z, hinge y; linear y and angular x, z locked) to the
+//! torso; for a free one, the torso as the multibody's floating root. Limited hinges run down
+//! the limb chains. Robot bodies collide only with the ground.
 //!
 //! Control dt is 0.0165 s with 4 substeps, and episodes are truncated at 1000 steps. Torque is
 //! `power * gear * clip(a, -1, 1)`, applied as equal and opposite torques about the hinge axis on
@@ -13,7 +14,8 @@
 //! `[z - z0, sin(angle to target), cos(angle to target), 0.3 vx, 0.3 vy, 0.3 vz, roll, pitch]`,
 //! then per actuated joint `(position scaled to [-1, 1] over its range, 0.1 * joint speed)`,
 //! then the 0/1 ground-contact flags of the feet. The walk target is 1 km ahead along +x; motion
-//! is planar, so `vy` and `roll` are 0. This observation is also the state CoachNet reads: it
+//! is planar, so `vy` and `roll` are 0 (a free robot's are its own, with the velocity turned
+//! into the frame of its yaw, as Roboschool does). This observation is also the state CoachNet reads: it
 //! holds the whole planar state of the robot (root height, pitch and velocities, every joint's
 //! position and speed) plus the contacts, and nothing else that the dynamics depend on.
 //!

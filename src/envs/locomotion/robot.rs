@@ -102,6 +102,10 @@ pub struct BodyDescription {
     /// Centre of mass, world coordinates at the nominal pose, m, in place of its shapes'.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub center_of_mass: Option<[f32; 3]>,
+    /// Contact skin, m (MuJoCo's geom `margin`): contacts hold the body this far off what it
+    /// touches, as if its shapes were that much larger for contacts alone. 0: none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub contact_skin: f32,
 }
 
 impl BodyDescription {
@@ -145,7 +149,7 @@ pub struct JointDescription {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub armature: f32,
     /// Joint stiffness, N·m/rad (MuJoCo's `stiffness`): a spring pulling the joint towards
-    /// `spring_reference`, its torque set at each control step from the joint's angle. 0: none.
+    /// `spring_reference`, rapier's multibody joint spring (integrated implicitly). 0: none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub stiffness: f32,
     /// The angle the spring pulls towards, degrees (MuJoCo's `springref`).
@@ -195,7 +199,25 @@ pub struct Termination {
     pub max_abs_pitch: f32,
 }
 
-/// A whole planar robot.
+/// How the root body moves against the world.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RootJoint {
+    /// In the x-z plane: a slide along x, a slide along z and a hinge about y (MuJoCo's planar
+    /// walkers, Roboschool's Hopper, Walker2D and HalfCheetah).
+    #[default]
+    Planar,
+    /// Free in space, six degrees of freedom (MuJoCo's `freejoint`: an ant, a humanoid).
+    Free,
+}
+
+impl RootJoint {
+    fn is_planar(&self) -> bool {
+        *self == RootJoint::Planar
+    }
+}
+
+/// A whole robot: planar, or free in space.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotDescription {
@@ -205,9 +227,12 @@ pub struct RobotDescription {
     pub density: f32,
     /// Roboschool's power factor, multiplying every gear.
     pub power: f32,
-    /// The body attached to the world by the planar root joint.
+    /// The body attached to the world by the root joint.
     pub root: String,
-    /// Where the planar root joint acts on the root body, m.
+    /// The root joint: planar unless stated.
+    #[serde(default, skip_serializing_if = "RootJoint::is_planar")]
+    pub root_joint: RootJoint,
+    /// Where the root joint acts on the root body, m (a free root: the root body's origin).
     pub root_origin: [f32; 3],
     /// Failure thresholds.
     pub termination: Termination,
@@ -310,6 +335,9 @@ impl RobotDescription {
                     "body `{}` has non-positive density {density}",
                     body.name
                 ));
+            }
+            if !non_negative(body.contact_skin) {
+                return Err(format!("body `{}` has a negative contact skin", body.name));
             }
             if !non_negative(body.friction) {
                 return Err(format!("body `{}` has negative friction", body.name));

@@ -2,8 +2,61 @@
 //! environment's own rules.
 
 use crate::envs::locomotion::mjcf::robot_from_mjcf;
-use crate::envs::locomotion::robot::RobotDescription;
+use crate::envs::locomotion::robot::{ContactRules, RobotDescription, RootJoint, Termination};
 use crate::error::{Error, Result};
+
+/// The `ant` environment's robot: Gymnasium's `ant.xml` (shipped in `assets/robots/`), under
+/// Roboschool's Ant rules ([`ant_rules`]).
+pub fn builtin_ant() -> Result<RobotDescription> {
+    let file = "assets/robots/ant.xml";
+    let robot = robot_from_mjcf(
+        include_str!("../../../assets/robots/ant.xml"),
+        file,
+        &ant_rules(),
+    )?;
+    with_leaf_feet(robot, file)
+}
+
+/// Roboschool's Ant (`AntBulletEnv`): power factor 2.5, an episode fails once the torso is at
+/// or below 0.26 m, and the feet, whose contacts are observed, are the robot's leaf bodies
+/// (see [`with_leaf_feet`]). No pitch limit: a free robot may turn as it likes.
+pub fn ant_rules() -> RobotDescription {
+    RobotDescription {
+        name: "ant".into(),
+        density: 1000.0,
+        power: 2.5,
+        root: String::new(),
+        root_joint: RootJoint::Free,
+        root_origin: [0.0; 3],
+        termination: Termination {
+            min_torso_z: 0.26,
+            max_abs_pitch: f32::MAX,
+        },
+        contacts: ContactRules {
+            feet: Vec::new(),
+            fail_on_ground: Vec::new(),
+        },
+        bodies: Vec::new(),
+        joints: Vec::new(),
+        actuators: Vec::new(),
+        gravity: None,
+        timestep: None,
+    }
+}
+
+/// `robot` with its leaf bodies (those no joint hangs from, in the file's order) as the feet:
+/// the Ant's four lower legs, whatever a file names them.
+pub fn with_leaf_feet(mut robot: RobotDescription, file: &str) -> Result<RobotDescription> {
+    robot.contacts.feet = (robot.bodies.iter())
+        .filter(|b| b.name != robot.root && !robot.joints.iter().any(|j| j.parent == b.name))
+        .map(|b| b.name.clone())
+        .collect();
+    robot.validate().map_err(|reason| Error::Robot {
+        file: file.to_string(),
+        reason,
+    })?;
+    Ok(robot)
+}
 
 /// A robot of the user's for a locomotion environment whose own robot is `rules`: an MJCF
 /// file (`.xml`, [`robot_from_mjcf`]) or a

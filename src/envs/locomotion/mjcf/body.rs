@@ -8,7 +8,8 @@ use super::read::{
     ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Outcome, Reader, numbers, single,
 };
 use crate::envs::locomotion::robot::{
-    ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, Sphere,
+    ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, RootJoint,
+    Sphere,
 };
 
 /// One geom, in world coordinates at the nominal pose.
@@ -22,9 +23,30 @@ enum Geom {
 /// Density of a geom that names none, kg/m^3 (MuJoCo's).
 pub(super) const DEFAULT_DENSITY: f32 = 1000.0;
 
+/// A body description with no shapes yet.
+fn empty(name: &str) -> BodyDescription {
+    BodyDescription {
+        name: name.to_string(),
+        capsules: Vec::new(),
+        spheres: Vec::new(),
+        cylinders: Vec::new(),
+        boxes: Vec::new(),
+        density: None,
+        friction: 0.0,
+        inertia: None,
+        mass: None,
+        center_of_mass: None,
+        contact_skin: 0.0,
+    }
+}
+
 /// What the world body's tree gives.
 #[derive(Default)]
 pub(super) struct Built {
+    /// Bodies read so far, welded ones included (for the names of unnamed ones).
+    pub(super) read: usize,
+    /// The root joint.
+    pub(super) root_joint: RootJoint,
     pub(super) bodies: Vec<BodyDescription>,
     pub(super) joints: Vec<JointDescription>,
     pub(super) actuators: Vec<ActuatorDescription>,
@@ -180,7 +202,14 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 ));
             }
         }
-        let name = self.name(node)?;
+        // MuJoCo names bodies optionally; an unnamed one is named after its parent and its
+        // place in the file.
+        let name = match (node.attribute("name"), parent_body) {
+            (Some(name), _) => name.to_string(),
+            (None, Some(parent)) => format!("{parent}_body{}", out.read),
+            (None, None) => return Err(self.reader.at(node, "has no name")),
+        };
+        out.read += 1;
         let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
         let frame = Frame {
             origin: parent.origin + Vec3::from_slice(&pos),
@@ -194,7 +223,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         let mut children = Vec::new();
         for child in node.children().filter(Node::is_element) {
             match child.tag_name().name() {
-                "joint" => joints.push(child),
+                "joint" | "freejoint" => joints.push(child),
                 "geom" => geoms.push(child),
                 "body" => children.push(child),
                 "camera" | "site" | "light" => {}
@@ -211,15 +240,33 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 }
             }
         }
+        if let (Some(parent_name), true) = (parent_body, joints.is_empty()) {
+            // No joint: MuJoCo welds the body to its parent, so its geoms are the parent's and
+            // its children hang on the parent.
+            let index = (out.bodies.iter())
+                .position(|b| b.name == parent_name)
+                .expect("a parent is read before its children");
+            let mut parent_description = std::mem::replace(&mut out.bodies[index], empty(""));
+            self.add_geoms(&geoms, &frame, &mut parent_description)?;
+            out.bodies[index] = parent_description;
+            for child in children {
+                self.body(child, &frame, Some(parent_name), out)?;
+            }
+            return Ok(frame.origin);
+        }
         let acts_at = match parent_body {
-            None => self.root_joints(&joints, &frame)?,
+            None => {
+                let (root_joint, acts_at) = self.root_joints(&joints, &frame)?;
+                out.root_joint = root_joint;
+                acts_at
+            }
             Some(parent_name) => {
                 let [joint] = joints.as_slice() else {
                     return Err(self.reader.at(
                         node,
                         format!(
                             "body `{name}` has {} joints: every body but the root hangs on \
-                             one hinge",
+                             one hinge or, with none, is welded to its parent",
                             joints.len()
                         ),
                     ));
@@ -232,29 +279,42 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         if geoms.is_empty() {
             return Err(self.reader.at(node, format!("body `{name}` has no geom")));
         }
-        let mut description = BodyDescription {
-            name: name.clone(),
-            capsules: Vec::new(),
-            spheres: Vec::new(),
-            cylinders: Vec::new(),
-            boxes: Vec::new(),
-            density: None,
-            friction: 0.0,
-            inertia: None,
-            mass: None,
-            center_of_mass: None,
+        let mut description = empty(&name);
+        self.add_geoms(&geoms, &frame, &mut description)?;
+        out.bodies.push(description);
+        for child in children {
+            self.body(child, &frame, Some(&name), out)?;
+        }
+        Ok(acts_at)
+    }
+
+    /// Adds `geoms` (in `frame`) to `body`: one density and one friction per body, those of
+    /// the geoms it has already where it has any.
+    fn add_geoms(&self, geoms: &[Node], frame: &Frame, body: &mut BodyDescription) -> Outcome<()> {
+        let had_geoms = body.shape_count() > 0;
+        let (mut density, mut friction, mut margin) = if had_geoms {
+            (
+                Some(body.density.unwrap_or(DEFAULT_DENSITY)),
+                Some(body.friction),
+                Some(body.contact_skin),
+            )
+        } else {
+            (None, None, None)
         };
-        let (mut density, mut friction) = (None, None);
-        for geom in geoms {
-            let (shape, d, f) = self.geom(geom, &frame)?;
+        for &geom in geoms {
+            let (shape, [d, f, m]) = self.geom(geom, frame)?;
             match shape {
-                Geom::Capsule(c) => description.capsules.push(c),
-                Geom::Sphere(s) => description.spheres.push(s),
-                Geom::Cylinder(c) => description.cylinders.push(c),
-                Geom::Box(b) => description.boxes.push(b),
+                Geom::Capsule(c) => body.capsules.push(c),
+                Geom::Sphere(s) => body.spheres.push(s),
+                Geom::Cylinder(c) => body.cylinders.push(c),
+                Geom::Box(b) => body.boxes.push(b),
             }
-            for (seen, now, what) in [(&mut density, d, "density"), (&mut friction, f, "friction")]
-            {
+            let each = [
+                (&mut density, d, "density"),
+                (&mut friction, f, "friction"),
+                (&mut margin, m, "margin"),
+            ];
+            for (seen, now, what) in each {
                 match *seen {
                     None => *seen = Some(now),
                     Some(before) if before == now => {}
@@ -263,26 +323,48 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                             geom,
                             format!(
                                 "{what} {now} differs from {before} of another geom of body \
-                                 `{name}`: one {what} per body"
+                                 `{}`: one {what} per body",
+                                body.name
                             ),
                         ));
                     }
                 }
             }
         }
-        let density = density.expect("a geom was read");
-        description.density = (density != DEFAULT_DENSITY).then_some(density);
-        description.friction = friction.expect("a geom was read");
-        out.bodies.push(description);
-        for child in children {
-            self.body(child, &frame, Some(&name), out)?;
+        if let (Some(density), Some(friction), Some(margin)) = (density, friction, margin) {
+            body.density = (density != DEFAULT_DENSITY).then_some(density);
+            body.friction = friction;
+            body.contact_skin = margin;
         }
-        Ok(acts_at)
+        Ok(())
     }
 
-    /// The root's joints must be MuJoCo's planar root: a slide along x, a slide along z and a
-    /// hinge about y. Returns the world point the hinge acts at.
-    fn root_joints(&self, joints: &[Node], frame: &Frame) -> Outcome<Vec3> {
+    /// The root's joints must be MuJoCo's planar root (a slide along x, a slide along z and a
+    /// hinge about y) or one free joint. Returns the root joint and the world point it acts at
+    /// (the hinge's, or the body's origin for a free root).
+    fn root_joints(&self, joints: &[Node], frame: &Frame) -> Outcome<(RootJoint, Vec3)> {
+        if let [joint] = joints
+            && (joint.tag_name().name() == "freejoint"
+                || self
+                    .attributes(*joint, &frame.class)?
+                    .get("type")
+                    .as_deref()
+                    == Some("free"))
+        {
+            let attrs = self.attributes(*joint, &frame.class)?;
+            // A free joint has no limit, so a limit's margin does nothing.
+            self.check(
+                &attrs,
+                &["type", "pos", "limited", "margin"],
+                &["armature", "damping", "stiffness", "frictionloss"],
+            )?;
+            if attrs.get("limited").as_deref() == Some("true") {
+                return Err(self
+                    .reader
+                    .at(*joint, "a limited free joint is not supported"));
+            }
+            return Ok((RootJoint::Free, frame.origin));
+        }
         let mut slides = Vec::new();
         let mut hinge = None;
         for &joint in joints {
@@ -326,10 +408,11 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             && slides.iter().any(|a| a.abs_diff_eq(Vec3::X, 1e-6))
             && slides.iter().any(|a| a.abs_diff_eq(Vec3::Z, 1e-6));
         match hinge {
-            Some(point) if planar => Ok(point),
+            Some(point) if planar => Ok((RootJoint::Planar, point)),
             _ => Err(format!(
                 "the root body's joints must be a slide along x, a slide along z and a hinge \
-                 about y (MuJoCo's planar root); found {} slide(s) and {} hinge(s)",
+                 about y (MuJoCo's planar root), or one free joint; found {} slide(s) and {} \
+                 hinge(s)",
                 slides.len(),
                 usize::from(hinge.is_some())
             )),
@@ -411,7 +494,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
     /// A geom in world coordinates, with its density and sliding friction: a capsule or a
     /// cylinder by `fromto` or by `pos`, `size` (radius, half-length) and orientation; a
     /// sphere by `pos` and `size` (radius); a box by `pos`, `size` (half sizes) and orientation.
-    fn geom(&self, node: Node, frame: &Frame) -> Outcome<(Geom, f32, f32)> {
+    fn geom(&self, node: Node, frame: &Frame) -> Outcome<(Geom, [f32; 3])> {
         let attrs = self.attributes(node, &frame.class)?;
         self.check(
             &attrs,
@@ -427,8 +510,9 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 "condim",
                 "contype",
                 "conaffinity",
+                "margin",
             ],
-            &["margin", "gap"],
+            &["gap"],
         )?;
         let kind = attrs.get("type").unwrap_or_else(|| "sphere".into());
         if !["capsule", "cylinder", "sphere", "box"].contains(&kind.as_str()) {
@@ -537,7 +621,16 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 rotation: self.rotation(&attrs)?.to_array(),
             }),
         };
-        Ok((geom, density, friction))
+        let margin = match attrs.get("margin") {
+            None => 0.0,
+            Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
+        };
+        if !(margin.is_finite() && margin >= 0.0) {
+            return Err(self
+                .reader
+                .at(node, format!("margin {margin} must be 0 or more")));
+        }
+        Ok((geom, [density, friction, margin]))
     }
 
     /// A geom's orientation from `quat` (w, x, y, z) or `axisangle` (x, y, z, angle).

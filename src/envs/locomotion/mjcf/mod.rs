@@ -1,28 +1,31 @@
-//! Planar robots from MJCF files (MuJoCo's XML), the format Gymnasium's and pybullet_data's
+//! Robots from MJCF files (MuJoCo's XML), the format Gymnasium's and pybullet_data's
 //! locomotion robots come in, as [`RobotDescription`]s.
 //!
-//! The subset read is what a planar locomotion robot needs:
+//! The subset read is what a locomotion robot needs:
 //! - `<compiler>`: `angle` (`degree`, MuJoCo's default, or `radian`), `inertiafromgeom`
-//!   (`true` or `auto`: masses and inertias come from the geoms), `coordinate="local"` and
-//!   `autolimits`;
+//!   (`true` or `auto`: masses and inertias come from the geoms), `coordinate="local"`,
+//!   `autolimits` and `settotalmass` (every density scaled by one factor);
+//! - `<option>`'s `gravity` and `timestep` (the longest physics substep); its `integrator` is
+//!   read and left to rapier's own semi-implicit Euler;
 //! - `<default>` classes, nested, with `class` and `childclass`;
-//! - bodies with `pos` (unrotated), each but the root on one hinge (`pos`, `axis`, `range`,
-//!   `limited`, `damping`, `armature`); the root on the planar joint MuJoCo's planar robots use, a slide
-//!   along x, a slide along z and a hinge about y;
-//! - `<compiler settotalmass>` (every density scaled by one factor) and `<option>`'s `gravity`
-//!   and `timestep` (the longest physics substep);
+//! - bodies with `pos` (unrotated), named or not (an unnamed one takes its parent's name and
+//!   its place in the file); the root on MuJoCo's planar joint (a slide along x, a slide along
+//!   z and a hinge about y) or on a free joint; every other body on one hinge (`pos`, `axis`,
+//!   `range`, `limited`, `damping`, `armature`, `stiffness`, `springref`), or on none, welded
+//!   to its parent as MuJoCo welds it (its geoms join the parent's body);
 //! - capsule and cylinder geoms by `fromto`, or by `pos`, `size` (radius, half-length) and
 //!   `quat` or `axisangle`; sphere geoms by `pos` and radius; box geoms by `pos`, half sizes
-//!   and orientation; each with `density` and `friction` (its sliding coefficient);
-//! - a hinge's `stiffness` and `springref`, as a spring on the joint;
+//!   and orientation; each with `density`, `friction` (its sliding coefficient) and `margin`
+//!   (its body's contact skin);
 //! - `<motor>` and plain `<general>` actuators with `gear` and a `ctrlrange` of `[-1, 1]` (the
 //!   environment clips actions to it).
 //!
 //! Elements that only draw or name things (`visual`, `asset`, `light`, `camera`, `site`,
 //! `sensor`, `keyframe`, `custom`, `size`, `rgba`, `material`, `group`) are ignored, and so is a
 //! `plane` geom in the world body: the ground is the environment's. Anything else that changes
-//! the physics (an `armature` on the root, a geom's `solimp` or `margin`, `option`'s `integrator`,
-//! a `contact` pair, an `ellipsoid` or `mesh` geom) is an error that names it and its line, never a silent skip.
+//! the physics (an `armature` on the planar root, a geom's `solimp` or `gap`, a joint's
+//! `solimplimit`, a `contact` pair, an `ellipsoid` or `mesh` geom, an `<inertial>`) is an error
+//! that names it and its line, never a silent skip.
 //!
 //! What the file cannot say comes from the environment's own robot: Roboschool's power
 //! factor, termination thresholds and contact rules (see [`robot_from_mjcf`]).
@@ -135,6 +138,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
         density: DEFAULT_DENSITY,
         power: rules.power,
         root: out.bodies[0].name.clone(),
+        root_joint: out.root_joint,
         root_origin: root_origin.to_array(),
         termination: rules.termination.clone(),
         contacts: rules.contacts.clone(),

@@ -129,14 +129,15 @@ impl<'a, 'input> Reader<'a, 'input> {
                     }
                     options.timestep = Some(step);
                 }
-                "integrator" if value == "Euler" => {}
+                // Rapier integrates every robot with its own semi-implicit Euler scheme: the
+                // integrator changes how closely a step follows the model, not the model.
+                "integrator" if ["Euler", "RK4", "implicit", "implicitfast"].contains(&value) => {}
                 name => {
                     return Err(self.at(
                         node,
                         format!(
-                            "{name}=\"{value}\" is not supported: rapier integrates with its own \
-                             semi-implicit Euler scheme; remove the attribute to run the robot \
-                             under it"
+                            "{name}=\"{value}\" is not supported: it changes the physics, and \
+                             rapier has no such setting; remove it to run the robot without it"
                         ),
                     ));
                 }

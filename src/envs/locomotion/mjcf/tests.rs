@@ -162,7 +162,7 @@ fn the_mjcf_robots_are_the_toml_robots() {
 
 /// What changes the physics and is not read is refused by name and line: a default joint's
 /// armature, which reaches the planar root's joints (line 4; a hinge's own is read), a geom's
-/// contact softness, a sphere, a contact section, the integrator.
+/// contact softness, an ellipsoid, a contact section, an option rapier has no setting for.
 #[test]
 fn what_it_does_not_support_is_refused_with_its_name_and_line() {
     let armature = TWO_LINKS.replace(
@@ -207,8 +207,20 @@ fn what_it_does_not_support_is_refused_with_its_name_and_line() {
         &["line 7", "`contact` section"],
     );
     refused(
-        &TWO_LINKS.replace("<default>", "<option integrator=\"RK4\"/>\n  <default>"),
-        &["line 3", "integrator=\"RK4\""],
+        &TWO_LINKS.replace("<default>", "<option viscosity=\"0.1\"/>\n  <default>"),
+        &["line 3", "viscosity=\"0.1\""],
+    );
+    // Rapier integrates every robot its own way: MuJoCo's integrator names are read, not
+    // refused.
+    assert!(
+        load(&TWO_LINKS.replace("<default>", "<option integrator=\"RK4\"/>\n  <default>")).is_ok()
+    );
+    refused(
+        &TWO_LINKS.replace(
+            "<default>",
+            "<option integrator=\"leapfrog\"/>\n  <default>",
+        ),
+        &["line 3", "integrator=\"leapfrog\""],
     );
     refused(
         &TWO_LINKS.replace(r#"range="-1.5707963 0.5""#, ""),
@@ -304,5 +316,97 @@ fn stiffness_total_mass_gravity_and_timestep_by_hand() {
     refused(
         &TWO_LINKS.replace("<default>", "<option timestep=\"0\"/>\n  <default>"),
         &["line 3", "timestep=\"0\""],
+    );
+}
+
+/// A body with no joint is welded to its parent, as MuJoCo does: its geoms join the parent's
+/// body and its children hang on the parent. An unnamed body is named after its parent and
+/// its place in the file.
+#[test]
+fn a_body_without_a_joint_is_welded_and_an_unnamed_one_named() {
+    let text = TWO_LINKS
+        .replace(
+            r#"<body name="foot" pos="0.2 0 0">"#,
+            r#"<body name="bracket" pos="0.1 0 0">
+    <geom type="sphere" size="0.03"/>
+    <body name="foot" pos="0.1 0 0">"#,
+        )
+        .replace(
+            r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+            r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>
+    <body pos="0 0 -0.5">
+      <joint name="toe" axis="0 1 0" range="-0.5 0.5"/>
+      <geom type="sphere" size="0.02"/>
+    </body>"#,
+        )
+        .replace(
+            "</body>\n</body>\n  </worldbody>",
+            "</body>\n</body>\n</body>\n  </worldbody>",
+        );
+    let robot = load(&text).unwrap();
+    let names: Vec<&str> = robot.bodies.iter().map(|b| b.name.as_str()).collect();
+    assert_eq!(names, ["torso", "foot", "foot_body3"]);
+    let torso = &robot.bodies[0];
+    assert_eq!((torso.capsules.len(), torso.spheres.len()), (1, 1));
+    assert_eq!(torso.spheres[0].center, [0.1, 0.0, 1.0]);
+    let knee = &robot.joints[0];
+    assert_eq!(
+        (knee.parent.as_str(), knee.child.as_str()),
+        ("torso", "foot")
+    );
+    assert_eq!(
+        knee.anchor,
+        [0.2, 0.0, 1.0],
+        "where the welded frames put it"
+    );
+    let toe = &robot.joints[1];
+    assert_eq!(
+        (toe.parent.as_str(), toe.child.as_str()),
+        ("foot", "foot_body3")
+    );
+    assert_eq!(robot.bodies[2].spheres[0].center, [0.2, 0.0, 0.5]);
+}
+
+/// Gymnasium's `ant.xml` as a user's file: a free torso (a sphere, with the four welded hip
+/// capsules), eight hinges on four unnamed lower legs, geom margins as contact skins, and its
+/// option timestep. The torso by hand at density 5: a sphere of radius 0.25 and four capsules of
+/// radius 0.08 along 0.2 * sqrt(2) m, 5 (4/3 pi 0.25^3 + 4 (pi 0.08^2 0.28284 + 4/3 pi 0.08^3))
+/// = 0.48388 kg.
+#[test]
+fn gymnasiums_ant_loads_with_a_free_root() {
+    let ant = crate::envs::locomotion::robot_file::builtin_ant().unwrap();
+    assert_eq!(
+        ant.root_joint,
+        crate::envs::locomotion::robot::RootJoint::Free
+    );
+    assert_eq!(
+        (ant.bodies.len(), ant.joints.len(), ant.actuators.len()),
+        (9, 8, 8)
+    );
+    assert_eq!(ant.root_origin, [0.0, 0.0, 0.75]);
+    assert_eq!(
+        ant.contacts.feet,
+        ["aux_1_body3", "aux_2_body6", "aux_3_body9", "aux_4_body12"]
+    );
+    let torso = &ant.bodies[0];
+    assert_eq!((torso.spheres.len(), torso.capsules.len()), (1, 4));
+    assert!(
+        (ant.body_mass(0) - 0.48388).abs() < 1e-4,
+        "{}",
+        ant.body_mass(0)
+    );
+    assert!(ant.bodies.iter().all(|b| b.contact_skin == 0.01));
+    assert!(
+        ant.joints
+            .iter()
+            .all(|j| j.armature == 1.0 && j.damping == 1.0 && j.limited)
+    );
+    assert_eq!(ant.joints[1].axis, [-1.0, 1.0, 0.0]);
+    assert_eq!(ant.timestep, Some(0.01));
+    assert!(ant.actuators.iter().all(|a| a.gear == 150.0));
+    let spec = crate::envs::locomotion::model::RobotModel::new(ant).spec();
+    assert_eq!(
+        (spec.observation_dim, spec.action_dim, spec.substeps),
+        (28, 8, 4)
     );
 }
