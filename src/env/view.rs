@@ -377,6 +377,21 @@ impl<'a> PhysicsView<'a> {
         }
     }
 
+    /// Adds `force` (N, world frame) on `body` and `-force` on `other`, both at `body`'s centre
+    /// of mass, for this control step: a push between the two that turns neither about that
+    /// point (a slide joint's actuator).
+    pub fn add_force_pair(&mut self, body: Entity, other: Entity, force: Vec3) {
+        let Some(point) = self.body(body).map(|b| b.center_of_mass()) else {
+            return;
+        };
+        if let Some(b) = self.body_mut(body) {
+            b.add_force(force, false);
+        }
+        if let Some(b) = self.body_mut(other) {
+            b.add_force_at_point(-force, point, false);
+        }
+    }
+
     /// Adds `torque` (N·m, world frame) for this control step.
     pub fn add_torque(&mut self, body: Entity, torque: Vec3) {
         if let Some(b) = self.body_mut(body) {

@@ -304,6 +304,65 @@ fn a_stiff_joint_is_pulled_towards_its_spring_reference() {
     );
 }
 
+/// A slide joint's actuator pushes along its axis: the Hopper with its knee made a vertical
+/// slide of ±0.1 m, driven at +1 and at -1 from the same scenario, ends the slide towards
+/// opposite ends of its range (observed positions, scaled to [-1, 1], of opposite signs and
+/// more than half the range apart), and a hinge beside it stays within its own range.
+#[test]
+fn a_slide_joint_is_pushed_along_its_axis() {
+    let dir = temp_dir("slide");
+    std::fs::create_dir_all(&dir).unwrap();
+    let hinge = "axis = [0.0, -1.0, 0.0]\nrange = [-150.0, 0.0]\ndamping = 1.0\n\n[[joints]]\nname = \"foot_joint\"";
+    let robot = std::fs::read_to_string("assets/robots/hopper.toml").unwrap();
+    let leg = robot.find("name = \"leg_joint\"").unwrap();
+    let (before, after) = robot.split_at(leg);
+    assert!(after.contains(hinge));
+    let after = after.replacen(
+        hinge,
+        "kind = \"slide\"\naxis = [0.0, 0.0, 1.0]\nrange = [-0.1, 0.1]\ndamping = 1.0\n\n[[joints]]\nname = \"foot_joint\"",
+        1,
+    );
+    let robot_path = dir.join("hopper-slide.toml");
+    std::fs::write(&robot_path, format!("{before}{after}")).unwrap();
+    let run = |push: f32| {
+        let actions = dir.join(format!("actions{push}.jsonl"));
+        let recording: String = (0..8)
+            .map(|t| format!("{{\"seed\":1000000,\"step\":{t},\"action\":[0.0,{push},0.0]}}\n"))
+            .collect();
+        std::fs::write(&actions, recording).unwrap();
+        let recorded = RecordedActions::read(&actions).unwrap();
+        let config = Config::resolve(
+            "hopper",
+            &[format!("env.robot=\"{}\"", robot_path.display())],
+        )
+        .unwrap();
+        let (config, env) = EnvRegistry::builtin().resolve(config).unwrap();
+        let trace = dir.join(format!("push{push}.jsonl"));
+        let physics = PhysicsSettings::from_config(&config.physics);
+        replay_actions(&env, &recorded, 1, physics, &trace).unwrap();
+        let steps = lines(&trace);
+        steps.last().unwrap()["observation"]
+            .as_array()
+            .unwrap()
+            .clone()
+    };
+    let (up, down) = (run(1.0), run(-1.0));
+    let slide = |obs: &[Value]| obs[8 + 2].as_f64().unwrap();
+    assert!(slide(&up) > 0.3, "pushed up: {}", slide(&up));
+    assert!(slide(&down) < -0.3, "pushed down: {}", slide(&down));
+    assert!(
+        slide(&up) - slide(&down) > 1.0,
+        "{} apart",
+        slide(&up) - slide(&down)
+    );
+    for obs in [&up, &down] {
+        assert!(
+            obs[8].as_f64().unwrap().abs() <= 1.05,
+            "the thigh within its range"
+        );
+    }
+}
+
 /// With `scenario.push.observe`, the observation's last three entries show the coming push: the
 /// steps until it over 100 and its impulse over 10 N·s, counting down to the step it acts in,
 /// then zeros; without it the observation is three entries shorter.

@@ -15,7 +15,7 @@ use crate::envs::locomotion::measure::{
     reward_terms,
 };
 use crate::envs::locomotion::model::{CONTROL_DT, GROUND_FRICTION, RESET_NOISE, RobotModel};
-use crate::envs::locomotion::robot::{RobotDescription, RootJoint};
+use crate::envs::locomotion::robot::{JointKind, RobotDescription, RootJoint};
 use crate::envs::locomotion::scenario::{
     BLOCK_HALF_WIDTH, ScenarioDraw, ScenarioRecord, draw_scenario, extra_observation_dim,
     height_scan, next_push_observation, scenario_stratum,
@@ -344,15 +344,35 @@ impl Environment for Locomotion {
                     let joint = &d.joints[j];
                     let parent = d.body_index(&joint.parent).expect("validated");
                     let anchor_point = Vec3::from_array(joint.anchor);
-                    let mut hinge =
-                        RevoluteJointBuilder::new(Vec3::from_array(joint.axis).normalize())
-                            .local_anchor1(anchor_point - model.body_origin[parent])
-                            .local_anchor2(anchor_point - origin);
-                    if joint.limited {
-                        hinge = hinge
-                            .limits([joint.range[0].to_radians(), joint.range[1].to_radians()]);
-                    }
-                    Some(MultibodyJoint::new(bodies[parent], hinge.into()))
+                    let axis = Vec3::from_array(joint.axis).normalize();
+                    let (anchor1, anchor2) = (
+                        anchor_point - model.body_origin[parent],
+                        anchor_point - origin,
+                    );
+                    let limits = joint
+                        .limited
+                        .then(|| joint.range.map(|end| joint.to_simulation(end)));
+                    let typed: TypedJoint = match joint.kind {
+                        JointKind::Hinge => {
+                            let mut hinge = RevoluteJointBuilder::new(axis)
+                                .local_anchor1(anchor1)
+                                .local_anchor2(anchor2);
+                            if let Some(limits) = limits {
+                                hinge = hinge.limits(limits);
+                            }
+                            hinge.into()
+                        }
+                        JointKind::Slide => {
+                            let mut slide = PrismaticJointBuilder::new(axis)
+                                .local_anchor1(anchor1)
+                                .local_anchor2(anchor2);
+                            if let Some(limits) = limits {
+                                slide = slide.limits(limits);
+                            }
+                            slide.into()
+                        }
+                    };
+                    Some(MultibodyJoint::new(bodies[parent], typed))
                 }
             };
             let density = body.density.unwrap_or(d.density);
@@ -414,7 +434,7 @@ impl Environment for Locomotion {
     }
 
     /// Adds `+tau * axis` on each actuated joint's child and `-tau * axis` on its parent, with
-    /// the hinge axis turned by the parent's rotation: `tau = power * gear * strength *
+    /// the axis turned by the parent's rotation (torques on a hinge, forces on a slide): `tau = power * gear * strength *
     /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
     /// family). A push due at this step adds `impulse / control_dt` on the torso, which rapier
     /// keeps over every substep of the step: the impulse, spread over one control period.
@@ -430,8 +450,15 @@ impl Environment for Locomotion {
             let axis = physics
                 .rotation(parent)
                 .map_or(joint.axis, |rotation| rotation * joint.axis);
-            physics.add_torque(child, axis * tau);
-            physics.add_torque(parent, -axis * tau);
+            match joint.kind {
+                JointKind::Hinge => {
+                    physics.add_torque(child, axis * tau);
+                    physics.add_torque(parent, -axis * tau);
+                }
+                // Equal and opposite forces along the axis at one point, the child's centre of
+                // mass: they push the slide and turn nothing.
+                JointKind::Slide => physics.add_force_pair(child, parent, axis * tau),
+            }
         }
     }
 

@@ -5,7 +5,7 @@ use bevy::prelude::*;
 use std::sync::Arc;
 
 use crate::env::EnvSpec;
-use crate::envs::locomotion::robot::RobotDescription;
+use crate::envs::locomotion::robot::{JointKind, RobotDescription};
 
 /// Control period, s (Roboschool's scene timestep).
 pub const CONTROL_DT: f32 = 0.0165;
@@ -32,18 +32,20 @@ pub const JOINTS_AT_LIMIT_COST: f32 = -0.2;
 /// Cost per foot touching something other than the ground.
 pub const FOOT_COLLISION_COST: f32 = -1.0;
 
-/// An actuated hinge, derived from the description.
+/// An actuated hinge or slide, derived from the description.
 #[derive(Debug, Clone)]
 pub struct ActuatedJoint {
+    /// Whether it turns or slides.
+    pub kind: JointKind,
     /// Index into the description's joints.
     pub joint: usize,
     /// Child body index.
     pub child: usize,
     /// Parent body index.
     pub parent: usize,
-    /// Hinge axis (unit, world frame at the nominal pose).
+    /// Axis (unit, world frame at the nominal pose).
     pub axis: Vec3,
-    /// Torque at |a| = 1, N·m (power * gear).
+    /// Torque at |a| = 1, N·m (power * gear); force, N, on a slide.
     pub max_torque: f32,
     /// Range, rad.
     pub lower: f32,
@@ -62,9 +64,9 @@ pub struct JointSpring {
     pub parent: usize,
     /// Hinge axis (unit, world frame at the nominal pose).
     pub axis: Vec3,
-    /// Stiffness, N·m/rad.
+    /// Stiffness, N·m/rad (N/m on a slide).
     pub stiffness: f32,
-    /// The angle the spring pulls towards, rad.
+    /// Where the spring pulls towards, rad (m on a slide).
     pub reference: f32,
 }
 
@@ -116,8 +118,9 @@ impl RobotModel {
                     parent: d.body_index(&joint.parent).expect("validated"),
                     axis: Vec3::from_array(joint.axis).normalize(),
                     max_torque: d.power * a.gear,
-                    lower: joint.range[0].to_radians(),
-                    upper: joint.range[1].to_radians(),
+                    kind: joint.kind,
+                    lower: joint.to_simulation(joint.range[0]),
+                    upper: joint.to_simulation(joint.range[1]),
                     limited: joint.limited,
                 }
             })
@@ -129,7 +132,7 @@ impl RobotModel {
                 parent: d.body_index(&joint.parent).expect("validated"),
                 axis: Vec3::from_array(joint.axis).normalize(),
                 stiffness: joint.stiffness,
-                reference: joint.spring_reference.to_radians(),
+                reference: joint.to_simulation(joint.spring_reference),
             })
             .collect();
         let index = |name: &String| d.body_index(name).expect("validated contact body");

@@ -2,7 +2,8 @@
 //!
 //! A description lists bodies (capsules with from-to points and radii, spheres, cylinders and
 //! boxes, density 1000 unless stated, and optionally their own principal moments of inertia),
-//! hinge joints (parent, child, anchor, axis, range in degrees, damping, armature, stiffness),
+//! hinge and slide joints (parent, child, anchor, axis, range in degrees or metres, damping,
+//! armature, stiffness),
 //! actuators (a gear coefficient per joint,
 //! scaled by the robot's `power`), contact rules (feet whose ground contact is observed, bodies
 //! whose ground contact is a failure) and termination thresholds.
@@ -120,28 +121,49 @@ impl BodyDescription {
     }
 }
 
-/// A hinge between two bodies.
+/// What a joint lets its child body do against its parent.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointKind {
+    /// Turn about the axis (angles in degrees in the file, radians in the simulation).
+    #[default]
+    Hinge,
+    /// Slide along the axis (positions in metres).
+    Slide,
+}
+
+impl JointKind {
+    fn is_hinge(&self) -> bool {
+        *self == JointKind::Hinge
+    }
+}
+
+/// A hinge or a slide between two bodies.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointDescription {
     /// Unique name.
     pub name: String,
+    /// A hinge unless stated.
+    #[serde(default, skip_serializing_if = "JointKind::is_hinge")]
+    pub kind: JointKind,
     /// The body closer to the root.
     pub parent: String,
     /// The body it carries.
     pub child: String,
     /// Hinge point, world coordinates at the nominal pose, m.
     pub anchor: [f32; 3],
-    /// Hinge axis (world frame); the joint angle is positive by the right-hand rule about it.
+    /// Axis (world frame): a hinge's angle is positive by the right-hand rule about it, a
+    /// slide's position along it.
     pub axis: [f32; 3],
-    /// Angle range `[lower, upper]` in degrees; the nominal pose is angle 0, which the range
-    /// need not hold (a reset clips the joint into it).
+    /// Range `[lower, upper]`: degrees for a hinge, metres for a slide; the nominal pose is 0,
+    /// which the range need not hold (a reset clips the joint into it).
     pub range: [f32; 2],
     /// Whether the range is enforced (MuJoCo's `limited`). Unlimited, the range only scales the
     /// joint's observed position, and a reset does not clip the joint into it.
     #[serde(default = "enforced", skip_serializing_if = "is_enforced")]
     pub limited: bool,
-    /// Viscous joint damping, N·m·s/rad.
+    /// Viscous joint damping, N·m·s/rad (N·s/m on a slide).
     pub damping: f32,
     /// Reflected rotor inertia on the joint's axis, kg·m² (MuJoCo's `armature`): added to the
     /// joint's own entry of the robot's mass matrix, so that the joint turns as if a motor's
@@ -152,9 +174,20 @@ pub struct JointDescription {
     /// `spring_reference`, rapier's multibody joint spring (integrated implicitly). 0: none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub stiffness: f32,
-    /// The angle the spring pulls towards, degrees (MuJoCo's `springref`).
+    /// Where the spring pulls towards, degrees (metres on a slide; MuJoCo's `springref`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub spring_reference: f32,
+}
+
+impl JointDescription {
+    /// A position of this joint in the file's unit (degrees, or metres on a slide) in the
+    /// simulation's (radians, or metres).
+    pub fn to_simulation(&self, value: f32) -> f32 {
+        match self.kind {
+            JointKind::Hinge => value.to_radians(),
+            JointKind::Slide => value,
+        }
+    }
 }
 
 fn enforced() -> bool {

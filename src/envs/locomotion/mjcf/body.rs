@@ -8,8 +8,8 @@ use super::read::{
     ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Outcome, Reader, numbers, single,
 };
 use crate::envs::locomotion::robot::{
-    ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, RootJoint,
-    Sphere,
+    ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, JointKind,
+    RootJoint, Sphere,
 };
 
 /// One geom, in world coordinates at the nominal pose.
@@ -266,7 +266,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                         node,
                         format!(
                             "body `{name}` has {} joints: every body but the root hangs on \
-                             one hinge or, with none, is welded to its parent",
+                             one hinge or slide or, with none, is welded to its parent",
                             joints.len()
                         ),
                     ));
@@ -419,7 +419,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         }
     }
 
-    /// A hinge of body `child` on `parent`: the joint, and its world anchor.
+    /// The hinge or slide of body `child` on `parent`: the joint, and its world anchor.
     fn hinge(
         &self,
         node: Node,
@@ -443,14 +443,19 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             ],
             &["frictionloss", "ref", "margin"],
         )?;
-        if let Some(kind) = attrs.get("type")
-            && kind != "hinge"
-        {
-            return Err(self.reader.at(
-                node,
-                format!("a `{kind}` joint is not supported below the root: only hinges"),
-            ));
-        }
+        let kind = match attrs.get("type").as_deref().unwrap_or("hinge") {
+            "hinge" => JointKind::Hinge,
+            "slide" => JointKind::Slide,
+            other => {
+                return Err(self.reader.at(
+                    node,
+                    format!(
+                        "a `{other}` joint is not supported below the root: only hinges and \
+                         slides"
+                    ),
+                ));
+            }
+        };
         let name = self.name(node)?;
         let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
         let axis = self.vector(&attrs, "axis", 3, &[0.0, 0.0, 1.0])?;
@@ -465,7 +470,11 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             ));
         }
         let range = self.vector(&attrs, "range", 2, &[0.0, 0.0])?;
-        let to_degrees = self.compiler.angle_unit.to_degrees();
+        // A hinge's angles in degrees, whatever the file's unit; a slide's positions stay metres.
+        let to_degrees = match kind {
+            JointKind::Hinge => self.compiler.angle_unit.to_degrees(),
+            JointKind::Slide => 1.0,
+        };
         let number = |key: &str| match attrs.get(key) {
             None => Ok(0.0),
             Some(text) => single(&text).map_err(|e| self.reader.at(node, e)),
@@ -476,6 +485,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         Ok((
             JointDescription {
                 name,
+                kind,
                 parent: parent.to_string(),
                 child: child.to_string(),
                 anchor: anchor.to_array(),

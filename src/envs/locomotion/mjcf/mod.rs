@@ -10,9 +10,10 @@
 //! - `<default>` classes, nested, with `class` and `childclass`;
 //! - bodies with `pos` (unrotated), named or not (an unnamed one takes its parent's name and
 //!   its place in the file); the root on MuJoCo's planar joint (a slide along x, a slide along
-//!   z and a hinge about y) or on a free joint; every other body on one hinge (`pos`, `axis`,
-//!   `range`, `limited`, `damping`, `armature`, `stiffness`, `springref`), or on none, welded
-//!   to its parent as MuJoCo welds it (its geoms join the parent's body);
+//!   z and a hinge about y) or on a free joint; every other body on one hinge or slide
+//!   (`pos`, `axis`, `range`, `limited`, `damping`, `armature`, `stiffness`, `springref`; a
+//!   slide's range in metres), or on none, welded to its parent as MuJoCo welds it (its geoms
+//!   join the parent's body);
 //! - capsule and cylinder geoms by `fromto`, or by `pos`, `size` (radius, half-length) and
 //!   `quat` or `axisangle`; sphere geoms by `pos` and radius; box geoms by `pos`, half sizes
 //!   and orientation; each with `density`, `friction` (its sliding coefficient) and `margin`
@@ -24,7 +25,8 @@
 //! `sensor`, `keyframe`, `custom`, `size`, `rgba`, `material`, `group`) are ignored, and so is a
 //! `plane` geom in the world body: the ground is the environment's. Anything else that changes
 //! the physics (an `armature` on the planar root, a geom's `solimp` or `gap`, a joint's
-//! `solimplimit`, a `contact` pair, an `ellipsoid` or `mesh` geom, an `<inertial>`) is an error
+//! `solimplimit`, a `contact` pair, an `ellipsoid` or `mesh` geom, an `<inertial>`, a ball
+//! joint) is an error
 //! that names it and its line, never a silent skip.
 //!
 //! What the file cannot say comes from the environment's own robot: Roboschool's power

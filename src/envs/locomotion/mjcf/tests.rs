@@ -410,3 +410,26 @@ fn gymnasiums_ant_loads_with_a_free_root() {
         (28, 8, 4)
     );
 }
+
+/// A slide joint below the root reads its range in metres whatever the compiler's angle unit,
+/// and a ball joint is refused by its type.
+#[test]
+fn a_slide_joint_keeps_its_range_in_metres() {
+    let slide = TWO_LINKS
+        .replace(
+            r#"<compiler angle="radian"/>"#,
+            r#"<compiler angle="degree"/>"#,
+        )
+        .replace(
+            r#"<joint name="knee" axis="0 -1 0" range="-1.5707963 0.5"/>"#,
+            r#"<joint name="knee" type="slide" axis="0 0 1" range="-0.1 0.2"/>"#,
+        );
+    let knee = &load(&slide).unwrap().joints[0];
+    assert_eq!(knee.kind, crate::envs::locomotion::robot::JointKind::Slide);
+    assert_eq!(knee.range, [-0.1, 0.2]);
+    assert_eq!(knee.to_simulation(0.2), 0.2);
+    refused(
+        &slide.replace(r#"name="knee" type="slide""#, r#"name="knee" type="ball""#),
+        &["line 14", "a `ball` joint is not supported below the root"],
+    );
+}
