@@ -8,7 +8,7 @@ use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
 use crate::envs::locomotion::robot::builtin_robot;
-use crate::envs::locomotion::robot_file::{builtin_ant, load_robot, with_leaf_feet};
+use crate::envs::locomotion::robot_file::{builtin_ant, load_robot};
 use crate::envs::locomotion::scenario_config::ScenarioConfig;
 use crate::error::{Error, Result};
 
@@ -29,13 +29,6 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                 default,
                 move |config: &Config, scenario: &ScenarioConfig| {
                     let robot = match &config.env.robot {
-                        Some(path) if robot.name == "ant" => {
-                            // The feet are the file's own leaf bodies, not the built-in's names.
-                            let mut rules = robot.clone();
-                            rules.contacts.feet.clear();
-                            let file = path.display().to_string();
-                            with_leaf_feet(load_robot(path, &rules)?, &file)?
-                        }
                         Some(path) => load_robot(path, &robot)?,
                         None => robot.clone(),
                     };

@@ -9,7 +9,7 @@ use bevy_rapier3d::plugin::context::{
     RapierRigidBodySet,
 };
 use bevy_rapier3d::prelude::{ActiveHooks, CollisionGroups, Group};
-use bevy_rapier3d::rapier::prelude::MultibodyJointHandle;
+use bevy_rapier3d::rapier::prelude::{Multibody, MultibodyJointHandle};
 
 use crate::env::articulation::{
     ContextSetsMut, FreeRoot, JointState, read_joint, write_articulation, write_rooted_articulation,
@@ -277,6 +277,17 @@ impl<'a> PhysicsView<'a> {
             .collect()
     }
 
+    /// The multibody that `body`'s joint belongs to, and that joint's link in it.
+    fn multibody_of(&mut self, body: Entity) -> Result<(&mut Multibody, usize)> {
+        let handle = self
+            .joint_handle(body)
+            .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))?;
+        self.joints
+            .multibody_joints
+            .get_mut(handle)
+            .ok_or_else(|| Error::Physics(format!("{body}'s joint is not in the world")))
+    }
+
     /// Sets each `(body, stiffness, rest)`: a spring on the one degree of freedom of the
     /// multibody joint attaching `body` to its parent, `-stiffness * (q - rest)` (N·m/rad and
     /// rad, or N/m and m on a slider), which rapier integrates implicitly. A reset that
@@ -288,14 +299,7 @@ impl<'a> PhysicsView<'a> {
                     "spring {stiffness} towards {rest} of {body}"
                 )));
             }
-            let handle = self
-                .joint_handle(body)
-                .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))?;
-            let (multibody, link_id) = self
-                .joints
-                .multibody_joints
-                .get_mut(handle)
-                .ok_or_else(|| Error::Physics(format!("{body}'s joint is not in the world")))?;
+            let (multibody, link_id) = self.multibody_of(body)?;
             let joint = &mut multibody
                 .link_mut(link_id)
                 .expect("link of a live joint")
@@ -320,14 +324,7 @@ impl<'a> PhysicsView<'a> {
             if !armature.is_finite() || armature < 0.0 {
                 return Err(Error::NonFinite(format!("armature {armature} of {body}")));
             }
-            let handle = self
-                .joint_handle(body)
-                .ok_or_else(|| Error::Physics(format!("{body} has no multibody joint")))?;
-            let (multibody, link_id) = self
-                .joints
-                .multibody_joints
-                .get_mut(handle)
-                .ok_or_else(|| Error::Physics(format!("{body}'s joint is not in the world")))?;
+            let (multibody, link_id) = self.multibody_of(body)?;
             let link = multibody.link(link_id).expect("link of a live joint");
             let (offset, dofs) = (link.assembly_id(), link.joint.ndofs());
             for entry in multibody.armature_mut().rows_mut(offset, dofs).iter_mut() {

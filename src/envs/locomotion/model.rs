@@ -58,12 +58,8 @@ pub struct ActuatedJoint {
 /// A joint with a spring (MuJoCo's `stiffness`), derived from the description.
 #[derive(Debug, Clone)]
 pub struct JointSpring {
-    /// Child body index.
+    /// Child body index (the joint is the one that attaches it).
     pub child: usize,
-    /// Parent body index.
-    pub parent: usize,
-    /// Hinge axis (unit, world frame at the nominal pose).
-    pub axis: Vec3,
     /// Stiffness, N·m/rad (N/m on a slide).
     pub stiffness: f32,
     /// Where the spring pulls towards, rad (m on a slide).
@@ -129,8 +125,6 @@ impl RobotModel {
             .filter(|joint| joint.stiffness > 0.0)
             .map(|joint| JointSpring {
                 child: d.body_index(&joint.child).expect("validated"),
-                parent: d.body_index(&joint.parent).expect("validated"),
-                axis: Vec3::from_array(joint.axis).normalize(),
                 stiffness: joint.stiffness,
                 reference: joint.to_simulation(joint.spring_reference),
             })

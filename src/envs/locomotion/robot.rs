@@ -213,13 +213,18 @@ pub struct ActuatorDescription {
 }
 
 /// Ground-contact rules.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactRules {
     /// Bodies whose ground contact is a 0/1 flag at the end of the observation, in order.
     pub feet: Vec<String>,
     /// Bodies whose ground contact ends the episode as a failure.
     pub fail_on_ground: Vec<String>,
+    /// Whether the feet are the robot's leaf bodies (those no joint hangs from, in the file's
+    /// order) rather than `feet`'s names: the rule of a robot whose files name their feet as
+    /// they like (the Ant's lower legs). [`RobotDescription::with_contact_rules`] applies it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub leaf_feet: bool,
 }
 
 /// Failure thresholds on the torso.
@@ -512,6 +517,20 @@ impl RobotDescription {
         Ok(())
     }
 
+    /// The robot under `rules`: its contact rules become them, with the feet its own leaf
+    /// bodies where `rules.leaf_feet` says so.
+    pub fn with_contact_rules(mut self, rules: &ContactRules) -> Self {
+        self.contacts = rules.clone();
+        if rules.leaf_feet {
+            let leaves = (self.bodies.iter())
+                .filter(|b| b.name != self.root && !self.joints.iter().any(|j| j.parent == b.name))
+                .map(|b| b.name.clone())
+                .collect();
+            self.contacts.feet = leaves;
+        }
+        self
+    }
+
     /// The body named `name`.
     pub fn body_index(&self, name: &str) -> Option<usize> {
         self.bodies.iter().position(|b| b.name == name)
@@ -715,6 +734,27 @@ mod tests {
             &hopper_text().replacen(torso, &format!("{torso}mass = -1.0\n"), 1),
             "mass -1: it must be positive",
         );
+    }
+
+    /// Leaf feet are the bodies no joint hangs from: the Hopper's foot alone; named feet are
+    /// kept as given.
+    #[test]
+    fn leaf_feet_are_the_bodies_no_joint_hangs_from() {
+        let hopper = builtin_robot("hopper").unwrap();
+        let leaves = ContactRules {
+            feet: vec!["thigh".into()],
+            leaf_feet: true,
+            ..ContactRules::default()
+        };
+        assert_eq!(
+            hopper.clone().with_contact_rules(&leaves).contacts.feet,
+            ["foot"]
+        );
+        let named = ContactRules {
+            leaf_feet: false,
+            ..leaves
+        };
+        assert_eq!(hopper.with_contact_rules(&named).contacts.feet, ["thigh"]);
     }
 
     #[test]

@@ -8,18 +8,17 @@ use crate::error::{Error, Result};
 /// The `ant` environment's robot: Gymnasium's `ant.xml` (shipped in `assets/robots/`), under
 /// Roboschool's Ant rules ([`ant_rules`]).
 pub fn builtin_ant() -> Result<RobotDescription> {
-    let file = "assets/robots/ant.xml";
-    let robot = robot_from_mjcf(
+    robot_from_mjcf(
         include_str!("../../../assets/robots/ant.xml"),
-        file,
+        "assets/robots/ant.xml",
         &ant_rules(),
-    )?;
-    with_leaf_feet(robot, file)
+    )
 }
 
 /// Roboschool's Ant (`AntBulletEnv`): power factor 2.5, an episode fails once the torso is at
 /// or below 0.26 m, and the feet, whose contacts are observed, are the robot's leaf bodies
-/// (see [`with_leaf_feet`]). No pitch limit: a free robot may turn as it likes.
+/// ([`ContactRules::leaf_feet`]), whatever a file names them. No pitch limit: a free robot
+/// may turn as it likes.
 pub fn ant_rules() -> RobotDescription {
     RobotDescription {
         name: "ant".into(),
@@ -33,8 +32,8 @@ pub fn ant_rules() -> RobotDescription {
             max_abs_pitch: f32::MAX,
         },
         contacts: ContactRules {
-            feet: Vec::new(),
-            fail_on_ground: Vec::new(),
+            leaf_feet: true,
+            ..ContactRules::default()
         },
         bodies: Vec::new(),
         joints: Vec::new(),
@@ -42,20 +41,6 @@ pub fn ant_rules() -> RobotDescription {
         gravity: None,
         timestep: None,
     }
-}
-
-/// `robot` with its leaf bodies (those no joint hangs from, in the file's order) as the feet:
-/// the Ant's four lower legs, whatever a file names them.
-pub fn with_leaf_feet(mut robot: RobotDescription, file: &str) -> Result<RobotDescription> {
-    robot.contacts.feet = (robot.bodies.iter())
-        .filter(|b| b.name != robot.root && !robot.joints.iter().any(|j| j.parent == b.name))
-        .map(|b| b.name.clone())
-        .collect();
-    robot.validate().map_err(|reason| Error::Robot {
-        file: file.to_string(),
-        reason,
-    })?;
-    Ok(robot)
 }
 
 /// A robot of the user's for a locomotion environment whose own robot is `rules`: an MJCF
@@ -71,7 +56,7 @@ pub fn load_robot(path: &std::path::Path, rules: &RobotDescription) -> Result<Ro
         let mut robot = RobotDescription::parse(&text, &file)?;
         robot.power = rules.power;
         robot.termination = rules.termination.clone();
-        robot.contacts = rules.contacts.clone();
+        let robot = robot.with_contact_rules(&rules.contacts);
         robot.validate().map_err(|reason| Error::Robot {
             file: file.clone(),
             reason,

@@ -35,7 +35,7 @@
 use bevy::math::Vec3;
 use std::collections::HashMap;
 
-use crate::envs::locomotion::robot::RobotDescription;
+use crate::envs::locomotion::robot::{ContactRules, RobotDescription};
 use crate::error::{Error, Result};
 use body::{Built, Context, DEFAULT_DENSITY};
 use read::{ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Options, Outcome, Reader};
@@ -143,7 +143,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
         root_joint: out.root_joint,
         root_origin: root_origin.to_array(),
         termination: rules.termination.clone(),
-        contacts: rules.contacts.clone(),
+        contacts: ContactRules::default(),
         bodies: out.bodies,
         joints: out.joints,
         actuators: out.actuators,
@@ -153,7 +153,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
     if let Some(total) = total_mass {
         set_total_mass(&mut robot, total);
     }
-    Ok(robot)
+    Ok(robot.with_contact_rules(&rules.contacts))
 }
 
 /// Scales every body's density by one factor so that the robot weighs `total` kg (MuJoCo's
