@@ -29,7 +29,11 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                 default,
                 move |config: &Config, scenario: &ScenarioConfig| {
                     let robot = match &config.env.robot {
-                        Some(path) => load_robot(path, &robot)?,
+                        Some(path) => load_robot(
+                            path,
+                            &robot,
+                            config.env.mjcf_soft_constraints.unwrap_or_default(),
+                        )?,
                         None => robot.clone(),
                     };
                     Ok(Locomotion::with_scenario(robot, scenario.clone())
@@ -37,7 +41,12 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                         .with_friction_combine(config.env.friction_combine.unwrap_or(Max)))
                 },
             )
-            .reading_env_keys(&["robot", "contact_flags", "friction_combine"]))
+            .reading_env_keys(&[
+                "robot",
+                "contact_flags",
+                "friction_combine",
+                "mjcf_soft_constraints",
+            ]))
         }
         _ => Err(Error::UnknownEnv {
             name: name.to_string(),

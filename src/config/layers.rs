@@ -224,6 +224,7 @@ const OPTIONAL_KEYS: &[&str] = &[
     "env.max_episode_steps",
     "env.contact_flags",
     "env.friction_combine",
+    "env.mjcf_soft_constraints",
     "physics.solver_iterations",
     "physics.ground_contact_frequency",
 ];

@@ -265,6 +265,26 @@ pub struct EnvConfig {
     /// locomotion tasks. Absent: [`FrictionCombine::Max`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub friction_combine: Option<FrictionCombine>,
+    /// What an MJCF robot file's soft-constraint parameters do, for the locomotion tasks.
+    /// Absent: [`MjcfSoftConstraints::Refuse`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mjcf_soft_constraints: Option<MjcfSoftConstraints>,
+}
+
+/// What an MJCF file's soft-constraint parameters (a geom's `solref`, `solimp` and `solmix`, a
+/// joint's `solreflimit`, `solimplimit`, `solreffriction` and `solimpfriction`) do. They set
+/// how MuJoCo's solver softens each contact and limit; rapier's contacts and limits have no
+/// per-geom or per-joint counterpart, so a file that sets them runs differently here whatever
+/// is done with them, and loading it is the user's explicit choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MjcfSoftConstraints {
+    /// A file that sets one is refused, naming it and its line.
+    #[default]
+    Refuse,
+    /// They are read and not applied: contacts and limits take rapier's own softness, as
+    /// PyBullet's `loadMJCF` gives them Bullet's.
+    Ignore,
 }
 
 /// How two friction coefficients combine into a contact's.
@@ -439,6 +459,7 @@ impl Default for Config {
                 max_episode_steps: None,
                 contact_flags: None,
                 friction_combine: None,
+                mjcf_soft_constraints: None,
                 name: "cartpole".into(),
             },
             policy: PolicyConfig {

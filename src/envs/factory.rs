@@ -121,6 +121,10 @@ impl EnvFactory {
             ("robot", config.env.robot.is_some()),
             ("contact_flags", config.env.contact_flags.is_some()),
             ("friction_combine", config.env.friction_combine.is_some()),
+            (
+                "mjcf_soft_constraints",
+                config.env.mjcf_soft_constraints.is_some(),
+            ),
         ];
         for (key, is_set) in set {
             if is_set && !self.env_keys.contains(&key) {

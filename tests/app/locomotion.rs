@@ -53,7 +53,7 @@ fn app_on_threads(
     app_of(&builtin(robot).unwrap(), n_envs, seed, physics)
 }
 
-fn app_of(
+pub(crate) fn app_of(
     env: &coachnet::envs::factory::EnvFactory,
     n_envs: usize,
     seed: u64,
@@ -67,75 +67,6 @@ fn app_of(
     .unwrap();
     app.update();
     app
-}
-
-/// `env.robot` set to the shipped MJCF Hopper gives the built-in Hopper's spec and first
-/// observations, and it falls as the built-in one does under zero torque. The runs are not the
-/// same bit for bit: the MJCF file places its capsules by body frames and rotations, so their
-/// end points differ from the TOML file's in the last bits, and a joint resting on its limit at
-/// the nominal pose makes the motion sensitive to those.
-#[test]
-fn the_mjcf_hopper_runs_as_the_built_in_one() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/robots/hopper.xml");
-    let config = Config::resolve("hopper", &[format!("env.robot=\"{path}\"")]).unwrap();
-    let physics = PhysicsSettings {
-        layout: WorldLayout::Separate,
-        threads: 1,
-        counters: false,
-    };
-    let from_xml = builtin("hopper").unwrap().configured(&config).unwrap();
-    let mut apps = [
-        app_of(&from_xml, 3, 7, physics),
-        app_of(&builtin("hopper").unwrap(), 3, 7, physics),
-    ];
-    assert_eq!(
-        apps[0].world().resource::<coachnet::env::EnvSpec>(),
-        apps[1].world().resource::<coachnet::env::EnvSpec>()
-    );
-    let observations = |app: &mut App| -> Vec<Vec<f32>> {
-        instances(app)
-            .iter()
-            .map(|&e| app.world().get::<Observation>(e).unwrap().0.clone())
-            .collect()
-    };
-    let [xml, toml] = apps.each_mut().map(observations);
-    for (a, b) in xml.iter().zip(&toml) {
-        assert!(
-            a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5),
-            "{a:?} against {b:?}"
-        );
-    }
-    // Zero torque (the actions start at 0): both fall, within a few steps of each other.
-    let lengths = apps.each_mut().map(|app| {
-        let mut first = Vec::new();
-        for _ in 0..300 {
-            app.update();
-            first.extend(
-                app.world_mut()
-                    .resource_mut::<EpisodeLog>()
-                    .finished
-                    .drain(..)
-                    .map(|e| (e.instance, e.length, e.end)),
-            );
-        }
-        first.sort_by_key(|e| e.0);
-        first.dedup_by_key(|e| e.0);
-        first
-    });
-    assert_eq!(lengths[0].len(), 3, "{lengths:?}");
-    for (x, t) in lengths[0].iter().zip(&lengths[1]) {
-        assert_eq!((x.2, t.2), (EpisodeEnd::Terminated, EpisodeEnd::Terminated));
-        assert!(x.1.abs_diff(t.1) <= 3, "{lengths:?}");
-    }
-    let missing =
-        Config::resolve("hopper", &["env.robot=\"/no/such/robot.xml\"".to_string()]).unwrap();
-    let refused = builtin("hopper")
-        .unwrap()
-        .configured(&missing)
-        .err()
-        .expect("a missing robot file is refused")
-        .to_string();
-    assert!(refused.contains("/no/such/robot.xml"), "{refused}");
 }
 
 fn set_actions(app: &mut App, entities: &[Entity], rng: &mut Xoshiro256PlusPlus) {

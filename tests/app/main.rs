@@ -14,6 +14,7 @@ mod labels;
 mod locomotion;
 mod open_loop;
 mod pipeline;
+mod robot_files;
 mod scenario;
 mod support;
 mod telemetry;

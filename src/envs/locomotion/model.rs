@@ -161,9 +161,9 @@ impl RobotModel {
         }
     }
 
-    /// Height of the torso reference point at the nominal pose.
+    /// Height of the torso reference point at the nominal pose, m.
     pub fn initial_z(&self) -> f32 {
-        self.description.root_origin[2]
+        (self.description.root_height).unwrap_or(self.description.root_origin[2])
     }
 }
 

@@ -292,6 +292,12 @@ pub struct RobotDescription {
     /// substeps.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timestep: Option<f32>,
+    /// The torso height the termination rule reads at the nominal pose, m, where it is not the
+    /// height of the planar root's hinge: an MJCF file's `ref` on the root's vertical slide,
+    /// MuJoCo's initial value of the coordinate that Gymnasium's rules read as the torso's
+    /// height. Absent: the hinge's height (`root_origin`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_height: Option<f32>,
 }
 
 impl RobotDescription {
@@ -580,17 +586,38 @@ impl BodyDescription {
 
     /// The sum of its shapes' volumes, m³.
     pub fn volume(&self) -> f32 {
+        self.shape_volumes().map(|(_, v)| v).sum()
+    }
+
+    /// The centre of its shapes, weighted by their volumes: its centre of mass at one density,
+    /// world coordinates at the nominal pose, m.
+    pub fn centroid(&self) -> [f32; 3] {
+        let mut sum = [0.0; 3];
+        for (centre, v) in self.shape_volumes() {
+            for (s, c) in sum.iter_mut().zip(centre) {
+                *s += c * v;
+            }
+        }
+        sum.map(|s| s / self.volume())
+    }
+
+    /// Each shape's centre (m) and volume (m³).
+    fn shape_volumes(&self) -> impl Iterator<Item = ([f32; 3], f32)> + '_ {
         use std::f32::consts::PI;
         let ball = |r: f32| 4.0 / 3.0 * PI * r.powi(3);
-        let capsules = self
-            .capsules
-            .iter()
-            .map(|c| PI * c.radius * c.radius * distance(c.from, c.to) + ball(c.radius));
-        let spheres = self.spheres.iter().map(|s| ball(s.radius));
-        let cylinders =
-            (self.cylinders.iter()).map(|c| PI * c.radius * c.radius * distance(c.from, c.to));
-        let boxes = (self.boxes.iter()).map(|b| 8.0 * b.half_size.iter().product::<f32>());
-        capsules.chain(spheres).chain(cylinders).chain(boxes).sum()
+        let mid = |a: [f32; 3], b: [f32; 3]| [0, 1, 2].map(|k| (a[k] + b[k]) / 2.0);
+        let capsules = self.capsules.iter().map(move |c| {
+            let v = PI * c.radius * c.radius * distance(c.from, c.to) + ball(c.radius);
+            (mid(c.from, c.to), v)
+        });
+        let spheres = self.spheres.iter().map(move |s| (s.center, ball(s.radius)));
+        let cylinders = (self.cylinders.iter()).map(move |c| {
+            let v = PI * c.radius * c.radius * distance(c.from, c.to);
+            (mid(c.from, c.to), v)
+        });
+        let boxes =
+            (self.boxes.iter()).map(|b| (b.center, 8.0 * b.half_size.iter().product::<f32>()));
+        capsules.chain(spheres).chain(cylinders).chain(boxes)
     }
 }
 
@@ -666,6 +693,27 @@ mod tests {
         // Torso: r = 0.05, length 0.4: 1000 * (pi r^2 L + 4/3 pi r^3) = 3.665 kg.
         let torso = robot.body_index("torso").unwrap();
         assert!((robot.body_mass(torso) - 3.665).abs() < 1e-3);
+    }
+
+    /// A capsule along z from 0 to 1 (r = 0.1) and a ball at x = 1 (r = 0.1): the capsule's
+    /// volume is pi r^2 + 4/3 pi r^3 = 0.035605, the ball's 4/3 pi r^3 = 0.0041888, so the
+    /// centroid is (0.0041888, 0, 0.5 * 0.035605) / 0.039794 = (0.10526, 0, 0.44737).
+    #[test]
+    fn a_centroid_by_hand() {
+        let body = BodyDescription {
+            capsules: vec![Capsule {
+                from: [0.0, 0.0, 0.0],
+                to: [0.0, 0.0, 1.0],
+                radius: 0.1,
+            }],
+            spheres: vec![Sphere {
+                center: [1.0, 0.0, 0.0],
+                radius: 0.1,
+            }],
+            ..builtin_robot("hopper").unwrap().bodies[0].clone()
+        };
+        let [x, y, z] = body.centroid();
+        assert!((x - 0.10526).abs() < 1e-4 && y == 0.0 && (z - 0.44737).abs() < 1e-4);
     }
 
     fn expect_error(text: &str, needle: &str) {

@@ -7,6 +7,7 @@ use std::collections::HashMap;
 use super::read::{
     ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Outcome, Reader, numbers, single,
 };
+use crate::config::MjcfSoftConstraints;
 use crate::envs::locomotion::robot::{
     ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, JointKind,
     RootJoint, Sphere,
@@ -47,6 +48,8 @@ pub(super) struct Built {
     pub(super) read: usize,
     /// The root joint.
     pub(super) root_joint: RootJoint,
+    /// The `ref` of the planar root's vertical slide, where the file sets one.
+    pub(super) root_height: Option<f32>,
     pub(super) bodies: Vec<BodyDescription>,
     pub(super) joints: Vec<JointDescription>,
     pub(super) actuators: Vec<ActuatorDescription>,
@@ -56,7 +59,20 @@ pub(super) struct Context<'r, 'a, 'input> {
     pub(super) reader: &'r Reader<'a, 'input>,
     pub(super) compiler: Compiler,
     pub(super) classes: HashMap<String, ClassDefaults>,
+    pub(super) soft: MjcfSoftConstraints,
 }
+
+/// MuJoCo's soft-constraint parameters: how its solver softens a geom's contacts and a joint's
+/// limit and friction ([`MjcfSoftConstraints`]).
+const SOFT_CONSTRAINTS: &[&str] = &[
+    "solref",
+    "solimp",
+    "solmix",
+    "solreflimit",
+    "solimplimit",
+    "solreffriction",
+    "solimpfriction",
+];
 
 /// One element's attributes: its own, then its class's defaults.
 struct Attributes<'c> {
@@ -118,6 +134,18 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             if DRAWING.contains(&name.as_str()) || known.contains(&name.as_str()) {
                 continue;
             }
+            if SOFT_CONSTRAINTS.contains(&name.as_str()) {
+                if self.soft == MjcfSoftConstraints::Ignore {
+                    continue;
+                }
+                return Err(format!(
+                    "line {line}: <{}> {name}=\"{value}\" is not supported: MuJoCo's \
+                     soft-constraint parameters have no counterpart in rapier; set \
+                     env.mjcf_soft_constraints = \"ignore\" to load the robot with rapier's \
+                     own contact and limit softness instead",
+                    node.tag_name().name()
+                ));
+            }
             if zero.contains(&name.as_str()) {
                 if numbers(&value).is_ok_and(|v| v.iter().all(|x| *x == 0.0)) {
                     continue;
@@ -161,6 +189,16 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 }
                 Ok(v)
             }
+        }
+    }
+
+    /// The world position of `position`, given in the file inside `frame`'s body: in that
+    /// body's frame, or, with `coordinate="global"`, already in the world's.
+    fn place(&self, frame: &Frame, position: Vec3) -> Vec3 {
+        if self.compiler.global {
+            position
+        } else {
+            frame.origin + position
         }
     }
 
@@ -212,7 +250,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         out.read += 1;
         let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
         let frame = Frame {
-            origin: parent.origin + Vec3::from_slice(&pos),
+            origin: self.place(parent, Vec3::from_slice(&pos)),
             class: node
                 .attribute("childclass")
                 .unwrap_or(&parent.class)
@@ -227,10 +265,15 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 "geom" => geoms.push(child),
                 "body" => children.push(child),
                 "camera" | "site" | "light" => {}
+                // MuJoCo's own rule: with inertiafromgeom="true" every mass and inertia comes
+                // from the geoms, and an <inertial> is not read.
+                "inertial" if self.compiler.inertia_from_geoms_always => {}
                 "inertial" => {
                     return Err(self.reader.at(
                         child,
-                        "is not supported: masses and inertias come from the geoms",
+                        "is not supported: masses and inertias come from the geoms (with \
+                         inertiafromgeom=\"true\" in <compiler> MuJoCo takes them from the \
+                         geoms too and ignores this element)",
                     ));
                 }
                 other => {
@@ -254,10 +297,11 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             }
             return Ok(frame.origin);
         }
-        let acts_at = match parent_body {
+        let mut acts_at = match parent_body {
             None => {
-                let (root_joint, acts_at) = self.root_joints(&joints, &frame)?;
+                let (root_joint, acts_at, height) = self.root_joints(&joints, &frame)?;
                 out.root_joint = root_joint;
+                out.root_height = height;
                 acts_at
             }
             Some(parent_name) => {
@@ -281,6 +325,15 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         }
         let mut description = empty(&name);
         self.add_geoms(&geoms, &frame, &mut description)?;
+        if parent_body.is_none() && out.root_joint == RootJoint::Planar && self.compiler.global {
+            // The environment's rules read the torso where the planar root's hinge acts. In
+            // global coordinates a file's root hinge sits where its world frame puts it
+            // (pybullet_data's Hopper and Walker2D: at the world origin, 1.25 m below the
+            // torso), and PyBullet reads such a torso at its centre of mass. A planar root
+            // has no damping, armature, stiffness or limit here, so where its hinge sits
+            // changes the coordinates the rules read, not the motion: it is put there.
+            acts_at = Vec3::from_array(description.centroid());
+        }
         out.bodies.push(description);
         for child in children {
             self.body(child, &frame, Some(&name), out)?;
@@ -340,9 +393,14 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
     }
 
     /// The root's joints must be MuJoCo's planar root (a slide along x, a slide along z and a
-    /// hinge about y) or one free joint. Returns the root joint and the world point it acts at
-    /// (the hinge's, or the body's origin for a free root).
-    fn root_joints(&self, joints: &[Node], frame: &Frame) -> Outcome<(RootJoint, Vec3)> {
+    /// hinge about y) or one free joint. Returns the root joint, the world point it acts at
+    /// (the hinge's, or the body's origin for a free root) and the vertical slide's `ref`,
+    /// where set.
+    fn root_joints(
+        &self,
+        joints: &[Node],
+        frame: &Frame,
+    ) -> Outcome<(RootJoint, Vec3, Option<f32>)> {
         if let [joint] = joints
             && (joint.tag_name().name() == "freejoint"
                 || self
@@ -363,10 +421,11 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                     .reader
                     .at(*joint, "a limited free joint is not supported"));
             }
-            return Ok((RootJoint::Free, frame.origin));
+            return Ok((RootJoint::Free, frame.origin, None));
         }
         let mut slides = Vec::new();
         let mut hinge = None;
+        let mut height = None;
         for &joint in joints {
             let attrs = self.attributes(joint, &frame.class)?;
             self.check(
@@ -383,7 +442,14 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             let axis = Vec3::from_slice(&axis).normalize_or_zero();
             let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
             match attrs.get("type").as_deref().unwrap_or("hinge") {
-                "slide" => slides.push(axis),
+                "slide" => {
+                    if axis.abs_diff_eq(Vec3::Z, 1e-6)
+                        && let Some(text) = attrs.get("ref")
+                    {
+                        height = Some(single(&text).map_err(|e| self.reader.at(joint, e))?);
+                    }
+                    slides.push(axis)
+                }
                 "hinge" => {
                     if hinge.is_some() {
                         return Err(self.reader.at(joint, "a second hinge on the root"));
@@ -394,7 +460,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                             "the root's hinge must turn about y (the robot moves in the x-z plane)",
                         ));
                     }
-                    hinge = Some(frame.origin + Vec3::from_slice(&pos));
+                    hinge = Some(self.place(frame, Vec3::from_slice(&pos)));
                 }
                 other => {
                     return Err(self.reader.at(
@@ -408,7 +474,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             && slides.iter().any(|a| a.abs_diff_eq(Vec3::X, 1e-6))
             && slides.iter().any(|a| a.abs_diff_eq(Vec3::Z, 1e-6));
         match hinge {
-            Some(point) if planar => Ok((RootJoint::Planar, point)),
+            Some(point) if planar => Ok((RootJoint::Planar, point, height)),
             _ => Err(format!(
                 "the root body's joints must be a slide along x, a slide along z and a hinge \
                  about y (MuJoCo's planar root), or one free joint; found {} slide(s) and {} \
@@ -481,7 +547,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         };
         let (damping, armature) = (number("damping")?, number("armature")?);
         let (stiffness, spring_reference) = (number("stiffness")?, number("springref")?);
-        let anchor = frame.origin + Vec3::from_slice(&pos);
+        let anchor = self.place(frame, Vec3::from_slice(&pos));
         Ok((
             JointDescription {
                 name,
@@ -568,11 +634,10 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                 ),
             ));
         }
-        let center =
-            || -> Outcome<Vec3> {
-                Ok(frame.origin
-                    + Vec3::from_slice(&self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?))
-            };
+        let center = || -> Outcome<Vec3> {
+            let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
+            Ok(self.place(frame, Vec3::from_slice(&pos)))
+        };
         let radius = size[0];
         let (from, to) = if kind == "sphere" || kind == "box" {
             (Vec3::ZERO, Vec3::ZERO)
@@ -584,8 +649,8 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                     .at(node, format!("fromto=\"{text}\" needs 6 numbers")));
             }
             (
-                frame.origin + Vec3::new(v[0], v[1], v[2]),
-                frame.origin + Vec3::new(v[3], v[4], v[5]),
+                self.place(frame, Vec3::new(v[0], v[1], v[2])),
+                self.place(frame, Vec3::new(v[3], v[4], v[5])),
             )
         } else {
             let Some(&half) = size.get(1) else {

@@ -3,7 +3,9 @@
 //!
 //! The subset read is what a locomotion robot needs:
 //! - `<compiler>`: `angle` (`degree`, MuJoCo's default, or `radian`), `inertiafromgeom`
-//!   (`true` or `auto`: masses and inertias come from the geoms), `coordinate="local"`,
+//!   (`true` or `auto`: masses and inertias come from the geoms), `coordinate` (`local`, or
+//!   `global`: every position a world position, and the planar root's hinge, where the rules
+//!   read the torso, at the root body's centre of mass, where PyBullet reads such a torso),
 //!   `autolimits` and `settotalmass` (every density scaled by one factor);
 //! - `<option>`'s `gravity` and `timestep` (the longest physics substep); its `integrator` is
 //!   read and left to rapier's own semi-implicit Euler;
@@ -24,10 +26,14 @@
 //! Elements that only draw or name things (`visual`, `asset`, `light`, `camera`, `site`,
 //! `sensor`, `keyframe`, `custom`, `size`, `rgba`, `material`, `group`) are ignored, and so is a
 //! `plane` geom in the world body: the ground is the environment's. Anything else that changes
-//! the physics (an `armature` on the planar root, a geom's `solimp` or `gap`, a joint's
-//! `solimplimit`, a `contact` pair, an `ellipsoid` or `mesh` geom, an `<inertial>`, a ball
-//! joint) is an error
-//! that names it and its line, never a silent skip.
+//! the physics (an `armature` on the planar root, a geom's `gap`, a `contact` pair, an
+//! `ellipsoid` or `mesh` geom, an `<inertial>` unless `inertiafromgeom="true"` makes MuJoCo
+//! ignore it too, a ball joint) is an error that names it and its line, never a silent skip.
+//! MuJoCo's soft-constraint parameters (`solref`, `solimp` and their kin) are refused the same
+//! way unless the user asks for them to be ignored ([`MjcfSoftConstraints::Ignore`]).
+//!
+//! A `ref` on the planar root's vertical slide is the torso height the termination reads at
+//! the nominal pose.
 //!
 //! What the file cannot say comes from the environment's own robot: Roboschool's power
 //! factor, termination thresholds and contact rules (see [`robot_from_mjcf`]).
@@ -35,6 +41,7 @@
 use bevy::math::Vec3;
 use std::collections::HashMap;
 
+use crate::config::MjcfSoftConstraints;
 use crate::envs::locomotion::robot::{ContactRules, RobotDescription};
 use crate::error::{Error, Result};
 use body::{Built, Context, DEFAULT_DENSITY};
@@ -42,6 +49,8 @@ use read::{ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Options, Outcome, R
 
 mod body;
 mod read;
+#[cfg(test)]
+mod reference_tests;
 #[cfg(test)]
 mod tests;
 
@@ -53,6 +62,7 @@ pub fn robot_from_mjcf(
     text: &str,
     file: &str,
     rules: &RobotDescription,
+    soft: MjcfSoftConstraints,
 ) -> Result<RobotDescription> {
     let fail = |reason: String| Error::Robot {
         file: file.to_string(),
@@ -60,13 +70,17 @@ pub fn robot_from_mjcf(
     };
     let doc = roxmltree::Document::parse(text).map_err(|e| fail(format!("not XML: {e}")))?;
     let reader = Reader { doc: &doc };
-    let robot = robot(&reader, rules).map_err(fail)?;
+    let robot = robot(&reader, rules, soft).map_err(fail)?;
     robot.validate().map_err(fail)?;
     Ok(robot)
 }
 
 /// The robot of a parsed file.
-fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription> {
+fn robot(
+    reader: &Reader,
+    rules: &RobotDescription,
+    soft: MjcfSoftConstraints,
+) -> Outcome<RobotDescription> {
     let root = reader.doc.root_element();
     if root.tag_name().name() != "mujoco" {
         return Err(reader.at(root, "is not <mujoco>: not an MJCF file"));
@@ -101,6 +115,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
         reader,
         compiler,
         classes,
+        soft,
     };
     let mut out = Built::default();
     let mut root_body = None;
@@ -149,6 +164,7 @@ fn robot(reader: &Reader, rules: &RobotDescription) -> Outcome<RobotDescription>
         actuators: out.actuators,
         gravity: options.gravity,
         timestep: options.timestep,
+        root_height: out.root_height,
     };
     if let Some(total) = total_mass {
         set_total_mass(&mut robot, total);

@@ -31,6 +31,13 @@ pub(super) struct Compiler {
     pub(super) angle_unit: f32,
     /// The robot's total mass, kg (`settotalmass`): every density is scaled to give it.
     pub(super) total_mass: Option<f32>,
+    /// `coordinate="global"`: positions in the file are world positions, a body's included,
+    /// instead of positions in the enclosing body's frame.
+    pub(super) global: bool,
+    /// `inertiafromgeom="true"`: MuJoCo takes every body's mass and inertia from its geoms and
+    /// ignores `<inertial>` elements. Otherwise (`auto`, MuJoCo's default) an `<inertial>`
+    /// would set them.
+    pub(super) inertia_from_geoms_always: bool,
 }
 
 impl Default for Compiler {
@@ -38,6 +45,8 @@ impl Default for Compiler {
         Compiler {
             angle_unit: std::f32::consts::PI / 180.0,
             total_mass: None,
+            global: false,
+            inertia_from_geoms_always: false,
         }
     }
 }
@@ -80,18 +89,22 @@ impl<'a, 'input> Reader<'a, 'input> {
                         }
                     }
                 }
-                "inertiafromgeom" if value == "true" || value == "auto" => {}
+                "inertiafromgeom" if value == "true" || value == "auto" => {
+                    compiler.inertia_from_geoms_always = value == "true";
+                }
                 "settotalmass" => {
                     let mass = single(value).map_err(|e| self.at(node, e))?;
                     // MuJoCo ignores a non-positive total mass.
                     compiler.total_mass = (mass > 0.0).then_some(mass);
                 }
-                "coordinate" if value == "local" => {}
+                "coordinate" if value == "local" || value == "global" => {
+                    compiler.global = value == "global";
+                }
                 "autolimits" | "meshdir" | "texturedir" | "assetdir" => {}
                 name => {
                     return Err(self.at(
                         node,
-                        format!("{name}=\"{value}\" is not supported (masses and inertias come from the geoms, in local coordinates)"),
+                        format!("{name}=\"{value}\" is not supported (masses and inertias come from the geoms)"),
                     ));
                 }
             }

@@ -5,7 +5,12 @@ use super::*;
 use crate::envs::locomotion::robot::builtin_robot;
 
 fn load(text: &str) -> Result<RobotDescription> {
-    robot_from_mjcf(text, "test.xml", &builtin_robot("hopper").unwrap())
+    robot_from_mjcf(
+        text,
+        "test.xml",
+        &builtin_robot("hopper").unwrap(),
+        MjcfSoftConstraints::Refuse,
+    )
 }
 
 fn refused(text: &str, needles: &[&str]) {
@@ -117,7 +122,13 @@ fn the_mjcf_robots_are_the_toml_robots() {
         ),
     ] {
         let toml = builtin_robot(name).unwrap();
-        let xml = robot_from_mjcf(xml, &format!("{name}.xml"), &toml).unwrap();
+        let xml = robot_from_mjcf(
+            xml,
+            &format!("{name}.xml"),
+            &toml,
+            MjcfSoftConstraints::Refuse,
+        )
+        .unwrap();
         let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
         assert_eq!(xml.bodies.len(), toml.bodies.len(), "{name}");
         for (x, t) in xml.bodies.iter().zip(&toml.bodies) {
@@ -432,4 +443,91 @@ fn a_slide_joint_keeps_its_range_in_metres() {
         &slide.replace(r#"name="knee" type="slide""#, r#"name="knee" type="ball""#),
         &["line 14", "a `ball` joint is not supported below the root"],
     );
+}
+
+/// With `coordinate="global"` every position is a world position: the two-link chain written
+/// that way (the knee and the foot's capsule at their world points) is the same robot, but for
+/// its planar root's hinge, which the rules read the torso at: at the torso's centre (0, 0, 1),
+/// where PyBullet reads a global-coordinate torso, and not at the file's (0, 0, 1.1).
+#[test]
+fn global_coordinates_are_world_positions() {
+    let global = TWO_LINKS
+        .replace(
+            r#"<compiler angle="radian"/>"#,
+            r#"<compiler angle="radian" coordinate="global"/>"#,
+        )
+        .replace(r#"pos="0 0 0.1" limited"#, r#"pos="0 0 1.1" limited"#)
+        .replace(
+            r#"<geom fromto="-0.2 0 0 0.2 0 0" size="0.05"/>"#,
+            r#"<geom fromto="-0.2 0 1 0.2 0 1" size="0.05"/>"#,
+        )
+        .replace(
+            r#"<body name="foot" pos="0.2 0 0">"#,
+            r#"<body name="foot" pos="0.2 0 1">"#,
+        )
+        .replace(
+            r#"<joint name="knee" axis"#,
+            r#"<joint name="knee" pos="0.2 0 1" axis"#,
+        )
+        .replace(
+            r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+            r#"<geom pos="0.2 0 0.75" size="0.04 0.25"/>"#,
+        );
+    assert_ne!(global, TWO_LINKS);
+    let (local, global) = (load(TWO_LINKS).unwrap(), load(&global).unwrap());
+    assert_eq!(local.root_origin, [0.0, 0.0, 1.1]);
+    assert_eq!(global.root_origin, [0.0, 0.0, 1.0]);
+    assert_eq!(global.joints, local.joints);
+    for (g, l) in global.bodies.iter().zip(&local.bodies) {
+        for (a, b) in g.capsules.iter().zip(&l.capsules) {
+            let close =
+                |x: [f32; 3], y: [f32; 3]| x.iter().zip(y).all(|(p, q)| (p - q).abs() < 1e-6);
+            assert!(
+                close(a.from, b.from) && close(a.to, b.to),
+                "{a:?} against {b:?}"
+            );
+        }
+    }
+}
+
+/// MuJoCo's soft-constraint parameters are refused with the key that loads them, and with that
+/// key set they are read and change nothing of the robot.
+#[test]
+fn soft_constraints_load_only_when_asked() {
+    let soft = TWO_LINKS
+        .replace(
+            r#"density="500" friction"#,
+            r#"density="500" solref="0.02 1" solimp="0.9 0.95 0.001" friction"#,
+        )
+        .replace(
+            r#"<joint damping="0.5"/>"#,
+            r#"<joint damping="0.5" solreflimit="0.02 1" solimplimit="0 0.8 0.03"/>"#,
+        );
+    refused(
+        &soft,
+        &[
+            "line 4",
+            "solimplimit=\"0 0.8 0.03\"",
+            "env.mjcf_soft_constraints",
+        ],
+    );
+    let rules = builtin_robot("hopper").unwrap();
+    let ignored = robot_from_mjcf(&soft, "test.xml", &rules, MjcfSoftConstraints::Ignore).unwrap();
+    assert_eq!(ignored, load(TWO_LINKS).unwrap());
+}
+
+/// An `<inertial>` is refused, unless `inertiafromgeom="true"`, under which MuJoCo itself takes
+/// every mass from the geoms and does not read it.
+#[test]
+fn an_inertial_is_read_as_mujoco_reads_it() {
+    let inertial = TWO_LINKS.replace(
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/><inertial pos="0 0 0" mass="10"/>"#,
+    );
+    refused(&inertial, &["line 15", "<inertial>", "inertiafromgeom"]);
+    let from_geoms = inertial.replace(
+        r#"<compiler angle="radian"/>"#,
+        r#"<compiler angle="radian" inertiafromgeom="true"/>"#,
+    );
+    assert_eq!(load(&from_geoms).unwrap(), load(TWO_LINKS).unwrap());
 }

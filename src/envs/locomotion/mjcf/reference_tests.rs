@@ -1,0 +1,262 @@
+//! The reference robot files (`assets/robots/reference/`) against the built-in robots: each
+//! loads, and differs from the built-in robot in exactly the listed ways.
+
+use super::*;
+use crate::envs::locomotion::robot::{Capsule, builtin_robot};
+
+/// How robot `file` differs from `builtin`, one line per property and pair of values (in no
+/// set order), naming
+/// the bodies, joints or motors it holds for (in the built-in robot's order): a body's capsules
+/// (their ends within 0.06 mm: the built-in robots give them to four decimals), mass (within
+/// 0.1 %) or friction; a joint's anchor, axis, range (within 0.01 degrees), limit, damping,
+/// armature or stiffness; a gear; the root hinge's point; the torso height the termination
+/// reads; the physics step.
+fn differences(file: &RobotDescription, builtin: &RobotDescription) -> Vec<String> {
+    let mut found: Vec<(String, Vec<String>)> = Vec::new();
+    let mut note = |what: String, name: &str| match found.iter_mut().find(|(w, _)| *w == what) {
+        Some((_, names)) => names.push(name.to_string()),
+        None => found.push((what, vec![name.to_string()])),
+    };
+    let close = |a: [f32; 3], b: [f32; 3], tolerance: f32| {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < tolerance)
+    };
+    let same_capsules = |a: &[Capsule], b: &[Capsule]| {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|(p, q)| {
+                let near = |x, y| close(x, y, 6e-5);
+                p.radius == q.radius
+                    && ((near(p.from, q.from) && near(p.to, q.to))
+                        || (near(p.from, q.to) && near(p.to, q.from)))
+            })
+    };
+    for (i, b) in builtin.bodies.iter().enumerate() {
+        let Some(j) = file.body_index(&b.name) else {
+            note("missing".into(), &b.name);
+            continue;
+        };
+        let f = &file.bodies[j];
+        if !same_capsules(&f.capsules, &b.capsules) {
+            note("capsules".into(), &b.name);
+        }
+        let (mf, mb) = (file.body_mass(j), builtin.body_mass(i));
+        if (mf - mb).abs() > 1e-3 * mb {
+            note(format!("mass {:.3} against {:.3} kg", mf, mb), &b.name);
+        }
+        if f.friction != b.friction {
+            note(
+                format!("friction {} against {}", f.friction, b.friction),
+                &b.name,
+            );
+        }
+    }
+    for b in &builtin.joints {
+        let Some(f) = file.joints.iter().find(|j| j.name == b.name) else {
+            note("missing".into(), &b.name);
+            continue;
+        };
+        if !close(f.anchor, b.anchor, 1e-5) || !close(f.axis, b.axis, 1e-5) {
+            note("anchor or axis".into(), &b.name);
+        }
+        if (f.range[0] - b.range[0]).abs() > 1e-2 || (f.range[1] - b.range[1]).abs() > 1e-2 {
+            note(
+                format!(
+                    "range [{:.1}, {:.1}] against [{:.1}, {:.1}] degrees",
+                    f.range[0], f.range[1], b.range[0], b.range[1]
+                ),
+                &b.name,
+            );
+        }
+        let each = [
+            ("damping", f.damping, b.damping),
+            ("armature", f.armature, b.armature),
+            ("stiffness", f.stiffness, b.stiffness),
+        ];
+        for (what, x, y) in each {
+            if (x - y).abs() > 1e-6 {
+                note(format!("{what} {x} against {y}"), &b.name);
+            }
+        }
+        if f.limited != b.limited {
+            note(
+                format!("limited {} against {}", f.limited, b.limited),
+                &b.name,
+            );
+        }
+    }
+    for b in &builtin.actuators {
+        match file.actuators.iter().find(|a| a.joint == b.joint) {
+            None => note("no motor".into(), &b.joint),
+            Some(f) if f.gear != b.gear => {
+                note(format!("gear {} against {}", f.gear, b.gear), &b.joint);
+            }
+            Some(_) => {}
+        }
+    }
+    if !close(file.root_origin, builtin.root_origin, 1e-5) {
+        note(
+            format!(
+                "root hinge at {:?} against {:?}",
+                file.root_origin, builtin.root_origin
+            ),
+            &builtin.root,
+        );
+    }
+    let height = |r: &RobotDescription| r.root_height.unwrap_or(r.root_origin[2]);
+    if (height(file) - height(builtin)).abs() > 1e-5 {
+        note(
+            format!("torso height {} against {}", height(file), height(builtin)),
+            &builtin.root,
+        );
+    }
+    if file.timestep != builtin.timestep {
+        note(
+            format!(
+                "timestep {:?} against {:?}",
+                file.timestep, builtin.timestep
+            ),
+            "option",
+        );
+    }
+    found
+        .into_iter()
+        .map(|(what, names)| format!("{what}: {}", names.join(", ")))
+        .collect()
+}
+
+/// The reference files load (those with soft-constraint parameters only when asked), give the
+/// built-in robots' observation and action sizes, and differ from the built-in robots in
+/// exactly these ways; the parity page says what each one means.
+#[test]
+fn the_reference_files_differ_from_the_built_in_robots_as_listed() {
+    const HOPPER_JOINTS: &str = "thigh_joint, leg_joint, foot_joint";
+    const WALKER_JOINTS: &str =
+        "thigh_joint, leg_joint, foot_joint, thigh_left_joint, leg_left_joint, foot_left_joint";
+    const CHEETAH_JOINTS: &str = "bthigh, bshin, bfoot, fthigh, fshin, ffoot";
+    let cheetah_masses = [
+        "mass 6.250 against 9.457 kg: torso",
+        "mass 1.544 against 2.335 kg: bthigh",
+        "mass 1.587 against 2.403 kg: bshin",
+        "mass 1.095 against 1.658 kg: bfoot",
+        "mass 1.438 against 2.176 kg: fthigh",
+        "mass 1.201 against 1.818 kg: fshin",
+        "mass 0.885 against 1.338 kg: ffoot",
+    ];
+    let cheetah_springs = [
+        "stiffness 240 against 0: bthigh".to_string(),
+        "stiffness 180 against 0: bshin, fthigh".to_string(),
+        "stiffness 120 against 0: bfoot, fshin".to_string(),
+        "stiffness 60 against 0: ffoot".to_string(),
+    ];
+    let hopper_motors = format!("gear 200 against 100: {HOPPER_JOINTS}");
+    let walker_motors = "gear 100 against 30: foot_joint, foot_left_joint".to_string();
+    let files: [(&str, &str, &str, bool, Vec<String>); 6] = [
+        (
+            "hopper",
+            "pybullet/hopper.xml",
+            include_str!("../../../../assets/robots/reference/pybullet/hopper.xml"),
+            true,
+            vec![
+                "friction 0.8 against 0.9: torso, thigh, leg".into(),
+                "friction 0.8 against 2: foot".into(),
+                format!("armature 1 against 0: {HOPPER_JOINTS}"),
+                hopper_motors.clone(),
+                "timestep Some(0.002) against None: option".into(),
+            ],
+        ),
+        (
+            "walker2d",
+            "pybullet/walker2d.xml",
+            include_str!("../../../../assets/robots/reference/pybullet/walker2d.xml"),
+            false,
+            vec![
+                "friction 0.8 against 0.9: torso, thigh, leg, foot, thigh_left, leg_left".into(),
+                "friction 0.8 against 1.9: foot_left".into(),
+                format!("armature 0.01 against 0: {WALKER_JOINTS}"),
+                walker_motors.clone(),
+                "timestep Some(0.002) against None: option".into(),
+            ],
+        ),
+        (
+            "halfcheetah",
+            "pybullet/half_cheetah.xml",
+            include_str!("../../../../assets/robots/reference/pybullet/half_cheetah.xml"),
+            true,
+            [
+                cheetah_masses.iter().map(|m| m.to_string()).collect(),
+                vec![format!("friction 0.8 against 0.4: torso, {CHEETAH_JOINTS}")],
+                vec![
+                    "range [-85.9, 45.8] against [-57.3, 40.1] degrees: fthigh".into(),
+                    "range [-68.8, 63.0] against [-68.8, 49.8] degrees: fshin".into(),
+                    "range [-177.6, -17.2] against [-28.6, 28.6] degrees: ffoot".into(),
+                    format!("armature 0.1 against 0: {CHEETAH_JOINTS}"),
+                ],
+                cheetah_springs.to_vec(),
+                vec![
+                    "gear 120 against 140: fthigh".into(),
+                    "timestep Some(0.01) against None: option".into(),
+                ],
+            ]
+            .concat(),
+        ),
+        (
+            "hopper",
+            "gymnasium/hopper.xml",
+            include_str!("../../../../assets/robots/reference/gymnasium/hopper.xml"),
+            true,
+            vec![
+                format!("armature 1 against 0: {HOPPER_JOINTS}"),
+                hopper_motors,
+                "timestep Some(0.002) against None: option".into(),
+            ],
+        ),
+        (
+            "walker2d",
+            "gymnasium/walker2d.xml",
+            include_str!("../../../../assets/robots/reference/gymnasium/walker2d.xml"),
+            false,
+            vec![
+                format!("armature 0.01 against 0: {WALKER_JOINTS}"),
+                walker_motors,
+                "timestep Some(0.002) against None: option".into(),
+            ],
+        ),
+        (
+            "halfcheetah",
+            "gymnasium/half_cheetah.xml",
+            include_str!("../../../../assets/robots/reference/gymnasium/half_cheetah.xml"),
+            true,
+            [
+                cheetah_masses.iter().map(|m| m.to_string()).collect(),
+                vec![format!("armature 0.1 against 0: {CHEETAH_JOINTS}")],
+                cheetah_springs.to_vec(),
+                vec![
+                    "gear 120 against 140: fthigh".into(),
+                    "timestep Some(0.01) against None: option".into(),
+                ],
+            ]
+            .concat(),
+        ),
+    ];
+    for (name, file, text, soft, expected) in files {
+        let builtin = builtin_robot(name).unwrap();
+        let refused = robot_from_mjcf(text, file, &builtin, MjcfSoftConstraints::Refuse);
+        assert_eq!(refused.is_err(), soft, "{file}");
+        if let Err(e) = refused {
+            assert!(e.to_string().contains("env.mjcf_soft_constraints"), "{e}");
+        }
+        let robot = robot_from_mjcf(text, file, &builtin, MjcfSoftConstraints::Ignore)
+            .unwrap_or_else(|e| panic!("{file}: {e}"));
+        let mut found = differences(&robot, &builtin);
+        let mut expected = expected;
+        found.sort();
+        expected.sort();
+        assert_eq!(found, expected, "{file}:\n{}", found.join("\n"));
+        assert_eq!(robot.observation_dim(), builtin.observation_dim(), "{file}");
+        assert_eq!(robot.actuators.len(), builtin.actuators.len(), "{file}");
+    }
+    // The shipped Hopper written for this project differs in nothing.
+    let own = builtin_robot("hopper").unwrap();
+    let xml = include_str!("../../../../assets/robots/hopper.xml");
+    let own_xml = robot_from_mjcf(xml, "hopper.xml", &own, MjcfSoftConstraints::Refuse).unwrap();
+    assert_eq!(differences(&own_xml, &own), Vec::<String>::new());
+}
