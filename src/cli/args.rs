@@ -274,7 +274,8 @@ pub(crate) struct BenchArgs {
     /// `coachnet train` does (its instances, threads and learner are the config's).
     #[arg(long, conflicts_with_all = ["n_envs", "worlds", "threads", "profile"])]
     pub(crate) config: Option<String>,
-    /// Override a key of `--config`, e.g. --set ppo.learner_threads=1 (repeatable).
+    /// Override a key of `--config`, e.g. --set ppo.learner_threads=1, or with `--env` an
+    /// `env.*` key, e.g. --set env.mjcf_soft_constraints=ignore (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub(crate) overrides: Vec<String>,
     /// Instances stepped in lock-step.

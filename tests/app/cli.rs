@@ -537,4 +537,28 @@ fn bench_runs_a_robot_file_of_ones_own() {
     fails_saying(&res, &["bad.xml", "`ellipsoid` geom"]);
     let res = coachnet(&["bench", "--robot", &path]);
     fails_saying(&res, &["--env"]);
+    // PyBullet's Hopper sets MuJoCo's soft-constraint parameters: refused with the key that
+    // loads it, which `--set` gives `bench --env`; a key outside `env.` is refused there.
+    let pybullet = "assets/robots/reference/pybullet/hopper.xml";
+    let res = coachnet(&[
+        "bench", "--env", "hopper", "--robot", pybullet, "--steps", "10",
+    ]);
+    fails_saying(&res, &["hopper.xml", "solimp", "env.mjcf_soft_constraints"]);
+    let res = coachnet(&[
+        "bench",
+        "--env",
+        "hopper",
+        "--robot",
+        pybullet,
+        "--set",
+        "env.mjcf_soft_constraints=ignore",
+        "--n-envs",
+        "2",
+        "--steps",
+        "200",
+        "--json",
+    ]);
+    assert_succeeded(&res);
+    let res = coachnet(&["bench", "--env", "hopper", "--set", "ppo.n_epochs=2"]);
+    fails_saying(&res, &["ppo.n_epochs", "env.*"]);
 }

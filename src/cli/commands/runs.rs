@@ -47,23 +47,28 @@ pub(crate) fn run_bench(registry: &EnvRegistry, args: BenchArgs) -> Result<()> {
     let Some(name) = &args.env else {
         return run_train_bench(registry, &args);
     };
-    if !args.overrides.is_empty() {
+    if let Some(key) = args
+        .overrides
+        .iter()
+        .find(|o| !o.trim().starts_with("env."))
+    {
         bail!(
-            "--set changes a config, and `bench --env` runs none: use `bench --config <preset> \
-             --set ...` to time a training run"
+            "--set {key}: `bench --env` takes only `env.*` keys (the environment's own, such as \
+             env.mjcf_soft_constraints); use `bench --config <preset> --set ...` to time a \
+             training run"
         );
     }
-    let env = match &args.robot {
-        None => registry.get(name)?,
-        Some(path) => {
-            let mut config = Config::default();
-            config.env.name = name.clone();
-            config.env.robot = Some(path.clone());
-            registry
-                .resolve(config)
-                .with_context(|| format!("the robot file {}", path.display()))?
-                .1
-        }
+    let env = if args.robot.is_none() && args.overrides.is_empty() {
+        registry.get(name)?
+    } else {
+        let mut config = Config::from_layers("", &args.overrides)?;
+        config.env.name = name.clone();
+        config.env.robot = args.robot.clone();
+        let described = match &args.robot {
+            Some(path) => format!("the robot file {}", path.display()),
+            None => format!("environment {name}"),
+        };
+        registry.resolve(config).with_context(|| described)?.1
     };
     let layout = WorldLayout::parse(&args.worlds).with_context(|| {
         format!(
