@@ -157,7 +157,13 @@ pub fn draw_push_plan(config: &PushConfig, scenario: &Scenario) -> PushPlan {
         .map(|_| {
             let step = rng.random_range(config.step[0]..=config.step[1]);
             let size = uniform(&mut rng, sizes);
-            let forward = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            // The coin is drawn either way, so that a hard direction leaves every other
+            // draw of the scenario as it was.
+            let coin = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let forward = match (hard, config.hard_direction) {
+                (Some(true), Some(direction)) => direction.sign(),
+                _ => coin,
+            };
             let elevation = uniform(&mut rng, [-config.max_elevation, config.max_elevation]);
             Push {
                 step,
@@ -349,6 +355,7 @@ pub fn next_push_observation(pushes: &[Push], step: u32) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envs::locomotion::scenario_config::PushDirection;
 
     /// The next push's entries count down to its step, give its impulse in tenths of N·s, move
     /// on to the second push after the first, and are zero once none is left.
@@ -517,6 +524,25 @@ mod tests {
         }
         // 4000 draws at 0.15: mean 600, sd 22.6; five sd either side.
         assert!((487..=713).contains(&hard), "{hard} hard of {n}");
+        // A hard direction turns every hard push backward and leaves the rest as drawn.
+        let mut backward = config.clone();
+        backward.push.hard_direction = Some(PushDirection::Backward);
+        for seed in 0..400 {
+            let scenario = Scenario::new(seed);
+            let (both, one) = (
+                draw_push_plan(&config.push, &scenario),
+                draw_push_plan(&backward.push, &scenario),
+            );
+            assert_eq!(both.hard, one.hard);
+            for (a, b) in both.pushes.iter().zip(&one.pushes) {
+                assert_eq!((a.step, a.impulse.length()), (b.step, b.impulse.length()));
+                if one.hard == Some(true) {
+                    assert!(b.impulse.x < 0.0, "{b:?}");
+                } else {
+                    assert_eq!(a.impulse, b.impulse);
+                }
+            }
+        }
         config.push.hard_impulse = None;
         assert_eq!(scenario_stratum(&config, &Scenario::new(3)), None);
         assert_eq!(draw_push_plan(&config.push, &Scenario::new(3)).hard, None);

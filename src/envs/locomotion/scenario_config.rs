@@ -65,9 +65,11 @@ impl ScenarioConfig {
         if p.enabled {
             let sizes = match p.hard_impulse {
                 Some(hard) => format!(
-                    "hard with probability {}: {} N·s, else {} N·s",
+                    "hard with probability {}: {} N·s{}, else {} N·s",
                     p.hard_share,
                     span(hard),
+                    p.hard_direction
+                        .map_or(String::new(), |d| format!(" {}", d.name())),
                     span(p.impulse)
                 ),
                 None => format!("{} N·s", span(p.impulse)),
@@ -300,6 +302,38 @@ pub struct PushConfig {
     pub hard_impulse: Option<[f32; 2]>,
     /// Probability that a scenario is hard, 0..1 (read only with `hard_impulse`).
     pub hard_share: f64,
+    /// Which way a hard scenario's pushes point; unset, forward or backward with equal
+    /// probability, as an easy scenario's always do. One direction makes the hard case one
+    /// skill to learn (read only with `hard_impulse`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hard_direction: Option<PushDirection>,
+}
+
+/// Which way a push points along the robot's direction of travel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PushDirection {
+    /// Along +x, the way the robot walks.
+    Forward,
+    /// Along −x, against it.
+    Backward,
+}
+
+impl PushDirection {
+    /// The sign of the push's forward component.
+    pub fn sign(self) -> f32 {
+        match self {
+            PushDirection::Forward => 1.0,
+            PushDirection::Backward => -1.0,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            PushDirection::Forward => "forward",
+            PushDirection::Backward => "backward",
+        }
+    }
 }
 
 impl PushConfig {
@@ -320,6 +354,7 @@ impl Default for PushConfig {
             observe: false,
             hard_impulse: None,
             hard_share: 0.2,
+            hard_direction: None,
         }
     }
 }
