@@ -5,6 +5,9 @@
 //! the rule "always accept"; it and every control rule go through exactly the same message and
 //! bookkeeping as the CoachNet rule, so the sampling schemes differ only in the acceptance
 //! probability.
+//!
+//! About 340 lines of rules and 270 of tests by hand, in one file so that each rule is read
+//! beside the hand-computed values that check it.
 
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;

@@ -9,6 +9,9 @@
 //! pairing. When every seed of both arms was evaluated on the same held-out scenarios, seeds and
 //! scenarios are crossed factors, and [`Pairing::SeedsAndScenarios`] resamples the two
 //! independently, the same draws for both arms.
+//!
+//! About 320 lines of statistics and 300 of tests by hand, in one file so that each estimator
+//! is read beside the hand-computed values that check it.
 
 use rand::{Rng, RngExt};
 

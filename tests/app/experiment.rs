@@ -1,6 +1,9 @@
 //! The smoke experiment end to end: its run directories, stage 2's arms, and the report with
 //! its intervals and headline. The experiment runs once per test binary ([`experiment`]) and
 //! the other modules' tests read it too.
+//!
+//! Its tests share one smoke experiment run once per binary, so they stay in one file of
+//! about 700 lines rather than running it again per file.
 
 use coachnet::checkpoint;
 use coachnet::config::Config;

@@ -45,7 +45,9 @@
 //! [`model`] derives what the systems need from a [`robot`] description, [`measure`] holds the
 //! observation, reward and failure rules as pure functions, and [`env`](mod@env) is the environment.
 
+pub mod bodies;
 pub mod env;
+pub mod instance;
 pub mod measure;
 pub mod mjcf;
 pub mod model;

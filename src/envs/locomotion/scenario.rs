@@ -1,6 +1,9 @@
 //! What a scenario draws for a locomotion robot beyond Roboschool's reset, as pure functions of
 //! the config and the scenario's streams: the terrain, the pushes, the initial torso velocity and
 //! the dynamics scales (see [`ScenarioConfig`] for the distributions).
+//!
+//! About 350 lines of draws and 300 of tests (shares and ranges over many draws, and values by
+//! hand), in one file so that each draw is read beside what checks it.
 
 use bevy::prelude::*;
 use rand::RngExt;

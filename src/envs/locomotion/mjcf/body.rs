@@ -1,7 +1,7 @@
-//! The world body's tree: bodies, their joints and capsules, and the actuators, each element
-//! read with its class's defaults.
+//! The world body's tree: bodies and their joints, and the actuators, each element read with
+//! its class's defaults (the geoms are read in `geom.rs`).
 
-use bevy::math::{Quat, Vec3};
+use bevy::math::Vec3;
 use std::collections::HashMap;
 
 use super::read::{
@@ -9,17 +9,8 @@ use super::read::{
 };
 use crate::config::MjcfSoftConstraints;
 use crate::envs::locomotion::robot::{
-    ActuatorDescription, BodyDescription, Capsule, Cuboid, Cylinder, JointDescription, JointKind,
-    RootJoint, Sphere,
+    ActuatorDescription, BodyDescription, JointDescription, JointKind, RootJoint,
 };
-
-/// One geom, in world coordinates at the nominal pose.
-enum Geom {
-    Capsule(Capsule),
-    Sphere(Sphere),
-    Cylinder(Cylinder),
-    Box(Cuboid),
-}
 
 /// Density of a geom that names none, kg/m^3 (MuJoCo's).
 pub(super) const DEFAULT_DENSITY: f32 = 1000.0;
@@ -75,13 +66,13 @@ const SOFT_CONSTRAINTS: &[&str] = &[
 ];
 
 /// One element's attributes: its own, then its class's defaults.
-struct Attributes<'c> {
-    node: Node<'c, 'c>,
+pub(super) struct Attributes<'c> {
+    pub(super) node: Node<'c, 'c>,
     defaults: Option<&'c HashMap<String, (String, u32)>>,
 }
 
 impl Attributes<'_> {
-    fn get(&self, name: &str) -> Option<String> {
+    pub(super) fn get(&self, name: &str) -> Option<String> {
         self.node.attribute(name).map(str::to_string).or_else(|| {
             self.defaults
                 .and_then(|d| d.get(name))
@@ -109,7 +100,11 @@ impl Attributes<'_> {
 }
 
 impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
-    fn attributes<'c>(&'c self, node: Node<'c, 'c>, class: &str) -> Outcome<Attributes<'c>>
+    pub(super) fn attributes<'c>(
+        &'c self,
+        node: Node<'c, 'c>,
+        class: &str,
+    ) -> Outcome<Attributes<'c>>
     where
         'a: 'c,
         'input: 'c,
@@ -127,7 +122,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
 
     /// Checks that every attribute `attrs` holds is one of `known` or of the drawing-only
     /// ones, and that each of `zero` is 0 where set.
-    fn check(&self, attrs: &Attributes, known: &[&str], zero: &[&str]) -> Outcome<()> {
+    pub(super) fn check(&self, attrs: &Attributes, known: &[&str], zero: &[&str]) -> Outcome<()> {
         const DRAWING: &[&str] = &["name", "class", "rgba", "material", "group", "user"];
         let node = attrs.node;
         for (name, value, line) in attrs.all(self.reader.line(node)) {
@@ -171,7 +166,7 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             .ok_or_else(|| self.reader.at(node, "has no name"))
     }
 
-    fn vector(
+    pub(super) fn vector(
         &self,
         attrs: &Attributes,
         name: &str,
@@ -194,31 +189,12 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
 
     /// The world position of `position`, given in the file inside `frame`'s body: in that
     /// body's frame, or, with `coordinate="global"`, already in the world's.
-    fn place(&self, frame: &Frame, position: Vec3) -> Vec3 {
+    pub(super) fn place(&self, frame: &Frame, position: Vec3) -> Vec3 {
         if self.compiler.global {
             position
         } else {
             frame.origin + position
         }
-    }
-
-    /// A plane in the world body is the ground, which is the environment's.
-    pub(super) fn world_geom(&self, node: Node) -> Outcome<()> {
-        let attrs = self.attributes(node, MAIN_CLASS)?;
-        if attrs.get("type").as_deref() != Some("plane") {
-            return Err(self.reader.at(
-                node,
-                "a geom fixed to the world is not supported: the scenery is the environment's",
-            ));
-        }
-        let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
-        if pos[2] != 0.0 {
-            return Err(self.reader.at(
-                node,
-                "a ground plane away from z = 0 is not supported: the environment's ground is at 0",
-            ));
-        }
-        Ok(())
     }
 
     /// Reads `node` (a body in `parent`'s frame, carried by `parent_body`) and its subtree
@@ -339,57 +315,6 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             self.body(child, &frame, Some(&name), out)?;
         }
         Ok(acts_at)
-    }
-
-    /// Adds `geoms` (in `frame`) to `body`: one density and one friction per body, those of
-    /// the geoms it has already where it has any.
-    fn add_geoms(&self, geoms: &[Node], frame: &Frame, body: &mut BodyDescription) -> Outcome<()> {
-        let had_geoms = body.shape_count() > 0;
-        let (mut density, mut friction, mut margin) = if had_geoms {
-            (
-                Some(body.density.unwrap_or(DEFAULT_DENSITY)),
-                Some(body.friction),
-                Some(body.contact_skin),
-            )
-        } else {
-            (None, None, None)
-        };
-        for &geom in geoms {
-            let (shape, [d, f, m]) = self.geom(geom, frame)?;
-            match shape {
-                Geom::Capsule(c) => body.capsules.push(c),
-                Geom::Sphere(s) => body.spheres.push(s),
-                Geom::Cylinder(c) => body.cylinders.push(c),
-                Geom::Box(b) => body.boxes.push(b),
-            }
-            let each = [
-                (&mut density, d, "density"),
-                (&mut friction, f, "friction"),
-                (&mut margin, m, "margin"),
-            ];
-            for (seen, now, what) in each {
-                match *seen {
-                    None => *seen = Some(now),
-                    Some(before) if before == now => {}
-                    Some(before) => {
-                        return Err(self.reader.at(
-                            geom,
-                            format!(
-                                "{what} {now} differs from {before} of another geom of body \
-                                 `{}`: one {what} per body",
-                                body.name
-                            ),
-                        ));
-                    }
-                }
-            }
-        }
-        if let (Some(density), Some(friction), Some(margin)) = (density, friction, margin) {
-            body.density = (density != DEFAULT_DENSITY).then_some(density);
-            body.friction = friction;
-            body.contact_skin = margin;
-        }
-        Ok(())
     }
 
     /// The root's joints must be MuJoCo's planar root (a slide along x, a slide along z and a
@@ -565,167 +490,6 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             },
             anchor,
         ))
-    }
-
-    /// A geom in world coordinates, with its density and sliding friction: a capsule or a
-    /// cylinder by `fromto` or by `pos`, `size` (radius, half-length) and orientation; a
-    /// sphere by `pos` and `size` (radius); a box by `pos`, `size` (half sizes) and orientation.
-    fn geom(&self, node: Node, frame: &Frame) -> Outcome<(Geom, [f32; 3])> {
-        let attrs = self.attributes(node, &frame.class)?;
-        self.check(
-            &attrs,
-            &[
-                "type",
-                "size",
-                "fromto",
-                "pos",
-                "quat",
-                "axisangle",
-                "density",
-                "friction",
-                "condim",
-                "contype",
-                "conaffinity",
-                "margin",
-            ],
-            &["gap"],
-        )?;
-        let kind = attrs.get("type").unwrap_or_else(|| "sphere".into());
-        if !["capsule", "cylinder", "sphere", "box"].contains(&kind.as_str()) {
-            return Err(self.reader.at(
-                node,
-                format!(
-                    "a `{kind}` geom is not supported: the robot builder takes capsules, \
-                     cylinders, spheres and boxes"
-                ),
-            ));
-        }
-        if attrs.get("fromto").is_some() && (kind == "sphere" || kind == "box") {
-            return Err(self.reader.at(
-                node,
-                format!("fromto on a `{kind}` geom is not supported: give pos and size"),
-            ));
-        }
-        if let Some(condim) = attrs.get("condim")
-            && condim != "1"
-            && condim != "3"
-        {
-            return Err(self.reader.at(
-                node,
-                format!(
-                    "condim=\"{condim}\" is not supported: contacts have sliding friction only"
-                ),
-            ));
-        }
-        let size = match attrs.get("size") {
-            Some(text) => numbers(&text).map_err(|e| self.reader.at(node, e))?,
-            None => return Err(self.reader.at(node, "has no size")),
-        };
-        let needed = match kind.as_str() {
-            "box" => 3,
-            _ => 1,
-        };
-        if size.len() < needed {
-            return Err(self.reader.at(
-                node,
-                format!(
-                    "a `{kind}` geom needs {needed} size number(s), got {}",
-                    size.len()
-                ),
-            ));
-        }
-        let center = || -> Outcome<Vec3> {
-            let pos = self.vector(&attrs, "pos", 3, &[0.0, 0.0, 0.0])?;
-            Ok(self.place(frame, Vec3::from_slice(&pos)))
-        };
-        let radius = size[0];
-        let (from, to) = if kind == "sphere" || kind == "box" {
-            (Vec3::ZERO, Vec3::ZERO)
-        } else if let Some(text) = attrs.get("fromto") {
-            let v = numbers(&text).map_err(|e| self.reader.at(node, e))?;
-            if v.len() != 6 {
-                return Err(self
-                    .reader
-                    .at(node, format!("fromto=\"{text}\" needs 6 numbers")));
-            }
-            (
-                self.place(frame, Vec3::new(v[0], v[1], v[2])),
-                self.place(frame, Vec3::new(v[3], v[4], v[5])),
-            )
-        } else {
-            let Some(&half) = size.get(1) else {
-                return Err(self.reader.at(
-                    node,
-                    format!("a {kind} without fromto needs size=\"radius half-length\""),
-                ));
-            };
-            let pos = center()?;
-            let rotation = self.rotation(&attrs)?;
-            let axis = rotation * Vec3::Z * half;
-            (pos - axis, pos + axis)
-        };
-        let density = match attrs.get("density") {
-            None => DEFAULT_DENSITY,
-            Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
-        };
-        let friction = match attrs.get("friction") {
-            None => 1.0,
-            Some(text) => *numbers(&text)
-                .map_err(|e| self.reader.at(node, e))?
-                .first()
-                .ok_or_else(|| self.reader.at(node, "friction is empty"))?,
-        };
-        let geom = match kind.as_str() {
-            "capsule" => Geom::Capsule(Capsule {
-                from: from.to_array(),
-                to: to.to_array(),
-                radius,
-            }),
-            "cylinder" => Geom::Cylinder(Cylinder {
-                from: from.to_array(),
-                to: to.to_array(),
-                radius,
-            }),
-            "sphere" => Geom::Sphere(Sphere {
-                center: center()?.to_array(),
-                radius,
-            }),
-            _ => Geom::Box(Cuboid {
-                center: center()?.to_array(),
-                half_size: [size[0], size[1], size[2]],
-                rotation: self.rotation(&attrs)?.to_array(),
-            }),
-        };
-        let margin = match attrs.get("margin") {
-            None => 0.0,
-            Some(text) => single(&text).map_err(|e| self.reader.at(node, e))?,
-        };
-        if !(margin.is_finite() && margin >= 0.0) {
-            return Err(self
-                .reader
-                .at(node, format!("margin {margin} must be 0 or more")));
-        }
-        Ok((geom, [density, friction, margin]))
-    }
-
-    /// A geom's orientation from `quat` (w, x, y, z) or `axisangle` (x, y, z, angle).
-    fn rotation(&self, attrs: &Attributes) -> Outcome<Quat> {
-        match (attrs.get("quat"), attrs.get("axisangle")) {
-            (Some(_), Some(_)) => Err(self.reader.at(attrs.node, "has both quat and axisangle")),
-            (Some(_), None) => {
-                let q = self.vector(attrs, "quat", 4, &[])?;
-                Ok(Quat::from_xyzw(q[1], q[2], q[3], q[0]).normalize())
-            }
-            (None, Some(_)) => {
-                let v = self.vector(attrs, "axisangle", 4, &[])?;
-                let axis = Vec3::new(v[0], v[1], v[2]).normalize_or_zero();
-                if axis == Vec3::ZERO {
-                    return Err(self.reader.at(attrs.node, "axisangle has a zero axis"));
-                }
-                Ok(Quat::from_axis_angle(axis, v[3] * self.compiler.angle_unit))
-            }
-            (None, None) => Ok(Quat::IDENTITY),
-        }
     }
 
     /// A `<motor>` (or a plain `<general>`) on a joint.

@@ -48,6 +48,7 @@ use body::{Built, Context, DEFAULT_DENSITY};
 use read::{ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Options, Outcome, Reader};
 
 mod body;
+mod geom;
 mod read;
 #[cfg(test)]
 mod reference_tests;
