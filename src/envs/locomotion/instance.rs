@@ -29,12 +29,13 @@ pub struct Robot {
     pub distance: f32,
     /// Control steps taken in the current episode.
     pub step: u32,
-    /// Each reward term's sum over the current episode ([`REWARD_TERM_NAMES`] order).
+    /// Each reward term's sum over the current episode, in
+    /// [`REWARD_TERM_NAMES`](crate::envs::locomotion::measure::REWARD_TERM_NAMES) order.
     pub reward_sums: [f64; 5],
     /// What the current scenario drew beyond the joint offsets.
     pub draw: ScenarioDraw,
     /// The feet's contacts as the last observation measured them (none at a reset), for
-    /// [`ContactFlags::PreviousStep`].
+    /// [`ContactFlags::PreviousStep`](crate::config::ContactFlags::PreviousStep).
     pub last_feet_contact: Vec<bool>,
 }
 
