@@ -12,6 +12,14 @@ use rand::{RngExt, SeedableRng};
 use crate::locomotion::app_of;
 use crate::support::instances;
 
+/// Each instance's current observation, in instance order.
+fn observations(app: &mut App) -> Vec<Vec<f32>> {
+    instances(app)
+        .iter()
+        .map(|&e| app.world().get::<Observation>(e).unwrap().0.clone())
+        .collect()
+}
+
 /// The reference files (`assets/robots/reference/`, soft constraints ignored) run through the
 /// whole environment: each gives the built-in robot's observation and action sizes and its first
 /// observations (PyBullet's HalfCheetah aside, whose front leg has other ranges, and which
@@ -61,13 +69,7 @@ fn the_reference_files_run_as_robots() {
             ),
             "{file}"
         );
-        let first = |app: &mut App| -> Vec<Vec<f32>> {
-            instances(app)
-                .iter()
-                .map(|&e| app.world().get::<Observation>(e).unwrap().0.clone())
-                .collect()
-        };
-        let [ours, theirs] = apps.each_mut().map(first);
+        let [ours, theirs] = apps.each_mut().map(observations);
         // Entries 8.. are (position, velocity) per joint in the file's order, then the feet.
         let front_leg = 8 + 2 * 3..8 + 2 * 6;
         for (a, b) in ours.iter().zip(&theirs) {
@@ -120,12 +122,6 @@ fn the_mjcf_hopper_runs_as_the_built_in_one() {
         apps[0].world().resource::<coachnet::env::EnvSpec>(),
         apps[1].world().resource::<coachnet::env::EnvSpec>()
     );
-    let observations = |app: &mut App| -> Vec<Vec<f32>> {
-        instances(app)
-            .iter()
-            .map(|&e| app.world().get::<Observation>(e).unwrap().0.clone())
-            .collect()
-    };
     let [xml, toml] = apps.each_mut().map(observations);
     for (a, b) in xml.iter().zip(&toml) {
         assert!(

@@ -1,17 +1,21 @@
-//! The reference robot files (`assets/robots/reference/`) against the built-in robots: each
-//! loads, and differs from the built-in robot in exactly the listed ways.
+//! Robot files against the built-in robots: the shipped MJCF robots written for this project
+//! are the TOML ones, and each reference file (`assets/robots/reference/`) loads and differs
+//! from the built-in robot in exactly the listed ways.
 
 use super::*;
 use crate::envs::locomotion::robot::{Capsule, builtin_robot};
 
 /// How robot `file` differs from `builtin`, one line per property and pair of values (in no
-/// set order), naming
-/// the bodies, joints or motors it holds for (in the built-in robot's order): a body's capsules
-/// (their ends within 0.06 mm: the built-in robots give them to four decimals), mass (within
-/// 0.1 %) or friction; a joint's anchor, axis, range (within 0.01 degrees), limit, damping,
-/// armature or stiffness; a gear; the root hinge's point; the torso height the termination
-/// reads; the physics step.
-fn differences(file: &RobotDescription, builtin: &RobotDescription) -> Vec<String> {
+/// set order), naming the bodies, joints or motors it holds for (in the built-in robot's
+/// order): a body's capsules (their ends within `capsule_tolerance` m, either way round),
+/// density, mass (within 0.1 %) or friction; a joint's bodies, anchor, axis, range (within 0.01
+/// degrees), limit, damping, armature or stiffness; a gear; the root body, the root hinge's
+/// point; the torso height the termination reads; the physics step.
+fn differences(
+    file: &RobotDescription,
+    builtin: &RobotDescription,
+    capsule_tolerance: f32,
+) -> Vec<String> {
     let mut found: Vec<(String, Vec<String>)> = Vec::new();
     let mut note = |what: String, name: &str| match found.iter_mut().find(|(w, _)| *w == what) {
         Some((_, names)) => names.push(name.to_string()),
@@ -23,7 +27,7 @@ fn differences(file: &RobotDescription, builtin: &RobotDescription) -> Vec<Strin
     let same_capsules = |a: &[Capsule], b: &[Capsule]| {
         a.len() == b.len()
             && a.iter().zip(b).all(|(p, q)| {
-                let near = |x, y| close(x, y, 6e-5);
+                let near = |x, y| close(x, y, capsule_tolerance);
                 p.radius == q.radius
                     && ((near(p.from, q.from) && near(p.to, q.to))
                         || (near(p.from, q.to) && near(p.to, q.from)))
@@ -37,6 +41,13 @@ fn differences(file: &RobotDescription, builtin: &RobotDescription) -> Vec<Strin
         let f = &file.bodies[j];
         if !same_capsules(&f.capsules, &b.capsules) {
             note("capsules".into(), &b.name);
+        }
+        let (df, db) = (
+            f.density.unwrap_or(file.density),
+            b.density.unwrap_or(builtin.density),
+        );
+        if df != db {
+            note(format!("density {df} against {db}"), &b.name);
         }
         let (mf, mb) = (file.body_mass(j), builtin.body_mass(i));
         if (mf - mb).abs() > 1e-3 * mb {
@@ -54,6 +65,9 @@ fn differences(file: &RobotDescription, builtin: &RobotDescription) -> Vec<Strin
             note("missing".into(), &b.name);
             continue;
         };
+        if (&f.parent, &f.child) != (&b.parent, &b.child) {
+            note(format!("bodies {} and {}", f.parent, f.child), &b.name);
+        }
         if !close(f.anchor, b.anchor, 1e-5) || !close(f.axis, b.axis, 1e-5) {
             note("anchor or axis".into(), &b.name);
         }
@@ -91,6 +105,9 @@ fn differences(file: &RobotDescription, builtin: &RobotDescription) -> Vec<Strin
             }
             Some(_) => {}
         }
+    }
+    if file.root != builtin.root {
+        note(format!("root body {}", file.root), &builtin.root);
     }
     if !close(file.root_origin, builtin.root_origin, 1e-5) {
         note(
@@ -132,7 +149,9 @@ fn the_reference_files_differ_from_the_built_in_robots_as_listed() {
     const WALKER_JOINTS: &str =
         "thigh_joint, leg_joint, foot_joint, thigh_left_joint, leg_left_joint, foot_left_joint";
     const CHEETAH_JOINTS: &str = "bthigh, bshin, bfoot, fthigh, fshin, ffoot";
+    // `settotalmass="14"` scales every density by one factor, and so every mass.
     let cheetah_masses = [
+        "density 660.88495 against 1000: torso, bthigh, bshin, bfoot, fthigh, fshin, ffoot",
         "mass 6.250 against 9.457 kg: torso",
         "mass 1.544 against 2.335 kg: bthigh",
         "mass 1.587 against 2.403 kg: bshin",
@@ -246,7 +265,8 @@ fn the_reference_files_differ_from_the_built_in_robots_as_listed() {
         }
         let robot = robot_from_mjcf(text, file, &builtin, MjcfSoftConstraints::Ignore)
             .unwrap_or_else(|e| panic!("{file}: {e}"));
-        let mut found = differences(&robot, &builtin);
+        // The built-in robots give capsule ends to four decimals.
+        let mut found = differences(&robot, &builtin, 6e-5);
         let mut expected = expected;
         found.sort();
         expected.sort();
@@ -254,9 +274,37 @@ fn the_reference_files_differ_from_the_built_in_robots_as_listed() {
         assert_eq!(robot.observation_dim(), builtin.observation_dim(), "{file}");
         assert_eq!(robot.actuators.len(), builtin.actuators.len(), "{file}");
     }
-    // The shipped Hopper written for this project differs in nothing.
-    let own = builtin_robot("hopper").unwrap();
-    let xml = include_str!("../../../../assets/robots/hopper.xml");
-    let own_xml = robot_from_mjcf(xml, "hopper.xml", &own, MjcfSoftConstraints::Refuse).unwrap();
-    assert_eq!(differences(&own_xml, &own), Vec::<String>::new());
+}
+
+/// Each shipped MJCF robot written for this project is its TOML robot: no difference in any
+/// body, capsule (ends within 1e-5 m), joint, gear or root, and the same observation size.
+#[test]
+fn the_mjcf_robots_are_the_toml_robots() {
+    for (name, xml) in [
+        (
+            "hopper",
+            include_str!("../../../../assets/robots/hopper.xml"),
+        ),
+        (
+            "walker2d",
+            include_str!("../../../../assets/robots/walker2d.xml"),
+        ),
+        (
+            "halfcheetah",
+            include_str!("../../../../assets/robots/halfcheetah.xml"),
+        ),
+    ] {
+        let toml = builtin_robot(name).unwrap();
+        let file = format!("{name}.xml");
+        let xml = robot_from_mjcf(xml, &file, &toml, MjcfSoftConstraints::Refuse).unwrap();
+        assert_eq!(
+            differences(&xml, &toml, 1e-5),
+            Vec::<String>::new(),
+            "{name}"
+        );
+        assert_eq!(xml.bodies.len(), toml.bodies.len(), "{name}");
+        assert_eq!(xml.joints.len(), toml.joints.len(), "{name}");
+        assert_eq!(xml.actuators, toml.actuators, "{name}");
+        assert_eq!(xml.observation_dim(), toml.observation_dim(), "{name}");
+    }
 }

@@ -1,5 +1,4 @@
-//! The MJCF importer by hand: a two-link chain, the shipped Hopper against the TOML one, and
-//! what it refuses.
+//! The MJCF importer by hand: a two-link chain, the elements it reads, and what it refuses.
 
 use super::*;
 use crate::envs::locomotion::robot::builtin_robot;
@@ -101,74 +100,6 @@ fn a_two_link_chain_by_hand() {
         (smallest - about_axis).abs() < 1e-7,
         "{principal:?} against {about_axis}"
     );
-}
-
-/// Each shipped MJCF robot is its TOML robot: every body, capsule (either way round), joint
-/// and gear.
-#[test]
-fn the_mjcf_robots_are_the_toml_robots() {
-    for (name, xml) in [
-        (
-            "hopper",
-            include_str!("../../../../assets/robots/hopper.xml"),
-        ),
-        (
-            "walker2d",
-            include_str!("../../../../assets/robots/walker2d.xml"),
-        ),
-        (
-            "halfcheetah",
-            include_str!("../../../../assets/robots/halfcheetah.xml"),
-        ),
-    ] {
-        let toml = builtin_robot(name).unwrap();
-        let xml = robot_from_mjcf(
-            xml,
-            &format!("{name}.xml"),
-            &toml,
-            MjcfSoftConstraints::Refuse,
-        )
-        .unwrap();
-        let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
-        assert_eq!(xml.bodies.len(), toml.bodies.len(), "{name}");
-        for (x, t) in xml.bodies.iter().zip(&toml.bodies) {
-            assert_eq!(
-                (&x.name, x.density.unwrap_or(xml.density), x.friction),
-                (&t.name, t.density.unwrap_or(toml.density), t.friction),
-                "{name}"
-            );
-            assert_eq!(x.capsules.len(), t.capsules.len(), "{name}: {}", x.name);
-            for (a, b) in x.capsules.iter().zip(&t.capsules) {
-                let same_way = close(a.from, b.from) && close(a.to, b.to);
-                let turned = close(a.from, b.to) && close(a.to, b.from);
-                assert!(
-                    same_way || turned,
-                    "{name}: {}: {a:?} against {b:?}",
-                    x.name
-                );
-                assert_eq!(a.radius, b.radius);
-            }
-        }
-        assert_eq!(xml.joints.len(), toml.joints.len(), "{name}");
-        for (x, t) in xml.joints.iter().zip(&toml.joints) {
-            assert_eq!(
-                (&x.name, &x.parent, &x.child),
-                (&t.name, &t.parent, &t.child)
-            );
-            assert!(
-                close(x.anchor, t.anchor) && close(x.axis, t.axis),
-                "{name}: {}",
-                x.name
-            );
-            assert!((x.range[0] - t.range[0]).abs() < 1e-4, "{name}: {}", x.name);
-            assert!((x.range[1] - t.range[1]).abs() < 1e-4, "{name}: {}", x.name);
-            assert_eq!(x.damping, t.damping, "{name}: {}", x.name);
-        }
-        assert_eq!(xml.actuators, toml.actuators, "{name}");
-        assert_eq!(xml.root, toml.root);
-        assert!(close(xml.root_origin, toml.root_origin), "{name}");
-        assert_eq!(xml.observation_dim(), toml.observation_dim(), "{name}");
-    }
 }
 
 /// What changes the physics and is not read is refused by name and line: a default joint's
