@@ -1,9 +1,9 @@
 //! The environments a binary knows by name: the built-in ones, and any a user's own binary
 //! registers beside them.
 
-use crate::config::Config;
 use crate::config::ContactFlags::CurrentStep;
 use crate::config::FrictionCombine::Max;
+use crate::config::{Config, MjcfOptions};
 use crate::envs::cartpole::CartPole;
 use crate::envs::factory::EnvFactory;
 use crate::envs::locomotion::env::Locomotion;
@@ -29,16 +29,20 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                 default,
                 move |config: &Config, scenario: &ScenarioConfig| {
                     let robot = match &config.env.robot {
-                        Some(path) => load_robot(
-                            path,
-                            &robot,
-                            config.env.mjcf_soft_constraints.unwrap_or_default(),
-                        )?,
+                        Some(path) => load_robot(path, &robot, config.env.mjcf_options())?,
+                        None if config.env.mjcf_options() != MjcfOptions::default() => {
+                            return Err(Error::InvalidConfig(
+                                "env.mjcf_reading and env.mjcf_soft_constraints say how an MJCF \
+                                 robot file is read: set env.robot to the file, or leave them out"
+                                    .into(),
+                            ));
+                        }
                         None => robot.clone(),
                     };
                     Ok(Locomotion::with_scenario(robot, scenario.clone())
                         .with_contact_flags(config.env.contact_flags.unwrap_or(CurrentStep))
-                        .with_friction_combine(config.env.friction_combine.unwrap_or(Max)))
+                        .with_friction_combine(config.env.friction_combine.unwrap_or(Max))
+                        .with_link_damping(config.env.link_damping.unwrap_or(0.0)))
                 },
             )
             .reading_env_keys(&[
@@ -46,6 +50,8 @@ pub fn builtin(name: &str) -> Result<EnvFactory> {
                 "contact_flags",
                 "friction_combine",
                 "mjcf_soft_constraints",
+                "mjcf_reading",
+                "link_damping",
             ]))
         }
         _ => Err(Error::UnknownEnv {

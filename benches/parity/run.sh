@@ -28,9 +28,9 @@ repo="$(cd "$here/../.." && pwd)"
 python="${PARITY_VENV:-$HOME/.cache/coachnet/parity}/bin/python"
 coachnet="${COACHNET:-${CARGO_TARGET_DIR:-$repo/target}/release/coachnet}"
 case "$env" in
-  hopper) feet=1; joints=thigh,leg,foot ;;
-  walker2d) feet=2; joints=thigh,leg,foot,thigh_left,leg_left,foot_left ;;
-  halfcheetah) feet=6; joints=bthigh,bshin,bfoot,fthigh,fshin,ffoot ;;
+  hopper) feet=1; joints=thigh,leg,foot; file=hopper.xml ;;
+  walker2d) feet=2; joints=thigh,leg,foot,thigh_left,leg_left,foot_left; file=walker2d.xml ;;
+  halfcheetah) feet=6; joints=bthigh,bshin,bfoot,fthigh,fshin,ffoot; file=half_cheetah.xml ;;
   *) echo "env must be hopper, walker2d or halfcheetah, not $env" >&2; exit 2 ;;
 esac
 mkdir -p "$out"
@@ -43,6 +43,8 @@ fi
 "$coachnet" eval --checkpoint "$checkpoint" --episodes "$episodes" --trace "$out/closed-loop.jsonl" \
   >"$out/closed-loop.json"
 robot="$repo/assets/robots/$env.toml"
+# The file PyBullet's environment loads, shipped with the repo.
+pybullet_file="$repo/assets/robots/reference/pybullet/$file"
 # Each setting: a robot file (the built-in robot with one thing set to PyBullet's value) and
 # config overrides.
 sed 's/^damping = .*/damping = 0.0/' "$robot" >"$out/damping-0.toml"
@@ -78,18 +80,23 @@ labels=("as built" "no joint damping (PyBullet's)" "friction 0.8 on every body, 
   "armature 1 on every joint (the MuJoCo file's)"
   "PyBullet's masses, centres of mass, inertias and joint ranges"
   "all of PyBullet's, with its masses, centres and ranges"
-  "all of PyBullet's, its masses, centres and ranges, the front foot's range unenforced")
+  "all of PyBullet's, its masses, centres and ranges, the front foot's range unenforced"
+  "PyBullet's own file, read as PyBullet reads it"
+  "Bullet's link damping, 0.04 (PyBullet's)"
+  "PyBullet's own file read as PyBullet reads it, with all of PyBullet's and its link damping")
 robots=("" "$out/damping-0.toml" "$out/friction-0.8.toml" "$out/inertia-pybullet.toml" "" "" ""
   "" "$out/inertia-pybullet-damping-0.toml" "$out/all-pybullet.toml" "$out/all-pybullet.toml"
   "$out/armature-1.toml" "$out/bodies-pybullet.toml" "$out/all-bodies-pybullet.toml"
-  "$out/all-bodies-pybullet-ffoot-free.toml")
+  "$out/all-bodies-pybullet-ffoot-free.toml" "$pybullet_file" "" "$pybullet_file")
 # Config overrides of each setting, space-separated.
 extras=("" "" "env.friction_combine=multiply" "" "physics.solver_iterations=5" "physics.ground_contact_frequency=30"
   "physics.ground_contact_frequency=120" "env.contact_flags=previous_step" ""
   "physics.solver_iterations=5 env.friction_combine=multiply"
   "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step" ""
   "" "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step"
-  "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step")
+  "physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step"
+  "env.mjcf_reading=pybullet" "env.link_damping=0.04"
+  "env.mjcf_reading=pybullet env.link_damping=0.04 physics.solver_iterations=5 env.friction_combine=multiply env.contact_flags=previous_step")
 # The last row is the HalfCheetah's alone.
 if [ "$env" != halfcheetah ]; then
   unset 'labels[14]' 'robots[14]' 'extras[14]'

@@ -225,6 +225,8 @@ const OPTIONAL_KEYS: &[&str] = &[
     "env.contact_flags",
     "env.friction_combine",
     "env.mjcf_soft_constraints",
+    "env.mjcf_reading",
+    "env.link_damping",
     "physics.solver_iterations",
     "physics.ground_contact_frequency",
 ];

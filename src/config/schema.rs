@@ -269,6 +269,58 @@ pub struct EnvConfig {
     /// Absent: [`MjcfSoftConstraints::Refuse`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mjcf_soft_constraints: Option<MjcfSoftConstraints>,
+    /// Whose reading of an MJCF robot file the locomotion tasks take. Absent:
+    /// [`MjcfReading::Mujoco`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mjcf_reading: Option<MjcfReading>,
+    /// Bullet's velocity damping of multibody links, per second, for the locomotion tasks:
+    /// each control step every body of the robot takes a force `-m v (k + k |v|)` at its centre
+    /// of mass and a torque `-I w (k + k |w|)`, as Bullet's articulated bodies do at their
+    /// default `k` = 0.04, which PyBullet's environments keep. At most 10. Absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_damping: Option<f32>,
+}
+
+impl EnvConfig {
+    /// How an MJCF robot file is read under this config.
+    pub fn mjcf_options(&self) -> MjcfOptions {
+        MjcfOptions {
+            reading: self.mjcf_reading.unwrap_or_default(),
+            soft_constraints: self.mjcf_soft_constraints.unwrap_or_default(),
+        }
+    }
+}
+
+/// How an MJCF robot file is read: whose reading, and what its soft-constraint parameters do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MjcfOptions {
+    /// Whose reading.
+    pub reading: MjcfReading,
+    /// What the soft-constraint parameters do under MuJoCo's reading (PyBullet's ignores them).
+    pub soft_constraints: MjcfSoftConstraints,
+}
+
+/// Whose reading of an MJCF file a robot is built from. The same file makes different robots
+/// in MuJoCo and in PyBullet, and policies trained in one simulator meet the other's robot:
+/// PyBullet's reading lets a file be run as the PyBullet environments ran it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MjcfReading {
+    /// MuJoCo's: masses and inertias from the geoms at their densities, `settotalmass`, joint
+    /// damping, armature and stiffness, the actuators' gears, and the file's gravity and
+    /// timestep.
+    #[default]
+    Mujoco,
+    /// PyBullet 3's `loadMJCF`, with the motors of `pybullet_envs`: every geom at 1000 kg/m³
+    /// (a `density` is not read), an `<inertial>`'s `mass` and `pos` read whatever
+    /// `inertiafromgeom` says (its inertia is not), `settotalmass` not applied; each link's
+    /// inertia the solid box of its shapes' bounding box, as Bullet's compound shapes
+    /// compute it; each link's centre of mass where Bullet's importer puts its inertial frame;
+    /// no joint damping, armature, stiffness or soft-constraint parameters; each joint driven
+    /// at the environment's own robot's gear (`pybullet_envs`' `power_coef`, not the file's
+    /// gear); the environment's gravity and timestep. The rules are in
+    /// `envs::locomotion::mjcf::pybullet`.
+    Pybullet,
 }
 
 /// What an MJCF file's soft-constraint parameters (a geom's `solref`, `solimp` and `solmix`, a
@@ -460,6 +512,8 @@ impl Default for Config {
                 contact_flags: None,
                 friction_combine: None,
                 mjcf_soft_constraints: None,
+                mjcf_reading: None,
+                link_damping: None,
                 name: "cartpole".into(),
             },
             policy: PolicyConfig {

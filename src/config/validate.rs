@@ -20,6 +20,11 @@ impl Config {
         if let Some(limit) = self.env.max_episode_steps {
             int_range("env.max_episode_steps", u64::from(limit), 1, 10_000_000)?;
         }
+        // Held over a control step (0.0165 s), the drag stays a small, stable share of a
+        // link's momentum only while k (1 + |v|) is well under 1 / 0.0165 per second.
+        if let Some(k) = self.env.link_damping {
+            float_range("env.link_damping", f64::from(k), 0.0, 10.0)?;
+        }
         if let Some(iterations) = self.physics.solver_iterations {
             int_range("physics.solver_iterations", iterations as u64, 1, 100)?;
         }

@@ -389,6 +389,27 @@ impl<'a> PhysicsView<'a> {
         }
     }
 
+    /// Adds Bullet's velocity damping of an articulated link to `body` for this control step:
+    /// a force `-m v (k + k |v|)` at its centre of mass and a torque `-I w (k + k |w|)`, for its
+    /// mass `m`, world inertia `I` and its velocities `v` (m/s) and `w` (rad/s) now, `k` per
+    /// second. Bullet recomputes it every substep from the substep's velocities; here it is
+    /// held over the control step, a relative difference of about `k * control period` in a
+    /// force that is itself a few percent of the motion's.
+    pub fn add_link_damping(&mut self, body: Entity, k: f32) {
+        let Some(b) = self.body_mut(body) else {
+            return;
+        };
+        let inertia = b
+            .mass_properties()
+            .local_mprops
+            .reconstruct_inertia_matrix();
+        let rotation = bevy::math::Mat3::from_quat(*b.rotation());
+        let world_inertia = rotation * inertia * rotation.transpose();
+        let (force, torque) = link_damping(b.mass(), world_inertia, b.linvel(), b.angvel(), k);
+        b.add_force(force, false);
+        b.add_torque(torque, false);
+    }
+
     /// Adds `torque` (N·m, world frame) for this control step.
     pub fn add_torque(&mut self, body: Entity, torque: Vec3) {
         if let Some(b) = self.body_mut(body) {
@@ -561,10 +582,42 @@ pub fn overridden_mass_properties(
     }
 }
 
+/// Bullet's velocity damping of an articulated link of mass `mass` (kg) and world inertia
+/// `inertia` (kg·m², about its centre of mass) moving at `v` (m/s) and turning at `w`
+/// (rad/s), with coefficient `k` (per second): the force `-m v (k + k |v|)` (N) and the torque
+/// `-I w (k + k |w|)` (N·m), linear and quadratic in the speeds with one coefficient, as
+/// Bullet's `btMultiBody` applies its linear and angular damping to every link.
+pub fn link_damping(mass: f32, inertia: Mat3, v: Vec3, w: Vec3, k: f32) -> (Vec3, Vec3) {
+    (
+        -mass * v * (k + k * v.length()),
+        -(inertia * w) * (k + k * w.length()),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use bevy_rapier3d::prelude::Collider;
+
+    /// m = 2 kg at v = (3, 0, 4) m/s (|v| = 5) with k = 0.04: -2 (3, 0, 4) (0.04 + 0.2) =
+    /// (-1.44, 0, -1.92) N. I = diag(1, 2, 3) at w = (0, 2, 0) rad/s: -(0, 4, 0) (0.04 + 0.08)
+    /// = (0, -0.48, 0) N·m. At rest, nothing.
+    #[test]
+    fn bullets_link_damping_by_hand() {
+        let inertia = Mat3::from_diagonal(Vec3::new(1.0, 2.0, 3.0));
+        let v = Vec3::new(3.0, 0.0, 4.0);
+        let (force, torque) = link_damping(2.0, inertia, v, Vec3::new(0.0, 2.0, 0.0), 0.04);
+        assert!(
+            (force - Vec3::new(-1.44, 0.0, -1.92)).length() < 1e-6,
+            "{force}"
+        );
+        assert!(
+            (torque - Vec3::new(0.0, -0.48, 0.0)).length() < 1e-6,
+            "{torque}"
+        );
+        let (force, torque) = link_damping(2.0, inertia, Vec3::ZERO, Vec3::ZERO, 0.04);
+        assert_eq!((force, torque), (Vec3::ZERO, Vec3::ZERO));
+    }
 
     /// A capsule of radius 0.05 m and segment 0.4 m at 1000 kg/m^3 keeps its mass,
     /// 1000 (pi 0.05^2 0.4 + 4/3 pi 0.05^3) = 3.6652 kg, and its centre, and takes the moments

@@ -125,6 +125,8 @@ impl EnvFactory {
                 "mjcf_soft_constraints",
                 config.env.mjcf_soft_constraints.is_some(),
             ),
+            ("mjcf_reading", config.env.mjcf_reading.is_some()),
+            ("link_damping", config.env.link_damping.is_some()),
         ];
         for (key, is_set) in set {
             if is_set && !self.env_keys.contains(&key) {

@@ -1,5 +1,6 @@
 //! Robots from files through the whole environment: the shipped MJCF Hopper against the
-//! built-in one, and the reference files of `assets/robots/reference/`.
+//! built-in one, the reference files of `assets/robots/reference/` as MuJoCo and as PyBullet
+//! read them, and Bullet's link damping.
 
 use bevy::prelude::*;
 use coachnet::config::{Config, WorldLayout};
@@ -160,4 +161,78 @@ fn the_mjcf_hopper_runs_as_the_built_in_one() {
         .expect("a missing robot file is refused")
         .to_string();
     assert!(refused.contains("/no/such/robot.xml"), "{refused}");
+}
+
+/// The step at which each of `app`'s instances first ends its episode, under zero torque, in
+/// instance order (at most 300 steps).
+fn first_falls(app: &mut App) -> Vec<(usize, u32)> {
+    let mut first = Vec::new();
+    for _ in 0..300 {
+        app.update();
+        first.extend(
+            app.world_mut()
+                .resource_mut::<EpisodeLog>()
+                .finished
+                .drain(..)
+                .map(|e| (e.instance, e.length)),
+        );
+    }
+    first.sort_by_key(|e| e.0);
+    first.dedup_by_key(|e| e.0);
+    first
+}
+
+/// `env.link_damping` drags every body of the robot: under zero torque a Hopper with a strong
+/// drag (10 per second) falls later than without, on every instance. PyBullet's reading of its
+/// own Hopper file runs through the environment with the built-in spec. Either key is refused
+/// where it cannot act: link damping by CartPole, which has no links, and PyBullet's reading
+/// without an MJCF robot file to read.
+#[test]
+fn link_damping_slows_the_robot_and_pybullets_reading_runs() {
+    let physics = PhysicsSettings {
+        layout: WorldLayout::Separate,
+        threads: 1,
+        counters: false,
+    };
+    let configured = |overrides: &[&str]| {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let config = Config::resolve("hopper", &overrides).unwrap();
+        builtin("hopper").unwrap().configured(&config)
+    };
+    let damped = configured(&["env.link_damping=10.0"]).unwrap();
+    let mut apps = [
+        app_of(&damped, 3, 7, physics),
+        app_of(&builtin("hopper").unwrap(), 3, 7, physics),
+    ];
+    let [slow, plain] = apps.each_mut().map(first_falls);
+    assert_eq!((slow.len(), plain.len()), (3, 3), "{slow:?} {plain:?}");
+    for (s, p) in slow.iter().zip(&plain) {
+        assert!(s.1 > p.1, "damped {slow:?} against {plain:?}");
+    }
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/robots/reference/pybullet/hopper.xml"
+    );
+    let robot = format!("env.robot=\"{path}\"");
+    let pybullet = configured(&[robot.as_str(), "env.mjcf_reading=pybullet"]).unwrap();
+    let mut app = app_of(&pybullet, 2, 7, physics);
+    let spec = app.world().resource::<coachnet::env::EnvSpec>().clone();
+    let builtin_app = app_of(&builtin("hopper").unwrap(), 1, 7, physics);
+    assert_eq!(
+        &spec,
+        builtin_app.world().resource::<coachnet::env::EnvSpec>()
+    );
+    assert_eq!(first_falls(&mut app).len(), 2);
+    let refused = configured(&["env.mjcf_reading=pybullet"]).err().unwrap();
+    assert!(refused.to_string().contains("set env.robot"), "{refused}");
+    let cartpole = Config::resolve("cartpole", &["env.link_damping=0.04".to_string()]).unwrap();
+    let refused = builtin("cartpole")
+        .unwrap()
+        .configured(&cartpole)
+        .err()
+        .unwrap();
+    assert!(
+        refused.to_string().contains("env.link_damping"),
+        "{refused}"
+    );
 }

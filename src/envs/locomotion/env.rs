@@ -36,6 +36,9 @@ pub struct Locomotion {
     pub contact_flags: ContactFlags,
     /// How the bodies' friction and the ground's combine.
     pub friction_combine: FrictionCombine,
+    /// Bullet's velocity damping of the robot's links, per second (0: none; see
+    /// [`PhysicsView::add_link_damping`]).
+    pub link_damping: f32,
 }
 
 impl Locomotion {
@@ -51,7 +54,14 @@ impl Locomotion {
             scenario,
             contact_flags: ContactFlags::CurrentStep,
             friction_combine: FrictionCombine::Max,
+            link_damping: 0.0,
         }
+    }
+
+    /// The same environment with Bullet's velocity damping `k` (per second) on every link.
+    pub fn with_link_damping(mut self, k: f32) -> Self {
+        self.link_damping = k;
+        self
     }
 
     /// The same environment combining every friction coefficient by `rule`.
@@ -250,9 +260,15 @@ impl Environment for Locomotion {
     /// the axis turned by the parent's rotation (torques on a hinge, forces on a slide): `tau = power * gear * strength *
     /// clip(a, -1, 1)` (`strength` is the scenario's actuator scale, 1 without the dynamics
     /// family). A push due at this step adds `impulse / control_dt` on the torso, which rapier
-    /// keeps over every substep of the step: the impulse, spread over one control period.
+    /// keeps over every substep of the step: the impulse, spread over one control period. With
+    /// link damping, every body takes Bullet's drag for its velocities at the step's start.
     fn actuate(&self, robot: &Robot, action: &[f32], physics: &mut PhysicsView<'_>) {
         let strength = robot.draw.dynamics.strength;
+        if self.link_damping > 0.0 {
+            for &body in &robot.bodies {
+                physics.add_link_damping(body, self.link_damping);
+            }
+        }
         for push in robot.draw.pushes.iter().filter(|p| p.step == robot.step) {
             physics.add_force(robot.bodies[self.model.root], push.impulse / CONTROL_DT);
         }

@@ -1,7 +1,7 @@
 //! A robot file of the user's (`env.robot`): MJCF or the crate's TOML description, under the
 //! environment's own rules.
 
-use crate::config::MjcfSoftConstraints;
+use crate::config::MjcfOptions;
 use crate::envs::locomotion::mjcf::robot_from_mjcf;
 use crate::envs::locomotion::robot::{ContactRules, RobotDescription, RootJoint, Termination};
 use crate::error::{Error, Result};
@@ -13,7 +13,7 @@ pub fn builtin_ant() -> Result<RobotDescription> {
         include_str!("../../../assets/robots/ant.xml"),
         "assets/robots/ant.xml",
         &ant_rules(),
-        MjcfSoftConstraints::Refuse,
+        MjcfOptions::default(),
     )
 }
 
@@ -49,17 +49,25 @@ pub fn ant_rules() -> RobotDescription {
 /// A robot of the user's for a locomotion environment whose own robot is `rules`: an MJCF
 /// file (`.xml`, [`robot_from_mjcf`]) or a
 /// TOML description, with `rules`' power factor, termination and contact rules either way,
-/// and `rules`' name (the environment's, which checkpoints find it by). `soft` says what an
-/// MJCF file's soft-constraint parameters do.
+/// and `rules`' name (the environment's, which checkpoints find it by). `mjcf` says how an
+/// MJCF file is read; a TOML file is refused with anything but the default, which it would
+/// not read.
 pub fn load_robot(
     path: &std::path::Path,
     rules: &RobotDescription,
-    soft: MjcfSoftConstraints,
+    mjcf: MjcfOptions,
 ) -> Result<RobotDescription> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let file = path.display().to_string();
     let mut robot = if path.extension().is_some_and(|x| x == "xml") {
-        robot_from_mjcf(&text, &file, rules, soft)?
+        robot_from_mjcf(&text, &file, rules, mjcf)?
+    } else if mjcf != MjcfOptions::default() {
+        return Err(Error::Robot {
+            file,
+            reason: "env.mjcf_reading and env.mjcf_soft_constraints say how an MJCF file (.xml) \
+                     is read, and this is a TOML robot: leave them out"
+                .into(),
+        });
     } else {
         let mut robot = RobotDescription::parse(&text, &file)?;
         robot.power = rules.power;
@@ -91,15 +99,21 @@ mod tests {
             .replacen("power = 0.75", "power = 2.0", 1)
             .replacen("radius = 0.04", "radius = 0.03", 1);
         std::fs::write(&path, text).unwrap();
-        let mine = load_robot(&path, &hopper, MjcfSoftConstraints::Refuse).unwrap();
+        let mine = load_robot(&path, &hopper, MjcfOptions::default()).unwrap();
         assert_eq!((mine.name.as_str(), mine.power), ("hopper", hopper.power));
         assert_eq!(mine.bodies[2].capsules[0].radius, 0.03);
         let refused = load_robot(
             &dir.path().join("none.xml"),
             &hopper,
-            MjcfSoftConstraints::Refuse,
+            MjcfOptions::default(),
         )
         .unwrap_err();
         assert!(refused.to_string().contains("none.xml"), "{refused}");
+        let pybullet = MjcfOptions {
+            reading: crate::config::MjcfReading::Pybullet,
+            ..MjcfOptions::default()
+        };
+        let refused = load_robot(&path, &hopper, pybullet).unwrap_err();
+        assert!(refused.to_string().contains("TOML robot"), "{refused}");
     }
 }

@@ -4,10 +4,11 @@
 use bevy::math::Vec3;
 use std::collections::HashMap;
 
+use super::pybullet;
 use super::read::{
     ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Outcome, Reader, numbers, single,
 };
-use crate::config::MjcfSoftConstraints;
+use crate::config::{MjcfReading, MjcfSoftConstraints};
 use crate::envs::locomotion::robot::{
     ActuatorDescription, BodyDescription, JointDescription, JointKind, RootJoint,
 };
@@ -51,7 +52,12 @@ pub(super) struct Context<'r, 'a, 'input> {
     pub(super) compiler: Compiler,
     pub(super) classes: HashMap<String, ClassDefaults>,
     pub(super) soft: MjcfSoftConstraints,
+    pub(super) reading: MjcfReading,
 }
+
+/// A joint's attributes PyBullet's importer does not apply: read, and left out of the robot
+/// under [`MjcfReading::Pybullet`].
+const NOT_APPLIED_BY_PYBULLET: &[&str] = &["damping", "armature", "stiffness", "springref"];
 
 /// MuJoCo's soft-constraint parameters: how its solver softens a geom's contacts and a joint's
 /// limit and friction ([`MjcfSoftConstraints`]).
@@ -127,6 +133,11 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         let node = attrs.node;
         for (name, value, line) in attrs.all(self.reader.line(node)) {
             if DRAWING.contains(&name.as_str()) || known.contains(&name.as_str()) {
+                continue;
+            }
+            if self.reading == MjcfReading::Pybullet
+                && NOT_APPLIED_BY_PYBULLET.contains(&name.as_str())
+            {
                 continue;
             }
             if SOFT_CONSTRAINTS.contains(&name.as_str()) {
@@ -235,12 +246,18 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
         let mut joints = Vec::new();
         let mut geoms = Vec::new();
         let mut children = Vec::new();
+        let mut inertial = (None, None);
         for child in node.children().filter(Node::is_element) {
             match child.tag_name().name() {
                 "joint" | "freejoint" => joints.push(child),
                 "geom" => geoms.push(child),
                 "body" => children.push(child),
                 "camera" | "site" | "light" => {}
+                // PyBullet reads an <inertial>'s mass and position whatever inertiafromgeom
+                // says, and not its inertia.
+                "inertial" if self.reading == MjcfReading::Pybullet => {
+                    inertial = self.pybullet_inertial(child, &frame)?;
+                }
                 // MuJoCo's own rule: with inertiafromgeom="true" every mass and inertia comes
                 // from the geoms, and an <inertial> is not read.
                 "inertial" if self.compiler.inertia_from_geoms_always => {}
@@ -258,6 +275,16 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
                         .at(child, format!("`{other}` in a body is not supported")));
                 }
             }
+        }
+        if self.reading == MjcfReading::Pybullet && parent_body.is_some() && joints.is_empty() {
+            return Err(self.reader.at(
+                node,
+                format!(
+                    "body `{name}` has no joint: PyBullet makes it a link of its own, welded to \
+                     its parent, with its own bounding-box inertia, which env.mjcf_reading = \
+                     \"pybullet\" does not build; give it a joint or read the file as MuJoCo does"
+                ),
+            ));
         }
         if let (Some(parent_name), true) = (parent_body, joints.is_empty()) {
             // No joint: MuJoCo welds the body to its parent, so its geoms are the parent's and
@@ -300,7 +327,11 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             return Err(self.reader.at(node, format!("body `{name}` has no geom")));
         }
         let mut description = empty(&name);
-        self.add_geoms(&geoms, &frame, &mut description)?;
+        let bounded = self.add_geoms(&geoms, &frame, &mut description)?;
+        if self.reading == MjcfReading::Pybullet {
+            let (mass, pos) = inertial;
+            pybullet::set_mass_properties(&mut description, &bounded, mass, pos);
+        }
         if parent_body.is_none() && out.root_joint == RootJoint::Planar && self.compiler.global {
             // The environment's rules read the torso where the planar root's hinge acts. In
             // global coordinates a file's root hinge sits where its world frame puts it
@@ -308,13 +339,38 @@ impl<'r, 'a, 'input> Context<'r, 'a, 'input> {
             // torso), and PyBullet reads such a torso at its centre of mass. A planar root
             // has no damping, armature, stiffness or limit here, so where its hinge sits
             // changes the coordinates the rules read, not the motion: it is put there.
-            acts_at = Vec3::from_array(description.centroid());
+            acts_at = Vec3::from_array(
+                (description.center_of_mass).unwrap_or_else(|| description.centroid()),
+            );
         }
         out.bodies.push(description);
         for child in children {
             self.body(child, &frame, Some(&name), out)?;
         }
         Ok(acts_at)
+    }
+
+    /// What PyBullet reads of an `<inertial>` (in `frame`'s body): its `mass` (kg) and its
+    /// `pos` (world, m). Its `diaginertia` is read and not applied, as PyBullet does; any other
+    /// attribute is refused.
+    fn pybullet_inertial(&self, node: Node, frame: &Frame) -> Outcome<(Option<f32>, Option<Vec3>)> {
+        let attrs = self.attributes(node, &frame.class)?;
+        self.check(&attrs, &["mass", "pos", "diaginertia"], &[])?;
+        let mass = match attrs.get("mass") {
+            None => None,
+            Some(text) => Some(single(&text).map_err(|e| self.reader.at(node, e))?),
+        };
+        if mass.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
+            return Err(self.reader.at(node, "mass must be more than 0"));
+        }
+        let pos = match attrs.get("pos") {
+            None => None,
+            Some(_) => {
+                let pos = self.vector(&attrs, "pos", 3, &[])?;
+                Some(self.place(frame, Vec3::from_slice(&pos)))
+            }
+        };
+        Ok((mass, pos))
     }
 
     /// The root's joints must be MuJoCo's planar root (a slide along x, a slide along z and a

@@ -4,6 +4,7 @@
 use bevy::math::{Quat, Vec3};
 
 use super::body::{Attributes, Context, DEFAULT_DENSITY};
+use super::pybullet::BulletGeom;
 use super::read::{Frame, MAIN_CLASS, Node, Outcome, numbers, single};
 use crate::envs::locomotion::robot::{BodyDescription, Capsule, Cuboid, Cylinder, Sphere};
 
@@ -36,13 +37,14 @@ impl Context<'_, '_, '_> {
     }
 
     /// Adds `geoms` (in `frame`) to `body`: one density and one friction per body, those of
-    /// the geoms it has already where it has any.
+    /// the geoms it has already where it has any. Returns them as Bullet bounds them, in order.
     pub(super) fn add_geoms(
         &self,
         geoms: &[Node],
         frame: &Frame,
         body: &mut BodyDescription,
-    ) -> Outcome<()> {
+    ) -> Outcome<Vec<BulletGeom>> {
+        let mut bullet = Vec::with_capacity(geoms.len());
         let had_geoms = body.shape_count() > 0;
         let (mut density, mut friction, mut margin) = if had_geoms {
             (
@@ -54,7 +56,8 @@ impl Context<'_, '_, '_> {
             (None, None, None)
         };
         for &geom in geoms {
-            let (shape, [d, f, m]) = self.geom(geom, frame)?;
+            let (shape, [d, f, m], bounded) = self.geom(geom, frame)?;
+            bullet.push(bounded);
             match shape {
                 Geom::Capsule(c) => body.capsules.push(c),
                 Geom::Sphere(s) => body.spheres.push(s),
@@ -88,13 +91,14 @@ impl Context<'_, '_, '_> {
             body.friction = friction;
             body.contact_skin = margin;
         }
-        Ok(())
+        Ok(bullet)
     }
 
     /// A geom in world coordinates, with its density and sliding friction: a capsule or a
     /// cylinder by `fromto` or by `pos`, `size` (radius, half-length) and orientation; a
     /// sphere by `pos` and `size` (radius); a box by `pos`, `size` (half sizes) and orientation.
-    fn geom(&self, node: Node, frame: &Frame) -> Outcome<(Geom, [f32; 3])> {
+    /// Also the geom as Bullet bounds it.
+    fn geom(&self, node: Node, frame: &Frame) -> Outcome<(Geom, [f32; 3], BulletGeom)> {
         let attrs = self.attributes(node, &frame.class)?;
         self.check(
             &attrs,
@@ -163,6 +167,8 @@ impl Context<'_, '_, '_> {
             Ok(self.place(frame, Vec3::from_slice(&pos)))
         };
         let radius = size[0];
+        let by_fromto = attrs.get("fromto").is_some();
+        let rotation = self.rotation(&attrs)?;
         let (from, to) = if kind == "sphere" || kind == "box" {
             (Vec3::ZERO, Vec3::ZERO)
         } else if let Some(text) = attrs.get("fromto") {
@@ -184,7 +190,6 @@ impl Context<'_, '_, '_> {
                 ));
             };
             let pos = center()?;
-            let rotation = self.rotation(&attrs)?;
             let axis = rotation * Vec3::Z * half;
             (pos - axis, pos + axis)
         };
@@ -199,26 +204,47 @@ impl Context<'_, '_, '_> {
                 .first()
                 .ok_or_else(|| self.reader.at(node, "friction is empty"))?,
         };
-        let geom = match kind.as_str() {
-            "capsule" => Geom::Capsule(Capsule {
-                from: from.to_array(),
-                to: to.to_array(),
-                radius,
-            }),
-            "cylinder" => Geom::Cylinder(Cylinder {
-                from: from.to_array(),
-                to: to.to_array(),
-                radius,
-            }),
-            "sphere" => Geom::Sphere(Sphere {
-                center: center()?.to_array(),
-                radius,
-            }),
-            _ => Geom::Box(Cuboid {
-                center: center()?.to_array(),
-                half_size: [size[0], size[1], size[2]],
-                rotation: self.rotation(&attrs)?.to_array(),
-            }),
+        let segment = |capsule| {
+            BulletGeom::segment(capsule, from, to, radius, by_fromto, rotation, frame.origin)
+        };
+        let (geom, bounded) = match kind.as_str() {
+            "capsule" => (
+                Geom::Capsule(Capsule {
+                    from: from.to_array(),
+                    to: to.to_array(),
+                    radius,
+                }),
+                segment(true),
+            ),
+            "cylinder" => (
+                Geom::Cylinder(Cylinder {
+                    from: from.to_array(),
+                    to: to.to_array(),
+                    radius,
+                }),
+                segment(false),
+            ),
+            "sphere" => {
+                let centre = center()?;
+                (
+                    Geom::Sphere(Sphere {
+                        center: centre.to_array(),
+                        radius,
+                    }),
+                    BulletGeom::sphere(centre, radius, frame.origin),
+                )
+            }
+            _ => {
+                let (centre, half) = (center()?, Vec3::new(size[0], size[1], size[2]));
+                (
+                    Geom::Box(Cuboid {
+                        center: centre.to_array(),
+                        half_size: half.to_array(),
+                        rotation: rotation.to_array(),
+                    }),
+                    BulletGeom::cuboid(centre, half, rotation, frame.origin),
+                )
+            }
         };
         let margin = match attrs.get("margin") {
             None => 0.0,
@@ -229,7 +255,7 @@ impl Context<'_, '_, '_> {
                 .reader
                 .at(node, format!("margin {margin} must be 0 or more")));
         }
-        Ok((geom, [density, friction, margin]))
+        Ok((geom, [density, friction, margin], bounded))
     }
 
     /// A geom's orientation from `quat` (w, x, y, z) or `axisangle` (x, y, z, angle).

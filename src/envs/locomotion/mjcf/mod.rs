@@ -41,7 +41,7 @@
 use bevy::math::Vec3;
 use std::collections::HashMap;
 
-use crate::config::MjcfSoftConstraints;
+use crate::config::{MjcfOptions, MjcfReading, MjcfSoftConstraints};
 use crate::envs::locomotion::robot::{ContactRules, RobotDescription};
 use crate::error::{Error, Result};
 use body::{Built, Context, DEFAULT_DENSITY};
@@ -49,6 +49,7 @@ use read::{ClassDefaults, Compiler, Frame, MAIN_CLASS, Node, Options, Outcome, R
 
 mod body;
 mod geom;
+mod pybullet;
 mod read;
 #[cfg(test)]
 mod reference_tests;
@@ -63,7 +64,7 @@ pub fn robot_from_mjcf(
     text: &str,
     file: &str,
     rules: &RobotDescription,
-    soft: MjcfSoftConstraints,
+    reading: MjcfOptions,
 ) -> Result<RobotDescription> {
     let fail = |reason: String| Error::Robot {
         file: file.to_string(),
@@ -71,7 +72,7 @@ pub fn robot_from_mjcf(
     };
     let doc = roxmltree::Document::parse(text).map_err(|e| fail(format!("not XML: {e}")))?;
     let reader = Reader { doc: &doc };
-    let robot = robot(&reader, rules, soft).map_err(fail)?;
+    let robot = robot(&reader, rules, reading).map_err(fail)?;
     robot.validate().map_err(fail)?;
     Ok(robot)
 }
@@ -80,7 +81,7 @@ pub fn robot_from_mjcf(
 fn robot(
     reader: &Reader,
     rules: &RobotDescription,
-    soft: MjcfSoftConstraints,
+    reading: MjcfOptions,
 ) -> Outcome<RobotDescription> {
     let root = reader.doc.root_element();
     if root.tag_name().name() != "mujoco" {
@@ -116,7 +117,12 @@ fn robot(
         reader,
         compiler,
         classes,
-        soft,
+        // PyBullet's importer reads them and applies none.
+        soft: match reading.reading {
+            MjcfReading::Mujoco => reading.soft_constraints,
+            MjcfReading::Pybullet => MjcfSoftConstraints::Ignore,
+        },
+        reading: reading.reading,
     };
     let mut out = Built::default();
     let mut root_body = None;
@@ -167,10 +173,46 @@ fn robot(
         timestep: options.timestep,
         root_height: out.root_height,
     };
-    if let Some(total) = total_mass {
-        set_total_mass(&mut robot, total);
+    match reading.reading {
+        MjcfReading::Mujoco => {
+            if let Some(total) = total_mass {
+                set_total_mass(&mut robot, total);
+            }
+        }
+        MjcfReading::Pybullet => as_pybullet_envs_drive_it(&mut robot, rules)?,
     }
     Ok(robot.with_contact_rules(&rules.contacts))
+}
+
+/// What `pybullet_envs` makes of the joints and motors PyBullet loaded: no joint damping,
+/// armature or stiffness (its importer applies none), each actuated joint driven at the gear of
+/// the environment's own robot `rules` for that joint (its `power_coef`, whatever the file's
+/// gear), and the scene's gravity and timestep, not the file's. `settotalmass` is not applied.
+fn as_pybullet_envs_drive_it(
+    robot: &mut RobotDescription,
+    rules: &RobotDescription,
+) -> Outcome<()> {
+    robot.density = pybullet::BULLET_DENSITY;
+    for joint in &mut robot.joints {
+        joint.damping = 0.0;
+        joint.armature = 0.0;
+        joint.stiffness = 0.0;
+        joint.spring_reference = 0.0;
+    }
+    for actuator in &mut robot.actuators {
+        let own = rules.actuators.iter().find(|a| a.joint == actuator.joint);
+        actuator.gear = own.map(|a| a.gear).ok_or_else(|| {
+            format!(
+                "joint `{}` has a motor, and the environment's own robot drives no joint of \
+                 that name, so PyBullet's environments give it no power: read the file as \
+                 MuJoCo does, or name the joint as the environment's robot does",
+                actuator.joint
+            )
+        })?;
+    }
+    robot.gravity = None;
+    robot.timestep = None;
+    Ok(())
 }
 
 /// Scales every body's density by one factor so that the robot weighs `total` kg (MuJoCo's

@@ -258,12 +258,12 @@ fn the_reference_files_differ_from_the_built_in_robots_as_listed() {
     ];
     for (name, file, text, soft, expected) in files {
         let builtin = builtin_robot(name).unwrap();
-        let refused = robot_from_mjcf(text, file, &builtin, MjcfSoftConstraints::Refuse);
+        let refused = robot_from_mjcf(text, file, &builtin, MjcfOptions::default());
         assert_eq!(refused.is_err(), soft, "{file}");
         if let Err(e) = refused {
             assert!(e.to_string().contains("env.mjcf_soft_constraints"), "{e}");
         }
-        let robot = robot_from_mjcf(text, file, &builtin, MjcfSoftConstraints::Ignore)
+        let robot = robot_from_mjcf(text, file, &builtin, super::tests::IGNORE_SOFT)
             .unwrap_or_else(|e| panic!("{file}: {e}"));
         // The built-in robots give capsule ends to four decimals.
         let mut found = differences(&robot, &builtin, 6e-5);
@@ -296,7 +296,7 @@ fn the_mjcf_robots_are_the_toml_robots() {
     ] {
         let toml = builtin_robot(name).unwrap();
         let file = format!("{name}.xml");
-        let xml = robot_from_mjcf(xml, &file, &toml, MjcfSoftConstraints::Refuse).unwrap();
+        let xml = robot_from_mjcf(xml, &file, &toml, MjcfOptions::default()).unwrap();
         assert_eq!(
             differences(&xml, &toml, 1e-5),
             Vec::<String>::new(),
@@ -306,5 +306,86 @@ fn the_mjcf_robots_are_the_toml_robots() {
         assert_eq!(xml.joints.len(), toml.joints.len(), "{name}");
         assert_eq!(xml.actuators, toml.actuators, "{name}");
         assert_eq!(xml.observation_dim(), toml.observation_dim(), "{name}");
+    }
+}
+
+/// PyBullet's reading of pybullet_data's three files builds each link as PyBullet 3.2.7's
+/// `loadMJCF` does: its mass, principal moments and centre of mass within 1e-4 (relative for
+/// masses and moments, metres for the centre) of `getDynamicsInfo`'s and `getLinkState`'s
+/// (`assets/robots/reference/pybullet/dynamics.json`, from `benches/parity/pybullet_bodies.py`),
+/// with no joint damping, armature or stiffness, the built-in robot's gears and the
+/// environment's gravity and timestep.
+#[test]
+fn pybullets_reading_of_the_reference_files_is_pybullets() {
+    #[derive(serde::Deserialize)]
+    struct Link {
+        mass: f32,
+        inertia: [f32; 3],
+        center_of_mass: [f32; 3],
+    }
+    #[derive(serde::Deserialize)]
+    struct Measured {
+        files: std::collections::HashMap<String, std::collections::HashMap<String, Link>>,
+    }
+    let measured: Measured = serde_json::from_str(include_str!(
+        "../../../../assets/robots/reference/pybullet/dynamics.json"
+    ))
+    .unwrap();
+    let pybullet = MjcfOptions {
+        reading: MjcfReading::Pybullet,
+        ..MjcfOptions::default()
+    };
+    for (name, file, text) in [
+        (
+            "hopper",
+            "hopper.xml",
+            include_str!("../../../../assets/robots/reference/pybullet/hopper.xml"),
+        ),
+        (
+            "walker2d",
+            "walker2d.xml",
+            include_str!("../../../../assets/robots/reference/pybullet/walker2d.xml"),
+        ),
+        (
+            "halfcheetah",
+            "half_cheetah.xml",
+            include_str!("../../../../assets/robots/reference/pybullet/half_cheetah.xml"),
+        ),
+    ] {
+        let builtin = builtin_robot(name).unwrap();
+        let robot = robot_from_mjcf(text, file, &builtin, pybullet).unwrap();
+        let links = &measured.files[file];
+        assert_eq!(robot.bodies.len(), links.len(), "{file}");
+        let relative = |a: f32, b: f32| (a - b).abs() <= 1e-4 * b.abs().max(1e-3);
+        for body in &robot.bodies {
+            let link = &links[&body.name];
+            let (mass, inertia) = (body.mass.unwrap(), body.inertia.unwrap());
+            let centre = body.center_of_mass.unwrap();
+            assert!(relative(mass, link.mass), "{file} {}: {mass}", body.name);
+            for k in 0..3 {
+                assert!(
+                    relative(inertia[k], link.inertia[k]),
+                    "{file} {}: {inertia:?} against {:?}",
+                    body.name,
+                    link.inertia
+                );
+                assert!(
+                    (centre[k] - link.center_of_mass[k]).abs() < 1e-4,
+                    "{file} {}: {centre:?} against {:?}",
+                    body.name,
+                    link.center_of_mass
+                );
+            }
+        }
+        for joint in &robot.joints {
+            assert_eq!(
+                (joint.damping, joint.armature, joint.stiffness),
+                (0.0, 0.0, 0.0),
+                "{file} {}",
+                joint.name
+            );
+        }
+        assert_eq!(robot.actuators, builtin.actuators, "{file}");
+        assert_eq!((robot.gravity, robot.timestep), (None, None), "{file}");
     }
 }

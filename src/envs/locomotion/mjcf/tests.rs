@@ -8,9 +8,15 @@ fn load(text: &str) -> Result<RobotDescription> {
         text,
         "test.xml",
         &builtin_robot("hopper").unwrap(),
-        MjcfSoftConstraints::Refuse,
+        MjcfOptions::default(),
     )
 }
+
+/// MuJoCo's reading with the soft-constraint parameters ignored.
+pub(super) const IGNORE_SOFT: MjcfOptions = MjcfOptions {
+    reading: MjcfReading::Mujoco,
+    soft_constraints: MjcfSoftConstraints::Ignore,
+};
 
 fn refused(text: &str, needles: &[&str]) {
     let err = load(text).unwrap_err().to_string();
@@ -41,6 +47,69 @@ const TWO_LINKS: &str = r#"<mujoco model="two">
   </worldbody>
   <actuator><motor joint="knee" gear="60"/></actuator>
 </mujoco>"#;
+
+/// PyBullet's reading of the two-link chain: the file's density (500) and joint damping are not
+/// read, the torso (a capsule by `fromto`, radius 0.05, 0.4 long, so 1000 (pi r^2 0.4 + 4/3 pi
+/// r^3) = 3.665191 kg) takes the box bounding it with Bullet's 0.04 m margin, 0.58 by 0.18 by
+/// 0.18 m: m (0.18^2 + 0.18^2) / 12 = 0.019792 about x and m (0.58^2 + 0.18^2) / 12 = 0.112644
+/// about y and z. The foot's `<inertial>` gives its mass (2 kg) and centre; its `diaginertia`
+/// is not read, and its capsule by `pos` and `size` (radius 0.04, half-length 0.25) is bounded
+/// by its box without a margin, 0.08 by 0.08 by 0.58 m: 2 (0.08^2 + 0.58^2) / 12 = 0.057133.
+/// The knee is driven at the environment's own gear for it (the Hopper drives no `knee`, so
+/// the file is refused until the joint is named as the Hopper names one).
+#[test]
+fn pybullets_reading_of_the_two_link_chain_by_hand() {
+    let pybullet = MjcfOptions {
+        reading: MjcfReading::Pybullet,
+        ..MjcfOptions::default()
+    };
+    let hopper = builtin_robot("hopper").unwrap();
+    let with_inertial = TWO_LINKS.replace(
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>
+    <inertial pos="0 0 -0.1" mass="2" diaginertia="1 1 1"/>"#,
+    );
+    let err = robot_from_mjcf(&with_inertial, "test.xml", &hopper, pybullet).unwrap_err();
+    assert!(err.to_string().contains("joint `knee`"), "{err}");
+    let named = with_inertial.replace(r#""knee""#, r#""foot_joint""#);
+    let robot = robot_from_mjcf(&named, "test.xml", &hopper, pybullet).unwrap();
+    let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 2e-6);
+    let torso = &robot.bodies[0];
+    assert!((torso.mass.unwrap() - 3.665191).abs() < 1e-5, "{torso:?}");
+    assert!(
+        close(torso.inertia.unwrap(), [0.019792, 0.112644, 0.112644]),
+        "{torso:?}"
+    );
+    assert!(
+        close(torso.center_of_mass.unwrap(), [0.0, 0.0, 1.0]),
+        "{torso:?}"
+    );
+    let foot = &robot.bodies[1];
+    assert_eq!(foot.mass, Some(2.0));
+    assert!(
+        close(foot.center_of_mass.unwrap(), [0.2, 0.0, 0.9]),
+        "{foot:?}"
+    );
+    assert!(
+        close(foot.inertia.unwrap(), [0.057133, 0.057133, 0.002133]),
+        "{foot:?}"
+    );
+    assert_eq!(
+        (robot.joints[0].damping, robot.actuators[0].gear),
+        (0.0, 100.0)
+    );
+    // The root's hinge acts where PyBullet reads the torso, at its centre of mass, only in
+    // global coordinates; here it stays at the file's hinge.
+    assert_eq!(robot.root_origin, [0.0, 0.0, 1.1]);
+    // A body without a joint is a link of its own in PyBullet, which this reading refuses.
+    let welded = named.replace(
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>"#,
+        r#"<geom pos="0 0 -0.25" size="0.04 0.25"/>
+    <body name="toe" pos="0 0 -0.5"><geom type="sphere" size="0.03"/></body>"#,
+    );
+    let err = robot_from_mjcf(&welded, "test.xml", &hopper, pybullet).unwrap_err();
+    assert!(err.to_string().contains("body `toe` has no joint"), "{err}");
+}
 
 #[test]
 fn a_two_link_chain_by_hand() {
@@ -443,7 +512,7 @@ fn soft_constraints_load_only_when_asked() {
         ],
     );
     let rules = builtin_robot("hopper").unwrap();
-    let ignored = robot_from_mjcf(&soft, "test.xml", &rules, MjcfSoftConstraints::Ignore).unwrap();
+    let ignored = robot_from_mjcf(&soft, "test.xml", &rules, IGNORE_SOFT).unwrap();
     assert_eq!(ignored, load(TWO_LINKS).unwrap());
 }
 
