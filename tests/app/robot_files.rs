@@ -13,6 +13,13 @@ use rand::{RngExt, SeedableRng};
 use crate::locomotion::app_of;
 use crate::support::instances;
 
+/// Separate worlds on one thread.
+const ONE_THREAD: PhysicsSettings = PhysicsSettings {
+    layout: WorldLayout::Separate,
+    threads: 1,
+    counters: false,
+};
+
 /// Each instance's current observation, in instance order.
 fn observations(app: &mut App) -> Vec<Vec<f32>> {
     instances(app)
@@ -27,11 +34,7 @@ fn observations(app: &mut App) -> Vec<Vec<f32>> {
 /// differs there alone), and 100 steps of random actions keep every observation finite.
 #[test]
 fn the_reference_files_run_as_robots() {
-    let physics = PhysicsSettings {
-        layout: WorldLayout::Separate,
-        threads: 1,
-        counters: false,
-    };
+    let physics = ONE_THREAD;
     for (name, file) in [
         ("hopper", "pybullet/hopper.xml"),
         ("walker2d", "pybullet/walker2d.xml"),
@@ -109,11 +112,7 @@ fn the_reference_files_run_as_robots() {
 fn the_mjcf_hopper_runs_as_the_built_in_one() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/robots/hopper.xml");
     let config = Config::resolve("hopper", &[format!("env.robot=\"{path}\"")]).unwrap();
-    let physics = PhysicsSettings {
-        layout: WorldLayout::Separate,
-        threads: 1,
-        counters: false,
-    };
+    let physics = ONE_THREAD;
     let from_xml = builtin("hopper").unwrap().configured(&config).unwrap();
     let mut apps = [
         app_of(&from_xml, 3, 7, physics),
@@ -131,22 +130,7 @@ fn the_mjcf_hopper_runs_as_the_built_in_one() {
         );
     }
     // Zero torque (the actions start at 0): both fall, within a few steps of each other.
-    let lengths = apps.each_mut().map(|app| {
-        let mut first = Vec::new();
-        for _ in 0..300 {
-            app.update();
-            first.extend(
-                app.world_mut()
-                    .resource_mut::<EpisodeLog>()
-                    .finished
-                    .drain(..)
-                    .map(|e| (e.instance, e.length, e.end)),
-            );
-        }
-        first.sort_by_key(|e| e.0);
-        first.dedup_by_key(|e| e.0);
-        first
-    });
+    let lengths = apps.each_mut().map(first_episodes);
     assert_eq!(lengths[0].len(), 3, "{lengths:?}");
     for (x, t) in lengths[0].iter().zip(&lengths[1]) {
         assert_eq!((x.2, t.2), (EpisodeEnd::Terminated, EpisodeEnd::Terminated));
@@ -163,9 +147,9 @@ fn the_mjcf_hopper_runs_as_the_built_in_one() {
     assert!(refused.contains("/no/such/robot.xml"), "{refused}");
 }
 
-/// The step at which each of `app`'s instances first ends its episode, under zero torque, in
-/// instance order (at most 300 steps).
-fn first_falls(app: &mut App) -> Vec<(usize, u32)> {
+/// How each of `app`'s instances ends its first episode within 300 steps of its current
+/// actions (zero torque, unless set): instance, length and end, in instance order.
+fn first_episodes(app: &mut App) -> Vec<(usize, u32, EpisodeEnd)> {
     let mut first = Vec::new();
     for _ in 0..300 {
         app.update();
@@ -174,7 +158,7 @@ fn first_falls(app: &mut App) -> Vec<(usize, u32)> {
                 .resource_mut::<EpisodeLog>()
                 .finished
                 .drain(..)
-                .map(|e| (e.instance, e.length)),
+                .map(|e| (e.instance, e.length, e.end)),
         );
     }
     first.sort_by_key(|e| e.0);
@@ -189,11 +173,7 @@ fn first_falls(app: &mut App) -> Vec<(usize, u32)> {
 /// without an MJCF robot file to read.
 #[test]
 fn link_damping_slows_the_robot_and_pybullets_reading_runs() {
-    let physics = PhysicsSettings {
-        layout: WorldLayout::Separate,
-        threads: 1,
-        counters: false,
-    };
+    let physics = ONE_THREAD;
     let configured = |overrides: &[&str]| {
         let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
         let config = Config::resolve("hopper", &overrides).unwrap();
@@ -204,7 +184,7 @@ fn link_damping_slows_the_robot_and_pybullets_reading_runs() {
         app_of(&damped, 3, 7, physics),
         app_of(&builtin("hopper").unwrap(), 3, 7, physics),
     ];
-    let [slow, plain] = apps.each_mut().map(first_falls);
+    let [slow, plain] = apps.each_mut().map(first_episodes);
     assert_eq!((slow.len(), plain.len()), (3, 3), "{slow:?} {plain:?}");
     for (s, p) in slow.iter().zip(&plain) {
         assert!(s.1 > p.1, "damped {slow:?} against {plain:?}");
@@ -222,7 +202,7 @@ fn link_damping_slows_the_robot_and_pybullets_reading_runs() {
         &spec,
         builtin_app.world().resource::<coachnet::env::EnvSpec>()
     );
-    assert_eq!(first_falls(&mut app).len(), 2);
+    assert_eq!(first_episodes(&mut app).len(), 2);
     let refused = configured(&["env.mjcf_reading=pybullet"]).err().unwrap();
     assert!(refused.to_string().contains("set env.robot"), "{refused}");
     let cartpole = Config::resolve("cartpole", &["env.link_damping=0.04".to_string()]).unwrap();
