@@ -211,12 +211,31 @@ impl Default for DynamicsScales {
 
 /// Draws a scenario's dynamics scales.
 pub fn draw_dynamics(config: &DynamicsConfig, scenario: &Scenario) -> DynamicsScales {
+    draw_dynamics_plan(config, scenario).0
+}
+
+/// Draws a scenario's dynamics scales and its stratum. With `hard_friction` set, the stratum is
+/// the stream's first draw (hard with probability `hard_share`) and picks the range the
+/// friction scale comes from; without it the stream is drawn as it always was and the stratum
+/// is `None`.
+pub fn draw_dynamics_plan(
+    config: &DynamicsConfig,
+    scenario: &Scenario,
+) -> (DynamicsScales, Option<bool>) {
     let mut rng = scenario.family(DYNAMICS_STREAM);
-    DynamicsScales {
+    let hard = config
+        .hard_friction
+        .map(|_| rng.random_bool(config.hard_share));
+    let friction = match (hard, config.hard_friction) {
+        (Some(true), Some(hard_friction)) => hard_friction,
+        _ => config.friction_scale,
+    };
+    let scales = DynamicsScales {
         mass: uniform(&mut rng, config.mass_scale),
-        friction: uniform(&mut rng, config.friction_scale),
+        friction: uniform(&mut rng, friction),
         strength: uniform(&mut rng, config.strength_scale),
-    }
+    };
+    (scales, hard)
 }
 
 /// Everything a scenario draws beyond the joint offsets.
@@ -234,14 +253,19 @@ pub struct ScenarioDraw {
 
 /// The stratum of a scenario: hard or easy by its terrain's draw where the terrain family is
 /// on, else by its pushes' draw where the push family declares strata ([`draw_push_plan`]),
-/// else by its initial torso velocity where the init family is on ([`init_stratum`]); `None`
-/// while none is.
+/// else by its friction's draw where the dynamics family declares strata
+/// ([`draw_dynamics_plan`]), else by its initial torso velocity where the init family is on
+/// ([`init_stratum`]); `None` while none is.
 pub fn scenario_stratum(config: &ScenarioConfig, scenario: &Scenario) -> Option<Stratum> {
     let stratum = |hard: bool| if hard { Stratum::Hard } else { Stratum::Easy };
     if config.terrain.enabled {
         Some(stratum(draw_terrain(&config.terrain, scenario).hard))
     } else if config.push.has_strata() {
         draw_push_plan(&config.push, scenario).hard.map(stratum)
+    } else if config.dynamics.has_strata() {
+        draw_dynamics_plan(&config.dynamics, scenario)
+            .1
+            .map(stratum)
     } else if config.init.enabled {
         init_stratum(&config.init, draw_torso_velocity(&config.init, scenario))
     } else {
@@ -613,6 +637,7 @@ mod tests {
             friction_scale: [0.2, 0.4],
             strength_scale: [1.0, 1.0],
             observe: true,
+            ..DynamicsConfig::default()
         };
         let mut max_forward = 0.0f32;
         for seed in 0..1000 {
@@ -627,6 +652,68 @@ mod tests {
             assert_eq!(d, draw_dynamics(&dynamics, &scenario));
         }
         assert!(max_forward > 0.45, "the draws fill their range");
+    }
+
+    /// With `hard_friction`, the hard stratum holds its share, a hard scenario's friction scale
+    /// takes the hard range and an easy one's the other, the mass and strength scales keep their
+    /// ranges, and the stratum is the dynamics draw's own. Unset, the family draws as it always
+    /// did: the first draw is the mass scale, by hand from the stream.
+    #[test]
+    fn dynamics_strata_hold_their_share_and_pick_the_friction() {
+        let mut config = ScenarioConfig {
+            dynamics: DynamicsConfig {
+                enabled: true,
+                mass_scale: [0.9, 1.1],
+                friction_scale: [0.8, 1.2],
+                strength_scale: [0.95, 1.05],
+                observe: true,
+                hard_friction: Some([0.1, 0.2]),
+                hard_share: 0.1,
+            },
+            ..ScenarioConfig::default()
+        };
+        let n = 4000;
+        let mut hard = 0;
+        for seed in 0..n {
+            let scenario = Scenario::new(seed);
+            let (scales, is_hard) = draw_dynamics_plan(&config.dynamics, &scenario);
+            let is_hard = is_hard.expect("a family with hard_friction declares strata");
+            let want = if is_hard { [0.1, 0.2] } else { [0.8, 1.2] };
+            assert!((want[0]..=want[1]).contains(&scales.friction), "{scales:?}");
+            assert!((0.9..=1.1).contains(&scales.mass), "{scales:?}");
+            assert!((0.95..=1.05).contains(&scales.strength), "{scales:?}");
+            assert_eq!(draw_scenario(&config, &scenario).dynamics, scales);
+            assert_eq!(
+                scenario_stratum(&config, &scenario),
+                Some(if is_hard {
+                    Stratum::Hard
+                } else {
+                    Stratum::Easy
+                })
+            );
+            hard += is_hard as u64;
+        }
+        // 4000 draws at 0.1: mean 400, sd 19.0; five sd either side.
+        assert!((305..=495).contains(&hard), "{hard} hard of {n}");
+        // Push strata come first where both families declare them.
+        config.push.enabled = true;
+        config.push.hard_impulse = Some([10.0, 14.0]);
+        for seed in 0..50 {
+            let scenario = Scenario::new(seed);
+            let push_hard = draw_push_plan(&config.push, &scenario).hard.unwrap();
+            assert_eq!(
+                scenario_stratum(&config, &scenario) == Some(Stratum::Hard),
+                push_hard
+            );
+        }
+        config.push.enabled = false;
+        config.dynamics.hard_friction = None;
+        let scenario = Scenario::new(3);
+        assert_eq!(scenario_stratum(&config, &scenario), None);
+        let mut rng = scenario.family(DYNAMICS_STREAM);
+        let mass = uniform(&mut rng, [0.9, 1.1]);
+        assert_eq!(draw_dynamics(&config.dynamics, &scenario).mass, mass);
+        assert_eq!(draw_dynamics_plan(&config.dynamics, &scenario).1, None);
     }
 
     #[test]

@@ -87,13 +87,14 @@ impl ScenarioConfig {
             ));
         }
         let i = &self.init;
+        let d = &self.dynamics;
         if i.enabled {
             let [vx, vz, w] = i.torso_velocity;
             parts.push(format!(
                 "a wider initial state (joints ±{} rad, torso ±{vx} m/s forward, ±{vz} m/s up, \
                  ±{w} rad/s pitch{})",
                 i.joint_spread,
-                if t.enabled || p.has_strata() {
+                if t.enabled || p.has_strata() || d.has_strata() {
                     String::new()
                 } else {
                     format!(
@@ -105,12 +106,19 @@ impl ScenarioConfig {
                 }
             ));
         }
-        let d = &self.dynamics;
         if d.enabled {
+            let friction = match d.hard_friction {
+                Some(hard) => format!(
+                    "hard with probability {}: ×{}, else ×{}",
+                    d.hard_share,
+                    span(hard),
+                    span(d.friction_scale)
+                ),
+                None => format!("×{}", span(d.friction_scale)),
+            };
             parts.push(format!(
-                "dynamics (mass ×{}, friction ×{}, strength ×{}{})",
+                "dynamics (mass ×{}, friction {friction}, strength ×{}{})",
                 span(d.mass_scale),
-                span(d.friction_scale),
                 span(d.strength_scale),
                 if d.observe { ", observed" } else { "" }
             ));
@@ -206,6 +214,10 @@ impl ScenarioConfig {
             0.0,
             20.0,
         )?;
+        if let Some(hard) = d.hard_friction {
+            range_within("scenario.dynamics.hard_friction", hard, 0.0, 20.0)?;
+        }
+        float_range("scenario.dynamics.hard_share", d.hard_share, 0.0, 1.0)?;
         Ok(())
     }
 }
@@ -407,6 +419,12 @@ impl Default for InitConfig {
 /// (ground, terrain and bodies alike, so that the contact friction scales by it), and one of
 /// every actuator's torque, each uniform in its range. With `observe`, the observation gains the
 /// three scales (mass, friction, strength) after everything else.
+///
+/// With `hard_friction` set the family declares strata, as terrain and pushes do: a scenario is
+/// hard with probability `hard_share`, and its friction scale is then drawn from
+/// `hard_friction` instead of `friction_scale`. Rare slippery ground among common grippy ground
+/// makes a hard case that needs its own gait, and that a prefix sees with `observe` on (and in
+/// the first steps' slip without it).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct DynamicsConfig {
@@ -420,6 +438,19 @@ pub struct DynamicsConfig {
     pub strength_scale: [f32; 2],
     /// Whether the observation shows the three scales.
     pub observe: bool,
+    /// Scale of every friction coefficient in a hard scenario; unset, the family has no strata
+    /// and every scale comes from `friction_scale`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hard_friction: Option<[f32; 2]>,
+    /// Probability that a scenario is hard, 0..1 (read only with `hard_friction`).
+    pub hard_share: f64,
+}
+
+impl DynamicsConfig {
+    /// Whether the family is on and declares strata (`hard_friction` set).
+    pub fn has_strata(&self) -> bool {
+        self.enabled && self.hard_friction.is_some()
+    }
 }
 
 impl Default for DynamicsConfig {
@@ -430,6 +461,8 @@ impl Default for DynamicsConfig {
             friction_scale: [0.6, 1.2],
             strength_scale: [0.8, 1.2],
             observe: false,
+            hard_friction: None,
+            hard_share: 0.1,
         }
     }
 }
@@ -509,5 +542,20 @@ mod tests {
             "pushes (1 per episode at steps 20-200, hard with probability 0.15: 10-14 N·s, else \
              5-15 N·s, within"
         ));
+        // Dynamics strata: slippery ground at its own share, named; and, with neither terrain
+        // nor push strata on, they take the init family's place.
+        config.dynamics.enabled = true;
+        config.dynamics.hard_friction = Some([0.02, 0.06]);
+        assert!(config.describe().ends_with(
+            "dynamics (mass ×0.8-1.2, friction hard with probability 0.1: ×0.02-0.06, else \
+             ×0.6-1.2, strength ×0.8-1.2)"
+        ));
+        config.terrain.enabled = false;
+        config.push.hard_impulse = None;
+        assert!(
+            config
+                .describe()
+                .contains("±0.5 rad/s pitch); dynamics (mass")
+        );
     }
 }
