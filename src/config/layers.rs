@@ -39,6 +39,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         include_str!("../../assets/experiments/hopper-ledge.toml"),
     ),
     (
+        "hopper-push",
+        include_str!("../../assets/experiments/hopper-push.toml"),
+    ),
+    (
         "hopper-init",
         include_str!("../../assets/experiments/hopper-init.toml"),
     ),
